@@ -1,0 +1,47 @@
+# The two commands: `make run` (the main job) and `make test` (the suite).
+# Both build the environment first when it is missing or older than pyproject.toml.
+
+SHELL := /bin/bash
+PYTHON ?= python3
+VENV := .venv
+PY := $(VENV)/bin/python
+STAMP := $(VENV)/.installed
+export DEBIAN_FRONTEND := noninteractive
+
+.PHONY: run test test-slow bench lint env system-deps browser-deps clean
+
+env: $(STAMP)
+
+# System packages: graphviz for every picture, chromium for the report's browser test.
+system-deps:
+	@command -v dot >/dev/null 2>&1 || { echo "installing graphviz (dot)"; \
+	  (apt-get update -qq || true) && apt-get install -y -qq graphviz >/dev/null; }
+
+browser-deps:
+	@command -v chromium >/dev/null 2>&1 || { echo "installing chromium"; \
+	  (apt-get update -qq || true) && apt-get install -y -qq chromium >/dev/null; }
+
+$(STAMP): pyproject.toml
+	@$(MAKE) --no-print-directory system-deps
+	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install -q --upgrade pip
+	$(PY) -m pip install -q -e '.[dev]'
+	@touch $(STAMP)
+
+run: $(STAMP)
+	$(VENV)/bin/pfsm run
+
+test: $(STAMP) browser-deps
+	$(PY) -m pytest -q -ra -p no:cacheprovider
+
+test-slow: $(STAMP) browser-deps
+	$(PY) -m pytest -q -ra -p no:cacheprovider -m slow
+
+bench: $(STAMP)
+	$(PY) -m pytest -q -s -p no:cacheprovider -m bench bench
+
+lint: $(STAMP)
+	$(VENV)/bin/ruff check .
+
+clean:
+	rm -rf $(VENV) out .pytest_cache .ruff_cache

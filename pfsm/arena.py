@@ -1,0 +1,187 @@
+"""A concrete arena: walls, obstacles, floor patches and the light (the arena JSON of ``cli.md``).
+
+The scenario gives sizes and the fixed floor; an arena adds the obstacles of one episode.  The
+pymunk simulator writes arenas, the calibration reads them, and both classify floor colour
+through :meth:`Arena.floor_at`, so the two levels agree on what "on black" means.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from pfsm.errors import InvalidArena
+from pfsm.percepts import BF, GF, WF
+from pfsm.scenario import DEFAULT_SCENARIO, Scenario
+
+__all__ = ["Disc", "Arena", "load_arena", "default_arena"]
+
+
+@dataclass(frozen=True)
+class Disc:
+    """A disc at ``(x, y)`` with radius ``r`` (metres)."""
+
+    x: float
+    y: float
+    r: float
+
+    def to_dict(self) -> dict[str, float]:
+        return {"x": self.x, "y": self.y, "r": self.r}
+
+
+@dataclass(frozen=True)
+class Arena:
+    """One arena: ``width x height`` metres, origin at the bottom-left corner, y up."""
+
+    width: float
+    height: float
+    obstacles: tuple[Disc, ...]
+    black_patches: tuple[Disc, ...]
+    white_zone: Disc  # quarter disc: the part of the disc inside the arena
+    light: tuple[float, float]
+
+    def __post_init__(self) -> None:
+        for name in ("width", "height"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+                raise InvalidArena(f"{name} = {v!r}; allowed: a finite number > 0")
+        for kind, discs in (("obstacle", self.obstacles), ("black patch", self.black_patches)):
+            for i, d in enumerate(discs):
+                if not all(math.isfinite(v) for v in (d.x, d.y, d.r)) or d.r <= 0:
+                    raise InvalidArena(f"{kind} {i}: ({d.x}, {d.y}, r={d.r}) is not a valid disc")
+                if not (d.r <= d.x <= self.width - d.r and d.r <= d.y <= self.height - d.r):
+                    raise InvalidArena(
+                        f"{kind} {i} at ({d.x:g}, {d.y:g}) with r = {d.r:g} is not inside the "
+                        f"{self.width:g} x {self.height:g} m arena"
+                    )
+        for i in range(len(self.obstacles)):
+            for j in range(i):
+                a, b = self.obstacles[i], self.obstacles[j]
+                gap = math.hypot(a.x - b.x, a.y - b.y) - a.r - b.r
+                if gap < -1e-9:
+                    raise InvalidArena(
+                        f"obstacles {j} at ({b.x:g}, {b.y:g}) and {i} at ({a.x:g}, {a.y:g}) "
+                        f"overlap by {-gap:.3f} m"
+                    )
+
+    # -- geometry --------------------------------------------------------------------------
+
+    def floor_at(self, x: float | np.ndarray, y: float | np.ndarray) -> np.ndarray:
+        """Floor colour code (GF, BF, WF) under the point(s) ``(x, y)``."""
+        x = np.asarray(x, dtype=float)
+        y = np.asarray(y, dtype=float)
+        out = np.full(np.broadcast(x, y).shape, GF, dtype=np.int8)
+        for d in self.black_patches:
+            out[(x - d.x) ** 2 + (y - d.y) ** 2 <= d.r**2] = BF
+        w = self.white_zone
+        out[(x - w.x) ** 2 + (y - w.y) ** 2 <= w.r**2] = WF
+        return out
+
+    def wall_distance(self, x: float | np.ndarray, y: float | np.ndarray) -> np.ndarray:
+        """Distance from ``(x, y)`` to the nearest wall."""
+        x = np.asarray(x, dtype=float)
+        y = np.asarray(y, dtype=float)
+        return np.minimum.reduce([x, self.width - x, y, self.height - y])
+
+    def obstacle_distance(self, x: float | np.ndarray, y: float | np.ndarray) -> np.ndarray:
+        """Distance from ``(x, y)`` to the surface of the nearest obstacle (inf if none)."""
+        x = np.asarray(x, dtype=float)
+        y = np.asarray(y, dtype=float)
+        best = np.full(np.broadcast(x, y).shape, np.inf)
+        for d in self.obstacles:
+            best = np.minimum(best, np.hypot(x - d.x, y - d.y) - d.r)
+        return best
+
+    # -- JSON ------------------------------------------------------------------------------
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "width": self.width,
+            "height": self.height,
+            "obstacles": [d.to_dict() for d in self.obstacles],
+            "black_patches": [d.to_dict() for d in self.black_patches],
+            "white_zone": self.white_zone.to_dict(),
+            "light": {"x": self.light[0], "y": self.light[1]},
+        }
+
+    def to_json(self, path: str | Path | None = None) -> str:
+        text = json.dumps(self.to_dict(), indent=2)
+        if path is not None:
+            Path(path).write_text(text + "\n")
+        return text
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any], *, source: str = "arena") -> Arena:
+        try:
+            def discs(items: Sequence[Mapping[str, Any]], kind: str) -> tuple[Disc, ...]:
+                out = []
+                for i, item in enumerate(items):
+                    try:
+                        out.append(Disc(float(item["x"]), float(item["y"]), float(item["r"])))
+                    except (KeyError, TypeError, ValueError):
+                        raise InvalidArena(
+                            f"{source}: {kind} {i} must be {{\"x\": m, \"y\": m, \"r\": m}}, "
+                            f"got {item!r}"
+                        ) from None
+                return tuple(out)
+
+            wz = data["white_zone"]
+            light = data["light"]
+            return cls(
+                width=float(data["width"]),
+                height=float(data["height"]),
+                obstacles=discs(data.get("obstacles", []), "obstacle"),
+                black_patches=discs(data.get("black_patches", []), "black patch"),
+                white_zone=Disc(float(wz["x"]), float(wz["y"]), float(wz["r"])),
+                light=(float(light["x"]), float(light["y"])),
+            )
+        except InvalidArena as exc:
+            if str(exc).startswith(source):
+                raise
+            raise InvalidArena(f"{source}: {exc}") from None
+        except KeyError as exc:
+            raise InvalidArena(
+                f"{source}: missing key {exc}; an arena needs width, height, obstacles, "
+                "black_patches, white_zone and light"
+            ) from None
+        except (TypeError, ValueError) as exc:
+            raise InvalidArena(f"{source}: {exc}") from None
+
+    def with_obstacles(self, obstacles: Sequence[Disc]) -> Arena:
+        return Arena(self.width, self.height, tuple(obstacles), self.black_patches,
+                     self.white_zone, self.light)
+
+
+def load_arena(path: str | Path) -> Arena:
+    """Read an arena JSON file, with errors that name the file."""
+    p = Path(path)
+    if not p.is_file():
+        raise InvalidArena(f"arena file {str(p)!r} does not exist")
+    try:
+        data = json.loads(p.read_text())
+    except json.JSONDecodeError as exc:
+        raise InvalidArena(f"arena file {str(p)!r} does not parse: {exc}") from None
+    if not isinstance(data, dict):
+        raise InvalidArena(f"arena file {str(p)!r} must hold one JSON object")
+    return Arena.from_dict(data, source=f"arena file {str(p)!r}")
+
+
+def default_arena(scenario: Scenario = DEFAULT_SCENARIO,
+                  obstacles: Sequence[Disc] = ()) -> Arena:
+    """The scenario's fixed floor and light, with the given obstacles."""
+    r = scenario.black_patch_radius_m
+    return Arena(
+        width=scenario.arena_width_m,
+        height=scenario.arena_height_m,
+        obstacles=tuple(obstacles),
+        black_patches=tuple(Disc(x, y, r) for x, y in scenario.black_patches_xy_m),
+        white_zone=Disc(scenario.arena_width_m, scenario.arena_height_m,
+                        scenario.white_zone_radius_m),
+        light=scenario.light_xy_m,
+    )

@@ -1,0 +1,117 @@
+"""Options and output shared by the subcommands (see ``cli.md``)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from typing import Any
+
+import numpy as np
+
+from pfsm.errors import InvalidVector
+from pfsm.grammar import DEFAULT_SHAPE, MANUAL_VECTOR, FsmShape, complete, decode
+
+__all__ = [
+    "add_shape_options",
+    "add_vector_argument",
+    "add_json_option",
+    "shape_from_args",
+    "vector_from_args",
+    "fsm_from_args",
+    "emit",
+    "to_jsonable",
+    "progress",
+]
+
+
+def add_shape_options(p: argparse.ArgumentParser) -> None:
+    g = p.add_argument_group("FSM shape")
+    g.add_argument("--states", dest="n_states", type=int, default=DEFAULT_SHAPE.n_states,
+                   metavar="N_S", help="behaviour slots (default 2)")
+    g.add_argument("--conditions", dest="n_conditions", type=int,
+                   default=DEFAULT_SHAPE.n_conditions, metavar="N_C",
+                   help="conditions per transition (default 2)")
+    g.add_argument("--behavior-params", dest="n_behavior_params", type=int,
+                   default=DEFAULT_SHAPE.n_behavior_params, metavar="N_BP",
+                   help="parameters per behaviour (default 2)")
+    g.add_argument("--condition-params", dest="n_condition_params", type=int,
+                   default=DEFAULT_SHAPE.n_condition_params, metavar="N_CP",
+                   help="parameters per condition (default 1)")
+
+
+def add_vector_argument(p: argparse.ArgumentParser, *, required: bool = True) -> None:
+    p.add_argument("vector", nargs="*", metavar="VECTOR",
+                   help='FSM vector, e.g. "[1 2 1 0 4 6 3 3 0.5 0.25 0.5 0.0 0.25 0.35 0.25 0.25]"'
+                        " (discrete part alone accepted)")
+    p.add_argument("--manual", action="store_true", help="use the manual FSM of Fig. 2")
+    p.set_defaults(_vector_required=required)
+    add_shape_options(p)
+
+
+def add_json_option(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+
+
+def shape_from_args(args: argparse.Namespace) -> FsmShape:
+    return FsmShape(args.n_states, args.n_conditions, args.n_behavior_params,
+                    args.n_condition_params)
+
+
+def vector_from_args(args: argparse.Namespace) -> np.ndarray | None:
+    shape = shape_from_args(args)
+    text = " ".join(args.vector).strip()
+    if args.manual and text:
+        raise InvalidVector("give either a VECTOR or --manual, not both")
+    if args.manual:
+        if shape != DEFAULT_SHAPE:
+            raise InvalidVector(
+                f"--manual is the Fig. 2 FSM of shape {DEFAULT_SHAPE.as_tuple()}, "
+                f"not {shape.as_tuple()}"
+            )
+        return MANUAL_VECTOR.copy()
+    if not text:
+        if getattr(args, "_vector_required", True):
+            raise InvalidVector('no FSM given: pass a VECTOR such as "[1 2 1 0 4 6 3 3]" or --manual')
+        return None
+    return complete(text, shape)
+
+
+def fsm_from_args(args: argparse.Namespace):
+    v = vector_from_args(args)
+    return None if v is None else decode(v, shape_from_args(args))
+
+
+def to_jsonable(obj: Any) -> Any:
+    """Numpy scalars and arrays, tuples and NaN made JSON-safe."""
+    if isinstance(obj, dict):
+        return {str(k): to_jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [to_jsonable(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return to_jsonable(obj.tolist())
+    if isinstance(obj, np.integer):
+        return int(obj)
+    if isinstance(obj, (float, np.floating)):
+        f = float(obj)
+        return f if math.isfinite(f) else None
+    return obj
+
+
+def emit(args: argparse.Namespace, payload: dict[str, Any], text: str) -> None:
+    """Print ``payload`` as one JSON object with ``--json``, else the readable ``text``."""
+    if getattr(args, "json", False):
+        json.dump(to_jsonable(payload), sys.stdout, indent=2)
+        sys.stdout.write("\n")
+    else:
+        print(text)
+
+
+def progress(iterable: Any = None, *, total: int | None = None, desc: str = "",
+             disable: bool = False, **kwargs: Any) -> Any:
+    """A progress bar on stderr (tqdm), quiet when stderr is not a terminal unless forced."""
+    from tqdm.auto import tqdm
+
+    return tqdm(iterable, total=total, desc=desc, disable=disable, file=sys.stderr,
+                dynamic_ncols=True, **kwargs)
