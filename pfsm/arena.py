@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 
 from pfsm.errors import InvalidArena
-from pfsm.percepts import BF, GF, WF
+from pfsm.percepts import BF, GF, NO, OC, OS, WC, WF, WS
 from pfsm.scenario import DEFAULT_SCENARIO, Scenario
 
 __all__ = ["Disc", "Arena", "load_arena", "default_arena"]
@@ -97,6 +97,38 @@ class Arena:
         for d in self.obstacles:
             best = np.minimum(best, np.hypot(x - d.x, y - d.y) - d.r)
         return best
+
+    def collision_at(self, x: float | np.ndarray, y: float | np.ndarray, *,
+                     robot_radius_m: float, sensor_range_m: float,
+                     contact_m: float = 0.003) -> np.ndarray:
+        """Collision state code (NO, OS, OC, WS, WC) of a robot centred at ``(x, y)``.
+
+        The gap between the robot's rim and the nearest obstacle or wall decides: at most
+        ``contact_m`` is a collision, at most ``sensor_range_m`` is sensing.  Obstacle and wall
+        events are mutually exclusive (paper, Sec. III-D.2): the nearer one counts.
+        """
+        gap_obs = self.obstacle_distance(x, y) - robot_radius_m
+        gap_wall = self.wall_distance(x, y) - robot_radius_m
+        wall_nearer = gap_wall < gap_obs
+        gap = np.minimum(gap_obs, gap_wall)
+        out = np.full(gap.shape, NO, dtype=np.int8)
+        sensing = gap <= sensor_range_m
+        touching = gap <= contact_m
+        out[sensing & ~wall_nearer] = OS
+        out[sensing & wall_nearer] = WS
+        out[touching & ~wall_nearer] = OC
+        out[touching & wall_nearer] = WC
+        return out
+
+    def clearance(self, x: float | np.ndarray, y: float | np.ndarray, *,
+                  robot_radius_m: float, sensor_range_m: float) -> np.ndarray:
+        """Proximity ``sigma_oa = 1 - gap / range`` to the nearest obstacle or wall, 0 out of range.
+
+        This is the design page's reading of eq. 1's ``sigma_oa`` (proximity, not distance).
+        """
+        gap = np.minimum(self.obstacle_distance(x, y), self.wall_distance(x, y)) - robot_radius_m
+        prox = 1.0 - np.clip(gap, 0.0, None) / sensor_range_m
+        return np.where(gap <= sensor_range_m, np.clip(prox, 0.0, 1.0), 0.0)
 
     # -- JSON ------------------------------------------------------------------------------
 
