@@ -1,0 +1,77 @@
+"""Logs in, calibrated parameters out: read, resample, classify, estimate."""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Iterable, Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from pfsm.arena import Arena
+from pfsm.scenario import DEFAULT_SCENARIO, Scenario
+
+from .classify import classify
+from .estimate import estimate
+from .logs import LogSet, read_logs
+from .resample import resample
+from .result import CalibrationResult
+
+__all__ = ["calibrate_logs", "calibrate_logset"]
+
+
+def calibrate_logset(logset: LogSet, *, scenario: Scenario = DEFAULT_SCENARIO,
+                     dt_s: float | None = None, rng: np.random.Generator | int | None = None,
+                     replicates: int = 1000, max_gap_s: float = 1.0,
+                     logs: tuple[str, ...] | None = None,
+                     extra: Mapping[str, Any] | None = None) -> CalibrationResult:
+    """Calibrate from already validated samples (see :func:`calibrate_logs`)."""
+    start = time.perf_counter()
+    dt = scenario.dt_micro_s if dt_s is None else float(dt_s)
+    grid = classify(resample(logset.samples, dt, max_gap_s=max_gap_s), logset.arenas, scenario)
+    est = estimate(grid, dt, rng=rng, replicates=replicates)
+    n_dropped = sum(logset.dropped.values())
+    message = (f"dropped {n_dropped} bad row(s)" if n_dropped else "")
+    return CalibrationResult(
+        estimates=est, logs=logs if logs is not None else logset.sources,
+        dropped=dict(logset.dropped), samples_read=len(logset.samples), dt_s=dt,
+        seed=est.seed, wall_seconds=time.perf_counter() - start, message=message,
+        extra=dict(extra or {}))
+
+
+def calibrate_logs(paths: str | Path | Iterable[str | Path], arena: Arena | str | Path | None = None,
+                   *, policy: str = "stop", scenario: Scenario = DEFAULT_SCENARIO,
+                   dt_s: float | None = None, rng: np.random.Generator | int | None = 0,
+                   replicates: int = 1000, max_gap_s: float = 1.0) -> CalibrationResult:
+    """Calibrate the microscopic model from logs in the schema of ``cli.md``.
+
+    Parameters
+    ----------
+    paths : path or iterable of paths
+        CSV or Parquet logs, any number of runs each.
+    arena : Arena, path or None
+        One arena for all runs, or None to read each run's ``arena`` column.
+    policy : {"stop", "drop"}
+        Stop at the first bad row (default) or drop bad rows and count them.
+    scenario : Scenario
+        Robot radius and sensor range for the classification, and ``dt_micro_s``.
+    dt_s : float, optional
+        The microscopic step (default ``scenario.dt_micro_s``, 0.1 s).
+    rng : numpy.random.Generator | int | None
+        Seeds the bootstrap intervals (0 by default, so a calibration is reproducible).
+    replicates : int
+        Bootstrap replicates.
+    max_gap_s : float
+        Longest gap in a log that resampling interpolates across.
+
+    Returns
+    -------
+    CalibrationResult
+    """
+    start = time.perf_counter()
+    dt = scenario.dt_micro_s if dt_s is None else float(dt_s)
+    logset = read_logs(paths, arena, policy=policy, min_duration_s=dt)
+    result = calibrate_logset(logset, scenario=scenario, dt_s=dt, rng=rng,
+                              replicates=replicates, max_gap_s=max_gap_s)
+    return CalibrationResult(**{**result.__dict__, "wall_seconds": time.perf_counter() - start})

@@ -1,0 +1,209 @@
+"""The calibration result and its JSON file (``cli.md``, "Calibrated parameters").
+
+The file holds ``speeds``, ``delays``, ``probabilities`` (``{behavior: {"GF-BF": p, ...}}`` per
+step of ``dt_s``), ``intervals`` and ``samples`` (one entry for every speed, delay and
+probability), ``dt_s`` and ``sources`` (for every number: ``calibrated:<logs>``).  Extra keys
+(``rates``, ``sigma_oa``, ``clearance``, ``dwell``, ``dwell_km``, ``probabilities_by_floor``,
+``unmodelled``, ``dropped``, ``estimators``) extend the contract without renaming it.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from .estimate import Estimate, Estimates
+
+__all__ = ["CalibrationResult", "write_params", "format_result"]
+
+
+def _finite(x: float) -> bool:
+    return isinstance(x, (int, float)) and math.isfinite(x)
+
+
+def _num(x: float) -> float | None:
+    return float(x) if _finite(x) else None
+
+
+def _interval(est: Estimate) -> list[float | None]:
+    return [_num(est.interval[0]), _num(est.interval[1])]
+
+
+def _samples(est: Estimate) -> dict[str, Any]:
+    return {"samples": est.samples, "runs": est.runs, "events": est.events}
+
+
+@dataclass(frozen=True)
+class CalibrationResult:
+    """Calibrated microscopic parameters, how they were obtained and from which logs.
+
+    Attributes
+    ----------
+    estimates : Estimates
+        Every estimate with its interval and counts.
+    logs : tuple[str, ...]
+        The log files the estimates come from (or a description of generated ones).
+    dropped : Mapping[str, int]
+        Rows dropped per reason while reading (empty when none or under ``policy="stop"``).
+    samples_read : int
+        Log rows kept after validation.
+    dt_s : float
+        The microscopic step the probabilities are for.
+    seed : int | None
+        Seed of the bootstrap (and of the simulation for ``--from-sim``).
+    wall_seconds : float
+    message : str
+    extra : Mapping[str, Any]
+        Provenance of generated logs (``--from-sim``: controllers, episodes, seed).
+    """
+
+    estimates: Estimates
+    logs: tuple[str, ...]
+    dropped: Mapping[str, int]
+    samples_read: int
+    dt_s: float
+    seed: int | None
+    wall_seconds: float
+    message: str = ""
+    extra: Mapping[str, Any] = field(default_factory=dict)
+
+    @property
+    def source_tag(self) -> str:
+        """``calibrated:<log>[,<log>...]``: the source recorded for every calibrated number."""
+        return "calibrated:" + ",".join(self.logs)
+
+    def to_dict(self) -> dict[str, Any]:
+        """The parameter file of ``cli.md`` (JSON-able)."""
+        e = self.estimates
+        tag = self.source_tag
+        missing: list[str] = []
+        speeds, delays, probabilities = {}, {}, {}
+        iv: dict[str, Any] = {"speeds": {}, "delays": {}, "probabilities": {}}
+        sm: dict[str, Any] = {"speeds": {}, "delays": {}, "probabilities": {}}
+        src: dict[str, Any] = {"logs": list(self.logs), "speeds": {}, "delays": {},
+                               "probabilities": {}}
+        for b, est in e.speeds.items():
+            if not _finite(est.value):
+                missing.append(f"speeds.{b}")
+                continue
+            speeds[b] = est.value
+            iv["speeds"][b] = _interval(est)
+            sm["speeds"][b] = _samples(est)
+            src["speeds"][b] = tag
+        for k, est in e.delays.items():
+            if not _finite(est.value):
+                missing.append(f"delays.{k} (no completed sojourn)")
+                continue
+            delays[k] = est.value
+            iv["delays"][k] = _interval(est)
+            sm["delays"][k] = _samples(est)
+            src["delays"][k] = tag
+        for b, probs in e.probabilities.items():
+            probabilities[b], iv["probabilities"][b] = {}, {}
+            sm["probabilities"][b], src["probabilities"][b] = {}, {}
+            for lab, est in probs.items():
+                probabilities[b][lab] = est.value
+                iv["probabilities"][b][lab] = _interval(est)
+                sm["probabilities"][b][lab] = _samples(est)
+                src["probabilities"][b][lab] = tag
+        for name in ("BB", "LF"):
+            if name not in speeds:
+                missing.append(f"speeds.{name} (behaviour not in the logs)")
+
+        def nested(d: Mapping[str, Any]) -> Any:
+            if isinstance(d, Estimate):
+                return {"value": _num(d.value), "interval": _interval(d), **_samples(d)}
+            return {k: nested(v) for k, v in d.items()}
+
+        clearance = {b: {k: {"value": _num(1.0 - v.value),
+                             "interval": [_num(1.0 - v.interval[1]), _num(1.0 - v.interval[0])],
+                             **_samples(v)} for k, v in d.items()}
+                     for b, d in e.sigma_oa.items()}
+        estimators = {
+            "speeds": "distance / time outside collision states; percentile bootstrap over runs "
+                      "(blocks of runs when fewer than 5 runs)",
+            "delays": "exponential MLE under right censoring: time (distance for E_dist_LF) at "
+                      "risk / completed sojourns; exact chi-square interval",
+            "probabilities": "binomial MLE over steps at risk at dt_s; exact Clopper-Pearson",
+            "dwell_km": "Kaplan-Meier restricted mean of sojourns with observed entry; bootstrap",
+        }
+        return {
+            "speeds": speeds,
+            "delays": delays,
+            "probabilities": probabilities,
+            "intervals": iv,
+            "samples": {**sm, "total": {"samples": self.samples_read, "steps": e.steps,
+                                        "runs": e.runs}},
+            "dt_s": self.dt_s,
+            "sources": src,
+            "rates": nested(e.rates),
+            "sigma_oa": nested(e.sigma_oa),
+            "clearance": clearance,
+            "dwell": nested(e.dwell),
+            "dwell_km": nested(e.dwell_km),
+            "probabilities_by_floor": nested(e.probabilities_by_floor),
+            "unmodelled": e.unmodelled,
+            "dropped": dict(self.dropped),
+            "missing": missing,
+            "estimators": estimators,
+            "seed": self.seed,
+            "wall_seconds": self.wall_seconds,
+            "message": self.message,
+            **({"generated": dict(self.extra)} if self.extra else {}),
+        }
+
+    def to_json(self, path: str | Path | None = None) -> str:
+        text = json.dumps(self.to_dict(), indent=2, allow_nan=False)
+        if path is not None:
+            Path(path).write_text(text + "\n")
+        return text
+
+
+def write_params(result: CalibrationResult, path: str | Path) -> Path:
+    """Write the parameter file of ``result`` to ``path``."""
+    p = Path(path)
+    result.to_json(p)
+    return p
+
+
+def _fmt_iv(est: Estimate, digits: int = 4) -> str:
+    lo, hi = est.interval
+    def f(x: float) -> str:
+        return f"{x:.{digits}g}" if _finite(x) else ("inf" if x == math.inf else "?")
+    return f"[{f(lo)}, {f(hi)}]"
+
+
+def format_result(result: CalibrationResult, *, behaviours: Sequence[str] | None = None) -> str:
+    """A readable summary of ``result`` (what ``pfsm calibrate`` prints without ``--json``)."""
+    e = result.estimates
+    lines = [f"calibration from {len(result.logs)} log(s): {', '.join(result.logs)}",
+             f"  {result.samples_read} samples, {e.runs} runs, {e.steps} steps of {e.dt_s:g} s"]
+    if result.dropped:
+        lines.append("  dropped rows: " + ", ".join(f"{k}: {v}" for k, v in result.dropped.items()))
+    lines.append("speeds (m/s):")
+    for b, est in e.speeds.items():
+        lines.append(f"  {b:3s} {est.value:.4f} {_fmt_iv(est)}  ({est.samples} steps, {est.runs} runs)")
+    lines.append("delays:")
+    for k, est in e.delays.items():
+        unit = "m" if k.startswith("E_dist") else "s"
+        lines.append(f"  {k:11s} {est.value:.4g} {unit} {_fmt_iv(est)}  ({est.events} events, "
+                     f"{est.samples} steps, {est.runs} runs)")
+    lines.append(f"probabilities per step of {e.dt_s:g} s:")
+    for b, probs in e.probabilities.items():
+        if behaviours and b not in behaviours:
+            continue
+        for lab, est in probs.items():
+            lines.append(f"  {b:3s} {lab:6s} {est.value:.5f} {_fmt_iv(est)}  ({est.events}/"
+                         f"{est.samples}, {est.runs} runs)")
+    unm = {b: d for b, d in e.unmodelled.items() if d}
+    if unm:
+        lines.append("jumps the model has no arc for (counted as its first hop): "
+                     + "; ".join(f"{b}: " + ", ".join(f"{k} x{v}" for k, v in d.items())
+                                 for b, d in unm.items()))
+    if result.message:
+        lines.append(result.message)
+    return "\n".join(lines)
