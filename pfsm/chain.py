@@ -1,0 +1,270 @@
+"""The product DTMC of an FSM with the two perceptual PFSMs (design page, "The microscopic model").
+
+State ``X = (q, f, c, m)``: active FSM slot, floor colour, collision state, black seen so far.
+One step of ``T_muM`` from ``X_k``:
+
+1. the behaviour ``b = B[q_k]`` drives both perceptual PFSMs, one independent draw each
+   (the collision draw reads the floor ``f_k`` where Table IV makes it floor-dependent);
+2. ``m_{k+1} = m_k or f_{k+1} == BF``;
+3. the FSM tries the transitions of ``q_k`` in vector order on ``(f_{k+1}, c_{k+1}, m_{k+1})``;
+   the first whose conditions all hold (:data:`pfsm.percepts.CONDITION_TABLE`) fires.
+
+Initial distribution: floor from ``P_i``, ``c = NO``, ``m = [f == BF]``, then the FSM evaluates
+its transitions once from slot 0 on that percept.  The chain holds only the reachable states.
+
+Percepts are indexed ``p = (f * 5 + c) * 2 + m`` (30 of them), product states ``q * 30 + p``
+before the reduction to the reachable ones.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import cached_property
+from typing import Any
+
+import numpy as np
+
+from pfsm.errors import NotStochastic
+from pfsm.grammar import Fsm
+from pfsm.params import MicroParams, params_from_scenario
+from pfsm.percepts import BF, COLLISIONS, CONDITION_TABLE, FLOORS, NO, OC, OS, WC, WF, WS
+
+__all__ = [
+    "N_PERCEPTS",
+    "LABELS",
+    "Chain",
+    "percept_index",
+    "percept_kernels",
+    "next_state_table",
+    "state_reward",
+    "build_chain",
+    "check_chain",
+]
+
+N_PERCEPTS = 30
+LABELS = ("done", "black_seen", "collision")
+#: Percept coordinates of every percept index: ``(30,)`` arrays of f, c, m.
+_P = np.arange(N_PERCEPTS)
+P_FLOOR, P_COLL, P_SEEN = _P // 10, (_P // 2) % 5, _P % 2
+_CT = CONDITION_TABLE.reshape(CONDITION_TABLE.shape[0], N_PERCEPTS)
+
+
+def percept_index(f: int, c: int, m: int) -> int:
+    """Index of percept ``(f, c, m)`` in ``0..29``."""
+    return (f * 5 + c) * 2 + m
+
+
+def percept_kernels(params: MicroParams) -> np.ndarray:
+    """``(3, 30, 30)``: one step of both perceptual PFSMs and of ``m``, per behaviour index ``b-1``.
+
+    ``K[b-1, p, p'] = F^b[f, f'] * C^b[f][c, c'] * [m' == (m or f' == BF)]``: the floor and
+    collision draws are independent given the state; the collision draw reads the floor ``f``
+    at the start of the step.
+    """
+    cache = params.__dict__.get("_percept_kernels")
+    if cache is not None:
+        return cache
+    F, C = params.floor_matrices, params.collision_matrices
+    seen_next = np.zeros((2, 3, 2))  # [m, f', m']
+    for m in range(2):
+        for f2 in range(3):
+            seen_next[m, f2, int(m == 1 or f2 == BF)] = 1.0
+    # K[b, f, c, m, f', c', m']
+    K = (F[:, :, None, None, :, None, None]
+         * C[:, :, :, None, None, :, None]
+         * seen_next[None, None, None, :, :, None, :])
+    K = np.ascontiguousarray(K.reshape(3, N_PERCEPTS, N_PERCEPTS))
+    K.setflags(write=False)
+    params.__dict__["_percept_kernels"] = K  # MicroParams is frozen; this is a cache only
+    return K
+
+
+def next_state_table(fsm: Fsm) -> np.ndarray:
+    """``(N_S, 30)`` int: the slot the FSM switches to from ``q`` on percept ``p``.
+
+    Transitions of ``q`` are tried in vector order; the first whose conditions all hold
+    fires, otherwise the FSM stays in ``q``.
+    """
+    n_s = fsm.shape.n_states
+    nq = np.repeat(np.arange(n_s)[:, None], N_PERCEPTS, axis=1)
+    for q in range(n_s):
+        undecided = np.ones(N_PERCEPTS, dtype=bool)
+        for t in fsm.transitions_from(q):
+            fires = _CT[[g.id for g in t.conditions]].all(axis=0) & undecided
+            nq[q, fires] = t.destination
+            undecided &= ~fires
+    return nq
+
+
+def state_reward(behavior: np.ndarray, f: np.ndarray, c: np.ndarray, m: np.ndarray,
+                 params: MicroParams) -> np.ndarray:
+    """Eq. 1 per step as a state reward, ``r = (1 - sigma_mv (1 - sigma_oa)) sigma_F``.
+
+    ``sigma_mv = v^b / V_max`` (0 in a collision state and for stop); ``sigma_oa`` is the
+    proximity: 0 in NO, ``params.sigma_oa_sensing`` in OS/WS, 1 (touching) in OC/WC, so a
+    collision step costs ``sigma_F``; ``sigma_F`` is 0 on white once black was seen, 0.5 once
+    black was seen otherwise, 1 before.  All arrays broadcast; ``behavior`` holds ids 1..3.
+    """
+    c = np.asarray(c)
+    colliding = (c == OC) | (c == WC)
+    sigma_mv = np.where(colliding, 0.0, params.speed_array[np.asarray(behavior) - 1] / params.V_max_m_s)
+    sigma_oa = np.select([c == NO, (c == OS) | (c == WS)], [0.0, params.sigma_oa_sensing], 1.0)
+    sigma_F = np.where(np.asarray(m) == 1, np.where(np.asarray(f) == WF, 0.0, 0.5), 1.0)
+    return (1.0 - sigma_mv * (1.0 - sigma_oa)) * sigma_F
+
+
+@dataclass(frozen=True, eq=False)
+class Chain:
+    """The reachable product DTMC of an FSM.
+
+    Attributes
+    ----------
+    fsm, params : what it was built from.
+    states : ``(n, 4)`` int array of ``(q, f, c, m)`` per chain state, sorted by full index.
+    P : ``(n, n)`` dense row-stochastic transition matrix (see :attr:`matrix` for sparse).
+    initial : ``(n,)`` initial distribution (after the FSM's first evaluation).
+    reward : ``(n,)`` state reward ``r(X)`` of eq. 1.
+    labels : ``{"done", "black_seen", "collision"}`` -> ``(n,)`` bool arrays.
+    """
+
+    fsm: Fsm
+    params: MicroParams
+    states: np.ndarray
+    P: np.ndarray
+    initial: np.ndarray
+    reward: np.ndarray
+    labels: dict[str, np.ndarray]
+
+    @property
+    def n_states(self) -> int:
+        return int(self.states.shape[0])
+
+    @cached_property
+    def matrix(self) -> Any:
+        """The transition matrix as ``scipy.sparse.csr_matrix`` ``(n, n)``."""
+        from scipy import sparse
+
+        return sparse.csr_matrix(self.P)
+
+    @property
+    def n_transitions(self) -> int:
+        return int(np.count_nonzero(self.P))
+
+    @property
+    def dt_s(self) -> float:
+        return self.params.dt_s
+
+    def state_names(self) -> list[str]:
+        """``"q0 GF NO m0"`` style name of every state."""
+        return [f"q{q} {FLOORS[f]} {COLLISIONS[c]} m{m}" for q, f, c, m in self.states]
+
+    def index_of(self, q: int, f: int, c: int, m: int) -> int | None:
+        """Chain index of state ``(q, f, c, m)``, or ``None`` if unreachable."""
+        hit = np.flatnonzero((self.states == (q, f, c, m)).all(axis=1))
+        return int(hit[0]) if hit.size else None
+
+
+def build_chain(fsm: Fsm, params: MicroParams | None = None) -> Chain:
+    """Build the reachable product DTMC of ``fsm`` under ``params`` (the prior by default)."""
+    if params is None:
+        params = params_from_scenario()
+    n_s = fsm.shape.n_states
+    K = percept_kernels(params)
+    nq = next_state_table(fsm)
+    B = np.array(fsm.behaviors)
+    n_full = n_s * N_PERCEPTS
+    M = np.zeros((n_full, n_full))
+    rows = np.arange(N_PERCEPTS)[:, None]
+    for q in range(n_s):
+        cols = nq[q] * N_PERCEPTS + _P
+        M[q * N_PERCEPTS + rows, cols[None, :]] = K[B[q] - 1]
+    init = np.zeros(n_full)
+    for f, prob in enumerate(params.P_i):
+        p = percept_index(f, NO, int(f == BF))
+        init[nq[0, p] * N_PERCEPTS + p] += prob
+    # Reachable states: breadth-first over the support of M, from the initial support.
+    reach = init > 0
+    A = M > 0
+    frontier = reach
+    while True:
+        succ = A[frontier].any(axis=0)
+        new = succ & ~reach
+        if not new.any():
+            break
+        reach |= new
+        frontier = new
+    idx = np.flatnonzero(reach)
+    P = M[np.ix_(idx, idx)]
+    q, p = idx // N_PERCEPTS, idx % N_PERCEPTS
+    f, c, m = P_FLOOR[p], P_COLL[p], P_SEEN[p]
+    states = np.stack([q, f, c, m], axis=1)
+    reward = state_reward(B[q], f, c, m, params)
+    labels = {
+        "done": (f == WF) & (m == 1),
+        "black_seen": m == 1,
+        "collision": (c == OC) | (c == WC),
+    }
+    return Chain(fsm, params, states, P, init[idx], reward, labels)
+
+
+def check_chain(chain: Chain, *, atol: float = 1e-12) -> None:
+    """Check that ``chain`` is a well-formed DTMC; raise :class:`NotStochastic` if not.
+
+    Rows sum to 1 within ``atol``, no entry is negative or non-finite, the initial distribution
+    is non-negative and sums to 1, every label is a boolean array over the states and means what
+    its name says (``done`` = white floor with black seen, ``black_seen`` = ``m``, ``collision``
+    = OC or WC), ``done`` implies ``black_seen``, rewards lie in [0, 1], and every state is
+    reachable in the sense that its ``(q, f, c, m)`` is valid and unique.
+    """
+    P, n = chain.P, chain.n_states
+    if P.shape != (n, n):
+        raise NotStochastic(f"transition matrix has shape {P.shape}; expected ({n}, {n})")
+    if not np.isfinite(P).all():
+        raise NotStochastic("transition matrix has non-finite entries")
+    if (P < 0).any():
+        i, j = np.argwhere(P < 0)[0]
+        raise NotStochastic(f"negative probability {P[i, j]!r} from state {i} to {j}")
+    sums = P.sum(axis=1)
+    bad = np.flatnonzero(np.abs(sums - 1.0) > atol)
+    if bad.size:
+        i = int(bad[0])
+        raise NotStochastic(
+            f"row {i} ({chain.state_names()[i]}) sums to {sums[i]!r}; allowed: 1 within {atol:g}"
+        )
+    x0 = chain.initial
+    if x0.shape != (n,) or (x0 < 0).any() or abs(x0.sum() - 1.0) > atol:
+        raise NotStochastic(f"initial distribution (sum {x0.sum()!r}) is not a distribution")
+    s = chain.states
+    if s.shape != (n, 4) or len({tuple(r) for r in s.tolist()}) != n:
+        raise NotStochastic("states must be n distinct (q, f, c, m) rows")
+    q, f, c, m = s.T
+    if (q < 0).any() or (q >= chain.fsm.shape.n_states).any() or (f < 0).any() or (f > 2).any() \
+            or (c < 0).any() or (c > 4).any() or ((m != 0) & (m != 1)).any():
+        raise NotStochastic("a state has a coordinate out of range")
+    if ((f == BF) & (m == 0)).any():
+        raise NotStochastic("a state is on black floor with black not seen (m = 0)")
+    if set(chain.labels) != set(LABELS):
+        raise NotStochastic(f"labels {sorted(chain.labels)}; expected {list(LABELS)}")
+    expected = {
+        "done": (f == WF) & (m == 1),
+        "black_seen": m == 1,
+        "collision": (c == OC) | (c == WC),
+    }
+    for name, want in expected.items():
+        got = np.asarray(chain.labels[name])
+        if got.dtype != bool or got.shape != (n,) or not np.array_equal(got, want):
+            raise NotStochastic(f"label {name!r} does not match its meaning on the states")
+    if (chain.labels["done"] & ~chain.labels["black_seen"]).any():
+        raise NotStochastic("a done state has black not seen")
+    reach = x0 > 0
+    frontier = reach
+    while frontier.any():
+        new = (P[frontier] > 0).any(axis=0) & ~reach
+        reach = reach | new
+        frontier = new
+    if not reach.all():
+        i = int(np.flatnonzero(~reach)[0])
+        raise NotStochastic(f"state {i} ({chain.state_names()[i]}) is not reachable")
+    r = chain.reward
+    if r.shape != (n,) or not np.isfinite(r).all() or (r < 0).any() or (r > 1).any():
+        raise NotStochastic("state rewards must lie in [0, 1]")
