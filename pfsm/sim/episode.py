@@ -1,0 +1,300 @@
+"""One submicroscopic episode: the robot in a pymunk space under an FSM controller, and eq. 1.
+
+The robot is a dynamic circle body; static circles are the obstacles and four thick segments
+the walls.  The wheels are velocity commands: far from everything (no contact can start within
+the control step) the body's velocity is set and pymunk takes one step; otherwise pymunk takes
+``contact_substeps`` steps and a velocity function re-applies the command before each solve, so
+contacts are resolved by the engine (no passing through, penetration at impact at most
+``speed * step / contact_substeps``).
+
+The cost (eq. 1) is computed from ground truth after the run, vectorised over the recorded
+poses with the shared geometry of :class:`pfsm.arena.Arena`:
+``sigma_mv = |pos_k - pos_{k-1}| / (V_max dT)`` (clipped to [0, 1]), ``sigma_oa =
+Arena.clearance`` (proximity), ``sigma_F`` from ``Arena.floor_at`` under the centre and the
+black-seen history, for ``k = 1..T``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import pymunk
+
+from pfsm.arena import Arena
+from pfsm.errors import SimulationError
+from pfsm.grammar import Fsm
+from pfsm.percepts import BF, WF
+from pfsm.scenario import DEFAULT_SCENARIO, Scenario
+from pfsm.sim.controller import Controller
+from pfsm.sim.robot import KHEPERA4, Khepera4
+from pfsm.sim.sensors import SensorModel
+from pfsm.sim.world import Pose, World, fixed_world, random_world
+
+__all__ = [
+    "Trajectory",
+    "EpisodeResult",
+    "episode_cost",
+    "sigma_F_series",
+    "horizon_steps",
+    "run_episode",
+    "build_space",
+]
+
+_WALL_THICKNESS_M = 0.05
+_NOISE_COLUMNS = 22  # 8 infrared, 8 light, 4 ground, 2 wheels
+
+
+@dataclass(frozen=True)
+class Trajectory:
+    """What happened in an episode, per control step.
+
+    ``t_s``, ``x_m``, ``y_m``, ``theta_rad``: shape ``(T + 1,)``, poses at ``k dT``.
+    ``behavior``, ``fsm_state``: shape ``(T,)``, the behaviour id and slot active during step
+    ``k`` (decided on the readings at pose ``k``).  ``ir`` ``(T, 8)``, ``ground`` ``(T, 4)``: the
+    raw readings at pose ``k`` (infrared 0..1023; ground as grey level times 1023), or ``None``
+    when sensors were not recorded.
+    """
+
+    t_s: np.ndarray
+    x_m: np.ndarray
+    y_m: np.ndarray
+    theta_rad: np.ndarray
+    behavior: np.ndarray
+    fsm_state: np.ndarray
+    ir: np.ndarray | None = None
+    ground: np.ndarray | None = None
+
+
+@dataclass(frozen=True)
+class EpisodeResult:
+    """One episode: its cost (eq. 1), task progress, world and (on request) trajectory.
+
+    ``black_step`` is the first step ``k`` with the centre on black (``None`` if never);
+    ``white_step`` the first later step on white.  ``completed`` means both happened.
+    ``max_overlap_m`` is the deepest the body went into an obstacle or a wall,
+    ``max_speed_m_s`` the largest displacement per control step divided by ``dT``.
+    """
+
+    cost: float
+    world: World
+    steps: int
+    dt_s: float
+    black_step: int | None
+    white_step: int | None
+    max_overlap_m: float
+    max_speed_m_s: float
+    trajectory: Trajectory | None = None
+
+    @property
+    def completed(self) -> bool:
+        return self.white_step is not None
+
+    @property
+    def sim_seconds(self) -> float:
+        return self.steps * self.dt_s
+
+
+def horizon_steps(horizon_s: float, robot: Khepera4 = KHEPERA4) -> int:
+    """Control steps in a horizon: ``round(horizon_s / control_step_s)`` (3750 for 120 s)."""
+    if not (isinstance(horizon_s, (int, float)) and math.isfinite(horizon_s) and horizon_s > 0):
+        raise SimulationError(f"horizon = {horizon_s!r} s; allowed: a finite number > 0")
+    n = int(round(horizon_s / robot.control_step_s))
+    if n < 1:
+        raise SimulationError(
+            f"horizon = {horizon_s} s is shorter than one control step ({robot.control_step_s} s)"
+        )
+    return n
+
+
+def sigma_F_series(floor: np.ndarray) -> np.ndarray:
+    """``sigma_F(k)`` for floor codes ``floor`` of shape ``(T + 1,)`` (k = 0..T).
+
+    0 on white once black was seen before, 0.5 once black was seen (now or before), 1 before.
+    """
+    seen = np.maximum.accumulate(floor == BF)
+    seen_before = np.concatenate([[False], seen[:-1]])
+    out = np.where(seen, 0.5, 1.0)
+    out[(floor == WF) & seen_before] = 0.0
+    return out
+
+
+def episode_cost(arena: Arena, x: np.ndarray, y: np.ndarray, *, dt_s: float,
+                 scenario: Scenario = DEFAULT_SCENARIO,
+                 robot: Khepera4 = KHEPERA4) -> float:
+    """Eq. 1 over poses ``x, y`` of shape ``(T + 1,)``: the mean over ``k = 1..T``."""
+    x = np.asarray(x, dtype=float)
+    y = np.asarray(y, dtype=float)
+    mv = np.hypot(np.diff(x), np.diff(y)) / (scenario.V_max_m_s * dt_s)
+    mv = np.clip(mv, 0.0, 1.0)
+    oa = arena.clearance(x[1:], y[1:], robot_radius_m=robot.body_radius_m,
+                         sensor_range_m=scenario.sensor_range_m)
+    sF = sigma_F_series(arena.floor_at(x, y))[1:]
+    return float(np.mean((1.0 - mv * (1.0 - oa)) * sF))
+
+
+def build_space(arena: Arena, start: Pose, robot: Khepera4 = KHEPERA4
+                ) -> tuple[pymunk.Space, pymunk.Body]:
+    """The pymunk space of an arena and the robot's body at ``start``."""
+    space = pymunk.Space()
+    space.collision_slop = 0.0005  # metres: the default 0.1 would let bodies sink 10 cm
+    space.iterations = 10
+    sb = space.static_body
+    W, H, t = arena.width, arena.height, _WALL_THICKNESS_M
+    # thick walls just outside the arena, so their surface is the arena's edge
+    walls = [
+        pymunk.Segment(sb, (-t, -t), (W + t, -t), t),
+        pymunk.Segment(sb, (W + t, -t), (W + t, H + t), t),
+        pymunk.Segment(sb, (W + t, H + t), (-t, H + t), t),
+        pymunk.Segment(sb, (-t, H + t), (-t, -t), t),
+    ]
+    shapes: list[pymunk.Shape] = list(walls)
+    for d in arena.obstacles:
+        shapes.append(pymunk.Circle(sb, d.r, (d.x, d.y)))
+    for sh in shapes:
+        sh.friction = robot.friction
+        sh.elasticity = 0.0
+    body = pymunk.Body(robot.mass_kg, pymunk.moment_for_circle(robot.mass_kg, 0, robot.body_radius_m))
+    body.position = (start.x_m, start.y_m)
+    body.angle = start.theta_rad
+    circle = pymunk.Circle(body, robot.body_radius_m)
+    circle.friction = robot.friction
+    circle.elasticity = 0.0
+    space.add(*shapes, body, circle)
+    return space, body
+
+
+def run_episode(fsm: Fsm, seed: int | np.random.SeedSequence | None = None, *,
+                scenario: Scenario = DEFAULT_SCENARIO, robot: Khepera4 = KHEPERA4,
+                world: World | None = None, fixed_layout: bool = False,
+                horizon_s: float | None = None, record: bool = False) -> EpisodeResult:
+    """Simulate one episode of ``fsm``.
+
+    Parameters
+    ----------
+    fsm : decoded FSM (any shape).
+    seed : seeds the world (unless given) and all sensor and actuator noise.
+    world : arena and start pose; default a random one (or the fixed layout).
+    horizon_s : episode length, default ``scenario.horizon_s`` (120 s).
+    record : keep the trajectory and the raw sensor readings (for logs and pictures).
+    """
+    rng = np.random.default_rng(seed)
+    if world is None:
+        world = fixed_world(scenario, robot) if fixed_layout else random_world(scenario, rng, robot)
+    arena = world.arena
+    T = horizon_steps(scenario.horizon_s if horizon_s is None else horizon_s, robot)
+    dT = robot.control_step_s
+    noise = rng.standard_normal((T, _NOISE_COLUMNS)).tolist()
+
+    sensors = SensorModel(arena, robot)
+    ctrl = Controller(fsm, robot)
+    space, body = build_space(arena, world.start, robot)
+    target = [0.0, 0.0]  # forward speed (m/s), turn rate (rad/s)
+
+    def velocity_func(b: pymunk.Body, gravity: object, damping: float, dt: float) -> None:
+        a = b.angle
+        b.velocity = (target[0] * math.cos(a), target[0] * math.sin(a))
+        b.angular_velocity = target[1]
+
+    body.velocity_func = velocity_func
+
+    vmax = robot.max_wheel_speed_m_s
+    axle = robot.axle_m
+    wn = robot.wheel_noise_rel
+    r = robot.body_radius_m
+    W, H = arena.width, arena.height
+    obst = sensors.obstacles
+    n_contact = robot.contact_substeps
+    n_free = robot.physics_substeps
+    dt_contact = dT / n_contact
+    dt_free = dT / n_free
+    margin = 0.005  # metres of extra clearance before we trust a single free step
+
+    x, y = world.start.x_m, world.start.y_m
+    theta = world.start.theta_rad
+    xs = [x]
+    ys = [y]
+    ths = [theta]
+    beh_ids = ctrl.behavior_ids
+    behaviors = []
+    states = []
+    irs: list[list[float]] = []
+    grounds: list[list[float]] = []
+    min_gap = math.inf
+    cos = math.cos
+    sin = math.sin
+    hypot = math.hypot
+    for k in range(T):
+        c = cos(theta)
+        s = sin(theta)
+        row = noise[k]
+        ir = sensors.ir(x, y, c, s, row[0:8])
+        ground = sensors.ground(x, y, c, s, row[16:20])
+        q = ctrl.decide(ir, ground)
+        light = sensors.light(x, y, c, s, row[8:16]) if ctrl.behaviors[q].needs_light else None
+        vl, vr = ctrl.behaviors[q].wheels(ir, light)
+        if vl != 0.0:
+            vl *= 1.0 + wn * row[20]
+            vl = vmax if vl > vmax else (-vmax if vl < -vmax else vl)
+        if vr != 0.0:
+            vr *= 1.0 + wn * row[21]
+            vr = vmax if vr > vmax else (-vmax if vr < -vmax else vr)
+        v = 0.5 * (vl + vr)
+        target[0] = v
+        target[1] = (vr - vl) / axle
+        if record:
+            behaviors.append(beh_ids[q])
+            states.append(q)
+            irs.append(ir)
+            grounds.append(ground)
+        # gap from the rim to the nearest wall or obstacle decides the sub-stepping
+        gap = min(x, W - x, y, H - y)
+        for ox, oy, orad in obst:
+            d = hypot(x - ox, y - oy) - orad
+            if d < gap:
+                gap = d
+        gap -= r
+        if gap < min_gap:
+            min_gap = gap
+        if gap > abs(v) * dT + margin:
+            body.velocity = (v * c, v * s)
+            body.angular_velocity = target[1]
+            for _ in range(n_free):
+                space.step(dt_free)
+        else:
+            for _ in range(n_contact):
+                space.step(dt_contact)
+        x, y = body.position
+        theta = body.angle
+        xs.append(x)
+        ys.append(y)
+        ths.append(theta)
+
+    xa = np.asarray(xs)
+    ya = np.asarray(ys)
+    cost = episode_cost(arena, xa, ya, dt_s=dT, scenario=scenario, robot=robot)
+    floor = arena.floor_at(xa, ya)
+    black = np.flatnonzero(floor == BF)
+    black_step = int(black[0]) if black.size else None
+    white_step = None
+    if black_step is not None:
+        white = np.flatnonzero(floor[black_step:] == WF)
+        white_step = int(white[0]) + black_step if white.size else None
+    # the deepest penetration, over the final pose too
+    gaps = np.minimum(arena.obstacle_distance(xa, ya), arena.wall_distance(xa, ya)) - r
+    max_overlap = float(max(0.0, -min(float(gaps.min()), min_gap)))
+    max_speed = float(np.hypot(np.diff(xa), np.diff(ya)).max() / dT) if T else 0.0
+    traj = None
+    if record:
+        traj = Trajectory(
+            t_s=np.arange(T + 1) * dT,
+            x_m=xa,
+            y_m=ya,
+            theta_rad=np.asarray(ths),
+            behavior=np.asarray(behaviors, dtype=np.int8),
+            fsm_state=np.asarray(states, dtype=np.int16),
+            ir=np.asarray(irs),
+            ground=np.asarray(grounds) * 1023.0,
+        )
+    return EpisodeResult(cost, world, T, dT, black_step, white_step, max_overlap, max_speed, traj)
