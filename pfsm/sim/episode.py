@@ -50,7 +50,8 @@ _NOISE_COLUMNS = 22  # 8 infrared, 8 light, 4 ground, 2 wheels
 class Trajectory:
     """What happened in an episode, per control step.
 
-    ``t_s``, ``x_m``, ``y_m``, ``theta_rad``: shape ``(T + 1,)``, poses at ``k dT``.
+    ``t_s``, ``x_m``, ``y_m``, ``theta_rad``: shape ``(T + 1,)``, poses at ``k dT`` (heading
+    wrapped to ``(-pi, pi]``).
     ``behavior``, ``fsm_state``: shape ``(T,)``, the behaviour id and slot active during step
     ``k`` (decided on the readings at pose ``k``).  ``ir`` ``(T, 8)``, ``ground`` ``(T, 4)``: the
     raw readings at pose ``k`` (infrared 0..1023; ground as grey level times 1023), or ``None``
@@ -291,7 +292,7 @@ def run_episode(fsm: Fsm, seed: int | np.random.SeedSequence | None = None, *,
             t_s=np.arange(T + 1) * dT,
             x_m=xa,
             y_m=ya,
-            theta_rad=np.asarray(ths),
+            theta_rad=np.arctan2(np.sin(ths), np.cos(ths)),  # wrapped to (-pi, pi]
             behavior=np.asarray(behaviors, dtype=np.int8),
             fsm_state=np.asarray(states, dtype=np.int16),
             ir=np.asarray(irs),
