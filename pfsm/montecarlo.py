@@ -1,0 +1,242 @@
+"""Monte-Carlo simulation of the microscopic model (the paper's way of evaluating it).
+
+Written independently of the product chain: every run carries its own ``(q, f, c, m)``; each
+step draws the floor-colour PFSM and the collision PFSM of the active behaviour separately
+(two uniforms per run), updates ``m``, and then runs the FSM transition by transition in vector
+order.  Nothing here reads the chain's matrix, so agreement of the two paths checks the chain's
+construction.  Runs are vectorised with numpy; uniforms are drawn in blocks of steps.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from pfsm.errors import InvalidParams
+from pfsm.evaluate import CostResult, check_horizon, storm_cost_property
+from pfsm.grammar import Fsm
+from pfsm.params import MicroParams, params_from_scenario
+from pfsm.percepts import BF, CONDITION_TABLE, NO, OC, OS, WC, WF, WS
+
+__all__ = ["MonteCarloRuns", "simulate", "mc_expected_cost"]
+
+_BLOCK_STEPS = 64  # uniforms drawn per block: 64 x 2 x runs float32
+
+
+@dataclass(frozen=True)
+class MonteCarloRuns:
+    """Per-run mean costs of a Monte-Carlo simulation, and how they were drawn.
+
+    ``costs`` is ``(runs,)``: each run's ``(1/T) sum_{k<T} r(X_k)``; ``done_at`` is ``(runs,)``,
+    the first step in a done state (``-1`` if never within the horizon).
+    """
+
+    costs: np.ndarray = field(repr=False)
+    done_at: np.ndarray = field(repr=False)
+    horizon_steps: int
+    dt_s: float
+    seed: int | None
+    wall_seconds: float
+
+    @property
+    def mean(self) -> float:
+        return float(self.costs.mean())
+
+    @property
+    def std_error(self) -> float:
+        n = self.costs.size
+        return float(self.costs.std(ddof=1) / np.sqrt(n)) if n > 1 else float("inf")
+
+
+def _rng_and_seed(rng: np.random.Generator | int | None) -> tuple[np.random.Generator, int | None]:
+    if isinstance(rng, np.random.Generator):
+        return rng, None
+    if rng is None:
+        seed = int(np.random.SeedSequence().entropy % (2**63))
+        return np.random.default_rng(seed), seed
+    if isinstance(rng, (int, np.integer)) and not isinstance(rng, bool):
+        return np.random.default_rng(int(rng)), int(rng)
+    raise InvalidParams(f"rng = {rng!r}; allowed: a numpy Generator, an integer seed or None")
+
+
+def _cumulative(probs: np.ndarray) -> np.ndarray:
+    """Inverse-CDF thresholds: ``(..., k)`` row probabilities -> ``(..., k - 1)`` cumulative sums.
+
+    The next state is the number of thresholds at or below the uniform draw.
+    """
+    return np.cumsum(probs, axis=-1)[..., :-1].astype(np.float32)
+
+
+def _reward_table(params: MicroParams) -> np.ndarray:
+    """``(3, 3, 5, 2)``: eq. 1's step cost for behaviour index, floor, collision, black seen."""
+    out = np.zeros((3, 3, 5, 2))
+    for b in range(3):
+        v = params.speed_array[b] / params.V_max_m_s
+        for f in range(3):
+            for c in range(5):
+                if c in (OC, WC):
+                    mv, prox = 0.0, 1.0
+                elif c in (OS, WS):
+                    mv, prox = v, params.sigma_oa_sensing
+                else:
+                    mv, prox = v, 0.0
+                for m in range(2):
+                    if m == 0:
+                        sigma_F = 1.0
+                    else:
+                        sigma_F = 0.0 if f == WF else 0.5
+                    out[b, f, c, m] = (1.0 - mv * (1.0 - prox)) * sigma_F
+    return out
+
+
+def simulate(fsm: Fsm, params: MicroParams | None = None, *, runs: int = 10_000,
+             horizon_steps: int | None = None,
+             rng: np.random.Generator | int | None = None,
+             track_done: bool = False) -> MonteCarloRuns:
+    """Simulate ``runs`` independent runs of the microscopic model of ``fsm``.
+
+    Parameters
+    ----------
+    fsm : the FSM (its behaviours and transitions; thresholds do not matter here).
+    params : microscopic parameters (the prior by default).
+    runs : number of independent runs, ``>= 1``.
+    horizon_steps : steps per run (the parameters' horizon by default).
+    rng : numpy Generator, integer seed or None (a fresh seed, recorded in the result).
+    track_done : also record each run's first step in a done state (a little slower).
+    """
+    t0 = time.perf_counter()
+    if params is None:
+        params = params_from_scenario()
+    T = check_horizon(params.horizon_steps if horizon_steps is None else horizon_steps)
+    if isinstance(runs, bool) or not isinstance(runs, (int, np.integer)) or runs < 1:
+        raise InvalidParams(f"runs = {runs!r}; allowed: an integer >= 1")
+    gen, seed = _rng_and_seed(rng)
+    tables = _run_tables(fsm, params)
+    R = int(runs)
+    # Initial percept: floor from P_i, no obstacle, m = [f == BF]; then the FSM reads it once.
+    u0 = gen.random(R)
+    f0 = np.searchsorted(np.cumsum(params.P_i)[:-1], u0, side="right")
+    s = tables.decide[_state(0, f0, NO, (f0 == BF).astype(np.intp))]
+    total = np.zeros(R)
+    ever_done = np.zeros(R, dtype=bool)
+    steps_not_done = np.zeros(R, dtype=np.int64)
+    f0, f1 = (np.ascontiguousarray(tables.floor_cum[:, j]) for j in range(2))
+    c0, c1 = (np.ascontiguousarray(tables.coll_cum[:, j]) for j in range(2))
+    fd, cd, decide = tables.floor_delta, tables.coll_delta, tables.decide
+    reward, done = tables.reward, tables.done
+    step = 0
+    while step < T:
+        block = min(_BLOCK_STEPS, T - step)
+        U = gen.random((block, 2, R), dtype=np.float32)
+        for i in range(block):
+            total += reward.take(s)
+            if track_done:
+                ever_done |= done.take(s)
+                steps_not_done += ~ever_done
+            # Floor draw and collision draw, independent, both from the state at step k.
+            # (1-D `take`s: a row gather from a 2-D table costs ten times more.)
+            u_f, u_c = U[i, 0], U[i, 1]
+            kf = (u_f >= f0.take(s)).view(np.int8) + (u_f >= f1.take(s)).view(np.int8)
+            kc = (u_c >= c0.take(s)).view(np.int8) + (u_c >= c1.take(s)).view(np.int8)
+            s3 = s * 3
+            moved = s + fd.take(s3 + kf) + cd.take(s3 + kc)
+            # The FSM reads the new percept and tries its transitions in order.
+            s = decide.take(moved)
+        step += block
+    if track_done:
+        done_at = np.where(ever_done, steps_not_done, -1)
+    else:
+        done_at = np.full(R, -1, dtype=np.int64)
+    return MonteCarloRuns(total / T, done_at, T, params.dt_s, seed, time.perf_counter() - t0)
+
+
+def _state(q, f, c, m):
+    """Run-state index ``q * 30 + (f * 5 + c) * 2 + m``."""
+    return q * 30 + (f * 5 + c) * 2 + m
+
+
+@dataclass(frozen=True)
+class _RunTables:
+    reward: np.ndarray  # (S,) step cost of each run state
+    done: np.ndarray  # (S,) white floor with black seen
+    floor_cum: np.ndarray  # (S, 2) thresholds for the floor draw's outcomes
+    coll_cum: np.ndarray  # (S, 2) thresholds for the collision draw's outcomes
+    floor_delta: np.ndarray  # (S * 3,) change of the run-state index per floor outcome
+    coll_delta: np.ndarray  # (S * 3,) change of the run-state index per collision outcome
+    decide: np.ndarray  # (S,) state after the FSM's evaluation of the percept
+
+
+#: Fig. 3: each perceptual state has at most two exits (and the self-loop).
+_FLOOR_EXITS = {0: (BF, WF), 1: (0,), 2: (0,)}  # GF -> BF, WF; BF -> GF; WF -> GF
+_COLL_EXITS = {NO: (OS, WS), OS: (OC, NO), OC: (NO,), WS: (WC, NO), WC: (NO,)}
+
+
+def _run_tables(fsm: Fsm, params: MicroParams) -> _RunTables:
+    """Per run-state lookup tables of one FSM: the draws' outcomes and the FSM's decision.
+
+    Outcome ``k`` of a draw is the number of thresholds at or below the uniform: ``k < exits``
+    selects exit ``k``, the last outcome stays.  Thresholds are float32 (draws are float32).
+    """
+    n_s = fsm.shape.n_states
+    S = n_s * 30
+    reward_bfcm = _reward_table(params)
+    reward = np.zeros(S)
+    done = np.zeros(S, dtype=bool)
+    floor_cum = np.ones((S, 2), dtype=np.float32) * 2.0  # threshold 2: never reached
+    coll_cum = np.ones((S, 2), dtype=np.float32) * 2.0
+    floor_delta = np.zeros(S * 3, dtype=np.intp)
+    coll_delta = np.zeros(S * 3, dtype=np.intp)
+    decide = np.zeros(S, dtype=np.intp)
+    for q in range(n_s):
+        b = fsm.states[q].behavior - 1
+        F = params.floor_matrices[b]
+        for f in range(3):
+            C = params.collision_matrices[b, f]
+            for c in range(5):
+                for m in range(2):
+                    s = _state(q, f, c, m)
+                    reward[s] = reward_bfcm[b, f, c, m]
+                    done[s] = f == WF and m == 1
+                    acc = 0.0
+                    for k, f2 in enumerate(_FLOOR_EXITS[f]):
+                        acc += F[f, f2]
+                        floor_cum[s, k] = acc
+                        floor_delta[3 * s + k] = _state(q, f2, c, int(m or f2 == BF)) - s
+                    acc = 0.0
+                    for k, c2 in enumerate(_COLL_EXITS[c]):
+                        acc += C[c, c2]
+                        coll_cum[s, k] = acc
+                        coll_delta[3 * s + k] = (c2 - c) * 2
+                    # Outcomes past the exits (and the padding) stay: delta 0.
+                    decide[s] = _state(_fsm_step(fsm, q, f, c, m), f, c, m)
+    return _RunTables(reward, done, floor_cum, coll_cum, floor_delta, coll_delta, decide)
+
+
+def _fsm_step(fsm: Fsm, q: int, f: int, c: int, m: int) -> int:
+    """The controller's rule: the first transition of ``q`` (vector order) whose conditions
+    all hold on ``(f, c, m)`` fires; otherwise it stays in ``q``."""
+    for t in fsm.transitions_from(q):
+        if all(CONDITION_TABLE[g.id, f, c, m] for g in t.conditions):
+            return t.destination
+    return q
+
+
+def mc_expected_cost(fsm: Fsm, params: MicroParams | None = None, *, runs: int = 10_000,
+                     horizon_steps: int | None = None,
+                     rng: np.random.Generator | int | None = None) -> CostResult:
+    """Monte-Carlo estimate of the expected cost, as a :class:`~pfsm.evaluate.CostResult`."""
+    res = simulate(fsm, params, runs=runs, horizon_steps=horizon_steps, rng=rng)
+    return CostResult(
+        expected_cost=res.mean,
+        method="mc",
+        horizon_steps=res.horizon_steps,
+        dt_s=res.dt_s,
+        storm_property=storm_cost_property(res.horizon_steps),
+        std_error=res.std_error,
+        runs=int(runs),
+        seed=res.seed,
+        wall_seconds=res.wall_seconds,
+        message=f"Monte-Carlo: {runs} runs of {res.horizon_steps} steps",
+    )
