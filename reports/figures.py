@@ -1,0 +1,450 @@
+"""The report's figures (the paper's Figs. 4-7, trajectories, calibration) as inline SVG text.
+
+Every function takes what it draws from a :class:`reports.load.CampaignData` and returns the SVG
+markup (XML prolog, doctype and metadata stripped, ready to inline), or None when the data it
+needs is absent.  matplotlib runs on the Agg backend: no display is ever needed.
+"""
+
+from __future__ import annotations
+
+import io
+import re
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import numpy as np
+
+from reports.load import CampaignData, RunData
+
+__all__ = [
+    "APPROACH_COLORS",
+    "VARIANT_COLORS",
+    "LEVEL_COLORS",
+    "svg_text",
+    "fig4_reeval",
+    "fig5_fixed_layout",
+    "learning_curve",
+    "fig6_learning_curves",
+    "fig7_wall_time",
+    "trajectory_figure",
+    "calibration_scatter",
+]
+
+APPROACH_COLORS = {"A1": "#d62728", "A2": "#9467bd", "A3": "#2ca02c", "A3x": "#17becf",
+                   "manual": "#444444"}
+#: Fig. 4's colours: discrete part only (blue) and full vector (orange), as in the paper.
+VARIANT_COLORS = {"discrete": "#1f77b4", "full": "#ff7f0e"}
+LEVEL_COLORS = {"micro-exact": "#2ca02c", "micro-mc": "#98df8a", "submicro": "#ff7f0e"}
+_VARIANT_LABELS = {"discrete": "discrete part only (continuous part at its default)",
+                   "full": "full vector"}
+_FALLBACK = ("#8c564b", "#e377c2", "#bcbd22", "#7f7f7f")
+
+
+def _color(approach: str, i: int = 0) -> str:
+    return APPROACH_COLORS.get(approach, _FALLBACK[i % len(_FALLBACK)])
+
+
+def _pyplot():
+    import matplotlib
+
+    matplotlib.use("Agg")  # no display: reports are written on headless machines
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def svg_text(fig: Any, salt: str) -> str:
+    """``fig`` as SVG markup to inline in HTML; ``salt`` keeps its element ids unique and stable."""
+    plt = _pyplot()
+    import matplotlib
+
+    buf = io.StringIO()
+    with matplotlib.rc_context({"svg.hashsalt": salt, "svg.fonttype": "none"}):
+        fig.savefig(buf, format="svg", bbox_inches="tight", metadata={"Date": None})
+    plt.close(fig)
+    return strip_svg_preamble(buf.getvalue())
+
+
+def strip_svg_preamble(svg: str) -> str:
+    """Drop the XML prolog, doctype, comments and metadata (none of it belongs inside HTML)."""
+    svg = re.sub(r"<\?xml[^>]*\?>", "", svg)
+    svg = re.sub(r"<!DOCTYPE[^>]*>", "", svg, flags=re.S)
+    svg = re.sub(r"<!--.*?-->", "", svg, flags=re.S)
+    svg = re.sub(r"<metadata>.*?</metadata>", "", svg, flags=re.S)
+    return svg.strip()
+
+
+def _style(ax: Any) -> None:
+    ax.grid(True, axis="y", color="#dddddd", linewidth=0.8)
+    ax.set_axisbelow(True)
+    for s in ("top", "right"):
+        ax.spines[s].set_visible(False)
+
+
+# --------------------------------------------------------------------------- Fig. 4
+
+
+def fig4_reeval(data: CampaignData, approaches: Sequence[str]) -> str | None:
+    """Fig. 4: re-evaluated costs per approach, discrete part only (blue) beside full (orange).
+
+    Every episode of every repetition is one sample of its box; the manual FSM is drawn the same
+    way and its median as a dashed reference line across the plot.
+    """
+    t = data.reeval
+    if t is None or t.empty:
+        return None
+    plt = _pyplot()
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Patch
+
+    names = [a for a in [*approaches, "manual"] if a in set(t["approach"].astype(str))]
+    fig, ax = plt.subplots(figsize=(9, 4.6))
+    width = 0.36
+    for i, a in enumerate(names):
+        for off, variant in ((-width / 2 - 0.02, "discrete"), (width / 2 + 0.02, "full")):
+            sel = t[(t["approach"].astype(str) == a) & (t["variant"].astype(str) == variant)]
+            c = sel["cost"].to_numpy(dtype=float)
+            c = c[np.isfinite(c)]
+            if not c.size:
+                continue
+            ax.boxplot([c], positions=[i + off], widths=width, patch_artist=True,
+                       boxprops={"facecolor": VARIANT_COLORS[variant], "alpha": 0.85},
+                       medianprops={"color": "black", "linewidth": 1.6},
+                       flierprops={"marker": ".", "markersize": 4,
+                                   "markerfacecolor": VARIANT_COLORS[variant]})
+    handles = [Patch(facecolor=VARIANT_COLORS[v], label=_VARIANT_LABELS[v]) for v in VARIANT_COLORS]
+    manual = t[(t["approach"].astype(str) == "manual") & (t["variant"].astype(str) == "full")]
+    if len(manual):
+        m = float(np.nanmedian(manual["cost"].to_numpy(dtype=float)))
+        ax.axhline(m, color=APPROACH_COLORS["manual"], linestyle="--", linewidth=1.2)
+        handles.append(Line2D([], [], color=APPROACH_COLORS["manual"], linestyle="--",
+                              label=f"manual FSM, median full cost ({m:.3f})"))
+    counts = []
+    for a in names:
+        sel = t[(t["approach"].astype(str) == a) & (t["variant"].astype(str) == "full")]
+        reps = sel["repetition"].nunique()
+        counts.append(f"{a}\n{reps} run{'s' if reps != 1 else ''}, {len(sel)} ep.")
+    ax.set_xticks(range(len(names)), counts)
+    ax.set_xlim(-0.6, len(names) - 0.4)
+    ax.set_ylabel("re-evaluated cost (eq. 1, lower is better)")
+    ax.set_title("Fig. 4 — final candidates re-evaluated in the submicroscopic model (pymunk)")
+    ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False,
+              fontsize=9)
+    _style(ax)
+    return svg_text(fig, "fig4")
+
+
+# --------------------------------------------------------------------------- Fig. 5
+
+
+def fig5_fixed_layout(data: CampaignData, approaches: Sequence[str]) -> str | None:
+    """Fig. 5: the best candidate of each approach (and the manual FSM) on one fixed layout."""
+    t = data.fixed_layout
+    if t is None or t.empty:
+        return None
+    plt = _pyplot()
+    from matplotlib.patches import Patch
+
+    names = [a for a in [*approaches, "manual"] if a in set(t["approach"].astype(str))]
+    fig, ax = plt.subplots(figsize=(9, 4.2))
+    rng = np.random.default_rng(0)  # jitter of the dots only; fixed so the picture is stable
+    for i, a in enumerate(names):
+        c = t[t["approach"].astype(str) == a]["cost"].to_numpy(dtype=float)
+        c = c[np.isfinite(c)]
+        color = APPROACH_COLORS["manual"] if a == "manual" else VARIANT_COLORS["full"]
+        ax.boxplot([c], positions=[i], widths=0.5, patch_artist=True,
+                   boxprops={"facecolor": color, "alpha": 0.75},
+                   medianprops={"color": "black", "linewidth": 1.6}, showfliers=False)
+        ax.scatter(i + rng.uniform(-0.18, 0.18, c.size), c, s=7, color="black", alpha=0.45,
+                   zorder=3)
+    ax.set_xticks(range(len(names)),
+                  [f"{a}\n{(t['approach'].astype(str) == a).sum()} ep." for a in names])
+    ax.set_xlim(-0.6, len(names) - 0.4)
+    ax.set_ylabel("cost (eq. 1, lower is better)")
+    ax.set_title("Fig. 5 — best candidates on the fixed layout and start (pymunk)")
+    ax.legend(handles=[Patch(facecolor=VARIANT_COLORS["full"], alpha=0.75,
+                             label="best candidate of the approach"),
+                       Patch(facecolor=APPROACH_COLORS["manual"], alpha=0.75, label="manual FSM"),
+                       plt.Line2D([], [], marker="o", color="black", alpha=0.45, linestyle="",
+                                  markersize=3, label="one episode")],
+              loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False, fontsize=9)
+    _style(ax)
+    return svg_text(fig, "fig5")
+
+
+# --------------------------------------------------------------------------- Fig. 6
+
+
+def _run_curve(run: RunData) -> tuple[np.ndarray, np.ndarray, float | None] | None:
+    """(x, best cost, end of the first stage) of one run's history, x in submicro-equivalents."""
+    h = run.history
+    if h is None or h.empty:
+        return None
+    h = h.dropna(subset=["evaluations_submicro_equiv", "best_cost"])
+    if h.empty:
+        return None
+    x = h["evaluations_submicro_equiv"].to_numpy(dtype=float)
+    y = h["best_cost"].to_numpy(dtype=float)
+    stages = h["stage"].astype(str).to_numpy()
+    change = None
+    later = np.nonzero(stages != stages[0])[0]
+    if later.size:
+        # The first stage ends at its last iteration's count: that is where the dotted line goes.
+        change = float(x[later[0] - 1]) if later[0] > 0 else float(x[later[0]])
+    order = np.argsort(x, kind="stable")
+    return x[order], y[order], change
+
+
+def learning_curve(runs: Sequence[RunData], grid: np.ndarray) -> dict[str, Any] | None:
+    """Median and interquartile band over runs of the best-so-far cost on ``grid``.
+
+    Each run's curve is a step function (its best cost after each iteration), held after its last
+    iteration; before a run's first iteration it has no value.
+
+    Returns
+    -------
+    dict or None
+        ``median, q1, q3`` (arrays of ``grid``'s shape, NaN where no run has a value),
+        ``stage_change`` (median over runs of the end of the first stage, or None) and ``runs``.
+    """
+    curves = [c for c in (_run_curve(r) for r in runs) if c is not None]
+    if not curves:
+        return None
+    values = np.full((len(curves), grid.size), np.nan)
+    for k, (x, y, _) in enumerate(curves):
+        idx = np.searchsorted(x, grid, side="right") - 1
+        ok = idx >= 0
+        values[k, ok] = y[idx[ok]]
+    have = np.isfinite(values).any(axis=0)
+    median = np.full(grid.size, np.nan)
+    q1 = median.copy()
+    q3 = median.copy()
+    if have.any():
+        median[have] = np.nanmedian(values[:, have], axis=0)
+        q1[have] = np.nanquantile(values[:, have], 0.25, axis=0)
+        q3[have] = np.nanquantile(values[:, have], 0.75, axis=0)
+    changes = [c for _, _, c in curves if c is not None]
+    return {"median": median, "q1": q1, "q3": q3,
+            "stage_change": float(np.median(changes)) if changes else None, "runs": len(curves)}
+
+
+def fig6_learning_curves(data: CampaignData, approaches: Sequence[str]) -> str | None:
+    """Fig. 6: best-so-far cost against submicroscopic-equivalent evaluations, median over
+    repetitions with an interquartile band; dotted lines mark the change of stage."""
+    xmax = 0.0
+    for r in data.runs:
+        c = _run_curve(r)
+        if c is not None:
+            xmax = max(xmax, float(c[0][-1]))
+    if xmax <= 0:
+        return None
+    plt = _pyplot()
+    from matplotlib.lines import Line2D
+
+    grid = np.linspace(0.0, xmax, 400)
+    fig, ax = plt.subplots(figsize=(9, 4.6))
+    handles = []
+    for i, a in enumerate(approaches):
+        lc = learning_curve(data.runs_of(a), grid)
+        if lc is None:
+            continue
+        col = _color(a, i)
+        ax.fill_between(grid, lc["q1"], lc["q3"], color=col, alpha=0.2, linewidth=0, step="post")
+        ax.step(grid, lc["median"], where="post", color=col, linewidth=2)
+        handles.append(Line2D([], [], color=col, linewidth=2,
+                              label=f"{a}: median of {lc['runs']} run{'s' if lc['runs'] != 1 else ''}"))
+        if lc["stage_change"] is not None:
+            ax.axvline(lc["stage_change"], color=col, linestyle=":", linewidth=1.8)
+            handles.append(Line2D([], [], color=col, linestyle=":", linewidth=1.8,
+                                  label=f"{a}: change of stage"))
+    if not handles:
+        plt.close(fig)
+        return None
+    from matplotlib.patches import Patch
+
+    handles.append(Patch(facecolor="#888888", alpha=0.25, label="interquartile range over runs"))
+    ax.set_xlabel("submicroscopic-equivalent evaluations (microscopic ones converted by wall time)")
+    ax.set_ylabel("best cost so far (as the optimiser saw it)")
+    ax.set_title("Fig. 6 — learning curves")
+    ax.set_xlim(0, xmax)
+    ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False,
+              fontsize=9)
+    _style(ax)
+    return svg_text(fig, "fig6")
+
+
+# --------------------------------------------------------------------------- Fig. 7
+
+
+def stage_times(runs: Sequence[RunData]) -> list[dict[str, Any]]:
+    """Median wall seconds per stage over the finished runs, in stage order (from result.json)."""
+    per: dict[tuple[int, str, str], list[float]] = {}
+    for r in runs:
+        if not r.finished:
+            continue
+        for k, s in enumerate(r.result.get("stages") or []):
+            key = (k, str(s.get("name", f"stage {k + 1}")), str(s.get("level", "")))
+            per.setdefault(key, []).append(float(s.get("wall_seconds", np.nan)))
+    return [{"index": k, "name": name, "level": level, "wall_seconds": float(np.nanmedian(v)),
+             "runs": len(v)} for (k, name, level), v in sorted(per.items())]
+
+
+def fig7_wall_time(data: CampaignData, approaches: Sequence[str]) -> str | None:
+    """Fig. 7: wall time per stage per approach (median over finished runs), stacked, minutes."""
+    rows = [(a, stage_times(data.runs_of(a))) for a in approaches]
+    rows = [(a, st) for a, st in rows if st]
+    if not rows:
+        return None
+    plt = _pyplot()
+    from matplotlib.patches import Patch
+
+    fig, ax = plt.subplots(figsize=(9, 4.2))
+    hatches = ("", "//", "..", "xx")
+    seen: dict[tuple[str, int], Patch] = {}
+    top = 0.0
+    for i, (_, st) in enumerate(rows):
+        bottom = 0.0
+        for s in st:
+            minutes = s["wall_seconds"] / 60.0
+            col = LEVEL_COLORS.get(s["level"], "#7f7f7f")
+            hatch = hatches[s["index"] % len(hatches)]
+            ax.bar(i, minutes, bottom=bottom, color=col, hatch=hatch, edgecolor="white",
+                   width=0.6)
+            key = (s["level"], s["index"])
+            if key not in seen:
+                seen[key] = Patch(facecolor=col, hatch=hatch, edgecolor="white",
+                                  label=f"stage {s['index'] + 1} on level {s['level'] or '?'}")
+            bottom += minutes
+        ax.text(i, bottom, f"{bottom:.1f} min", ha="center", va="bottom", fontsize=9)
+        top = max(top, bottom)
+    ax.set_xticks(range(len(rows)),
+                  [f"{a}\n{max(s['runs'] for s in st)} run(s)" for a, st in rows])
+    ax.set_xlim(-0.6, len(rows) - 0.4)
+    ax.set_ylim(0, top * 1.15 if top > 0 else 1)
+    ax.set_ylabel("wall time per run (minutes, median)")
+    ax.set_title("Fig. 7 — wall-clock time per synthesis stage")
+    ax.legend(handles=list(seen.values()), loc="upper left", bbox_to_anchor=(1.01, 1.0),
+              frameon=False, fontsize=9)
+    _style(ax)
+    return svg_text(fig, "fig7")
+
+
+# --------------------------------------------------------------------------- trajectories
+
+
+def _behavior_id(value: Any) -> int | None:
+    from pfsm.grammar import BEHAVIORS
+
+    try:
+        return int(value)
+    except (TypeError, ValueError):
+        try:
+            return BEHAVIORS.by_short(str(value)).id
+        except KeyError:
+            return None
+
+
+def trajectory_figure(arena_json: Mapping[str, Any], trajectory: Any, *, title: str,
+                      salt: str) -> str:
+    """One trajectory over the fixed layout: floor patches, obstacles, path coloured by behaviour.
+
+    Parameters
+    ----------
+    arena_json : ``fixed_layout_arena.json`` (the arena JSON of ``cli.md`` with ``start``).
+    trajectory : table with columns ``t, x, y, theta, behavior, fsm_state``.
+    """
+    from pfsm.arena import Arena
+    from pfsm.grammar import BEHAVIORS
+    from pfsm.render.fsm import BEHAVIOR_COLORS
+
+    arena = Arena.from_dict(arena_json, source="fixed_layout_arena.json")
+    plt = _pyplot()
+    from matplotlib.collections import LineCollection
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Circle, Patch, Rectangle, Wedge
+
+    fig, ax = plt.subplots(figsize=(6.2, 5.0))
+    ax.add_patch(Rectangle((0, 0), arena.width, arena.height, facecolor="#c8c8c8",
+                           edgecolor="black", linewidth=2))
+    w = arena.white_zone
+    ax.add_patch(Wedge((w.x, w.y), w.r, 0, 360, facecolor="white", edgecolor="#999999"))
+    for d in arena.black_patches:
+        ax.add_patch(Circle((d.x, d.y), d.r, facecolor="#202020", edgecolor="none"))
+    for d in arena.obstacles:
+        ax.add_patch(Circle((d.x, d.y), d.r, facecolor="#8b5a2b", edgecolor="black"))
+    x = trajectory["x"].to_numpy(dtype=float)
+    y = trajectory["y"].to_numpy(dtype=float)
+    beh = [_behavior_id(b) for b in trajectory["behavior"]]
+    colors = [BEHAVIOR_COLORS.get(b, "#000000") for b in beh]
+    if x.size >= 2:
+        seg = np.stack([np.column_stack([x[:-1], y[:-1]]), np.column_stack([x[1:], y[1:]])], 1)
+        ax.add_collection(LineCollection(seg, colors=colors[:-1], linewidths=2.2))
+    start = arena_json.get("start") or ({"x": x[0], "y": y[0]} if x.size else None)
+    handles = [Patch(facecolor="#c8c8c8", edgecolor="black", label="grey floor"),
+               Patch(facecolor="#202020", label="black patch"),
+               Patch(facecolor="white", edgecolor="#999999", label="white zone"),
+               Patch(facecolor="#8b5a2b", edgecolor="black", label="obstacle")]
+    if start:
+        ax.plot(start["x"], start["y"], marker="o", color="black", markersize=8, markerfacecolor="none",
+                markeredgewidth=2)
+        handles.append(Line2D([], [], marker="o", color="black", markerfacecolor="none",
+                              linestyle="", markeredgewidth=2, label="start"))
+    if x.size:
+        ax.plot(x[-1], y[-1], marker="X", color="black", markersize=8)
+        handles.append(Line2D([], [], marker="X", color="black", linestyle="", label="end"))
+    lx, ly = arena.light
+    ax.plot(lx, ly, marker="*", color="#f0c000", markersize=16, markeredgecolor="black")
+    handles.append(Line2D([], [], marker="*", color="#f0c000", markeredgecolor="black",
+                          linestyle="", markersize=12, label="light"))
+    for b in sorted({b for b in beh if b is not None}):
+        handles.append(Line2D([], [], color=BEHAVIOR_COLORS.get(b, "#000000"), linewidth=2.2,
+                              label=f"path: {BEHAVIORS[b].short} {BEHAVIORS[b].name}"))
+    pad = 0.05
+    ax.set_xlim(-pad, max(arena.width, lx) + pad)
+    ax.set_ylim(-pad, max(arena.height, ly) + pad)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    duration = float(trajectory["t"].iloc[-1]) if len(trajectory) else 0.0
+    ax.set_title(f"{title} ({duration:.0f} s)", fontsize=11)
+    ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False,
+              fontsize=8)
+    return svg_text(fig, salt)
+
+
+# --------------------------------------------------------------------------- calibration
+
+
+def calibration_scatter(data: CampaignData) -> str | None:
+    """Predicted (microscopic) against measured (submicroscopic, 95 % interval) cost per FSM."""
+    t = data.calibration_validation
+    if t is None or t.empty:
+        return None
+    plt = _pyplot()
+    from matplotlib.lines import Line2D
+
+    mx = t["micro_cost"].to_numpy(dtype=float)
+    sy = t["submicro_mean"].to_numpy(dtype=float)
+    lo = t["submicro_low"].to_numpy(dtype=float)
+    hi = t["submicro_high"].to_numpy(dtype=float)
+    fig, ax = plt.subplots(figsize=(6.2, 5.0))
+    ax.errorbar(mx, sy, yerr=[np.clip(sy - lo, 0, None), np.clip(hi - sy, 0, None)], fmt="o",
+                color="#1f77b4", ecolor="#1f77b4", alpha=0.8, capsize=3,
+                label="one FSM: submicroscopic mean, 95 % interval")
+    both = np.concatenate([mx, lo, hi])
+    both = both[np.isfinite(both)]
+    a, b = (float(both.min()), float(both.max())) if both.size else (0.0, 1.0)
+    span = (b - a) or 1.0
+    a, b = a - 0.05 * span, b + 0.05 * span
+    ax.plot([a, b], [a, b], color="black", linestyle="--", linewidth=1)
+    ax.set_xlim(a, b)
+    ax.set_ylim(a, b)
+    ax.set_aspect("equal")
+    ax.set_xlabel("microscopic model: expected cost")
+    ax.set_ylabel("submicroscopic model (pymunk): mean cost")
+    ax.set_title("Calibration validation", fontsize=11)
+    ax.legend(handles=[*ax.get_legend_handles_labels()[0],
+                       Line2D([], [], color="black", linestyle="--", label="perfect prediction")],
+              loc="upper left", fontsize=8, frameon=False)
+    _style(ax)
+    return svg_text(fig, "calibration")

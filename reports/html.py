@@ -1,0 +1,529 @@
+"""The self-contained HTML comparison report of a campaign (issue 8).
+
+One file: every picture is inline SVG, the style sheet and the one small script are inline, and
+nothing refers to the network (no CDN, no web fonts, no external links to resources), so the
+report can be mailed and opened anywhere.  :func:`build_report` returns the HTML text,
+:func:`write_report` writes it.
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+import html
+import math
+import os
+import platform
+import re
+import shlex
+import shutil
+import tempfile
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from pfsm.errors import PfsmError
+from reports import figures
+from reports.load import CampaignData, load_campaign
+from reports.summary import MANUAL, ApproachSummary, CampaignSummary, summarize
+
+__all__ = ["FIGURE_IDS", "ReportResult", "build_report", "write_report"]
+
+#: Stable ids of the paper's figures in the page (tests and links rely on them).
+FIGURE_IDS = ("fig4", "fig5", "fig6", "fig7")
+
+_CSS = """
+:root { --ink: #1d1d1f; --muted: #5f6368; --line: #d0d4d9; --bg-note: #fff4e5; --ok: #1b7f3b;
+        --bad: #b3261e; }
+* { box-sizing: border-box; }
+body { font-family: "DejaVu Sans", "Liberation Sans", Arial, Helvetica, sans-serif; color: var(--ink);
+       margin: 0 auto; max-width: 1240px; padding: 24px 32px 64px; line-height: 1.45;
+       font-size: 15px; background: #ffffff; }
+h1 { font-size: 28px; margin: 0 0 4px; }
+h2 { font-size: 22px; margin: 40px 0 12px; padding-bottom: 4px; border-bottom: 2px solid var(--line); }
+h3 { font-size: 18px; margin: 24px 0 8px; }
+.subtitle { color: var(--muted); margin: 0 0 20px; }
+.verdict { background: #eef6ee; border-left: 6px solid var(--ok); padding: 12px 18px; margin: 16px 0; }
+.verdict p { margin: 6px 0; }
+.missing { background: var(--bg-note); border-left: 6px solid #e8710a; padding: 12px 18px; margin: 16px 0; }
+.missing li { margin: 4px 0; }
+table { border-collapse: collapse; margin: 8px 0 16px; font-size: 14px; }
+th, td { border: 1px solid var(--line); padding: 5px 9px; text-align: right; vertical-align: top; }
+th { background: #f3f4f6; text-align: center; }
+td.name, th.name { text-align: left; }
+tr.manual td { background: #f7f7f7; font-style: italic; }
+.yes { color: var(--ok); font-weight: bold; } .no { color: var(--bad); font-weight: bold; }
+figure { margin: 16px 0 28px; padding: 8px; border: 1px solid var(--line); border-radius: 6px; }
+figure svg { max-width: 100%; height: auto; display: block; margin: 0 auto; }
+figcaption { color: var(--muted); font-size: 14px; margin-top: 6px; }
+.unavailable { padding: 24px; text-align: center; color: var(--bad); background: #fbeaea; }
+.controller { display: grid; grid-template-columns: minmax(0, 1fr) minmax(0, 1fr); gap: 16px; }
+.controller figure { margin: 8px 0; }
+code, pre { font-family: "DejaVu Sans Mono", "Liberation Mono", monospace; font-size: 13px; }
+pre { background: #f6f8fa; padding: 8px 12px; overflow-x: auto; white-space: pre-wrap; }
+.sev-error { color: var(--bad); font-weight: bold; } .sev-warning { color: #b06000; font-weight: bold; }
+.sev-info { color: var(--muted); }
+nav a { margin-right: 14px; }
+.note { color: var(--muted); font-size: 13px; }
+"""
+
+# Counts the figures once the page has loaded; the browser test reads the attributes back.
+_SCRIPT = """
+document.addEventListener("DOMContentLoaded", function () {
+  var figs = document.querySelectorAll("figure[id]");
+  var drawn = document.querySelectorAll("figure[id] svg");
+  document.body.setAttribute("data-figure-count", String(figs.length));
+  document.body.setAttribute("data-svg-count", String(drawn.length));
+  document.body.setAttribute("data-report-ready", "yes");
+});
+"""
+
+
+@dataclass(frozen=True)
+class ReportResult:
+    """What :func:`write_report` did: the file, its size, its figures and what was missing."""
+
+    path: Path
+    bytes: int
+    figures: tuple[str, ...]
+    missing: tuple[str, ...]
+    approaches: tuple[str, ...]
+
+
+def _e(x: Any) -> str:
+    return html.escape(str(x), quote=True)
+
+
+def _num(x: Any, fmt: str = ".3f", unit: str = "") -> str:
+    if x is None or (isinstance(x, float) and not math.isfinite(x)):
+        return "—"
+    return f"{x:{fmt}}{unit}"
+
+
+def _vector_text(v: Sequence[float]) -> str:
+    return "[" + " ".join(f"{float(x):g}" for x in v) + "]"
+
+
+def _figure(fid: str, svg: str | None, caption: str, why_missing: str) -> str:
+    body = svg if svg else f'<div class="unavailable">Not available: {_e(why_missing)}</div>'
+    return (f'<figure id="{_e(fid)}">{body}<figcaption>{caption}</figcaption></figure>')
+
+
+# --------------------------------------------------------------------------- FSM diagrams
+
+
+def _fsm_svg(vector: Sequence[float], prefix: str, title: str | None = None) -> tuple[str | None, str]:
+    """(inline SVG of the FSM diagram or None, its description in words or an error message)."""
+    from pfsm.grammar import DEFAULT_SHAPE, decode
+
+    try:
+        fsm = decode(np.asarray(vector, dtype=float), DEFAULT_SHAPE)
+    except PfsmError as exc:
+        return None, f"the vector does not decode with the default shape: {exc}"
+    words = fsm.describe()
+    if shutil.which("dot") is None:
+        return None, words + "\n(graphviz `dot` is not installed, so no diagram is drawn)"
+    from pfsm.render.fsm import fsm_graph
+
+    svg = fsm_graph(fsm, title=title).pipe(format="svg").decode("utf-8")
+    svg = figures.strip_svg_preamble(svg)
+    # Graphviz numbers its elements graph0, node1, ... in every picture: prefix them so the ids
+    # stay unique when several diagrams share one page.
+    svg = re.sub(r'\bid="', f'id="{prefix}-', svg)
+    return svg, words
+
+
+# --------------------------------------------------------------------------- sections
+
+
+def _summary_table(summary: CampaignSummary) -> str:
+    levels: list[str] = []
+    for r in summary.rows:
+        for lv in r.evaluations:
+            if lv not in levels:
+                levels.append(lv)
+    head = ("<tr><th class=name rowspan=2>approach</th><th rowspan=2>runs finished</th>"
+            "<th colspan=3>re-evaluated cost (pymunk)</th><th rowspan=2>reached the manual "
+            "FSM?</th>"
+            f"<th colspan={max(len(levels), 1) + 1}>evaluations per run (median)</th>"
+            "<th rowspan=2>wall time per run (median)</th>"
+            "<th colspan=2>saving against A1</th><th rowspan=2>paper's saving (Fig. 7)</th></tr>"
+            "<tr><th>median (full)</th><th>IQR (full)</th><th>median (discrete only)</th>"
+            + "".join(f"<th>{_e(lv)}</th>" for lv in levels or ["—"])
+            + "<th>submicro-equivalent</th><th>wall time</th><th>submicro evaluations</th></tr>")
+    body = []
+    for r in summary.rows:
+        body.append(_summary_row(r, levels, summary.baseline))
+    if summary.manual is not None:
+        m = summary.manual
+        cells = (f"<td class=name>manual (Fig. 2)</td><td>reference</td>"
+                 f"<td data-key=full_median data-value='{m.full_median:.6g}'>{_num(m.full_median)}</td>"
+                 f"<td>{_num(m.full_iqr)}</td><td>{_num(m.discrete_median)}</td>"
+                 f"<td>95 % interval {_num(m.full_interval.low)}–{_num(m.full_interval.high)}</td>"
+                 + "<td>—</td>" * (max(len(levels), 1) + 1) + "<td>—</td><td>—</td><td>—</td><td>—</td>")
+        body.append(f'<tr class="manual" data-approach="manual">{cells}</tr>')
+    return (f'<table id="summary-table"><thead>{head}</thead><tbody>{"".join(body)}</tbody></table>')
+
+
+def _pct(x: float | None) -> str:
+    return "—" if x is None else f"{x:.1f} %"
+
+
+def _summary_row(r: ApproachSummary, levels: list[str], baseline: str | None) -> str:
+    reached = {True: '<span class="yes">yes</span>', False: '<span class="no">no</span>',
+               None: "—"}[r.reached_manual]
+    planned = f" of {r.repetitions_planned}" if r.repetitions_planned else ""
+    ev = "".join(f"<td>{_num(r.evaluations.get(lv), '.0f')}</td>" for lv in levels) or "<td>—</td>"
+    if r.approach == baseline:
+        save_w = save_s = "baseline"
+    elif baseline is None:
+        save_w = save_s = "no A1"
+    else:
+        save_w, save_s = _pct(r.wall_saving_pct), _pct(r.submicro_saving_pct)
+    paper = "—" if r.paper_saving_pct is None else f"≈ {r.paper_saving_pct:.0f} %"
+    if r.approach == "A1":
+        paper = "baseline"
+    wall = r.wall_seconds
+    cells = [
+        f"<td class=name><a href='#controller-{_e(r.approach)}'>{_e(r.approach)}</a></td>",
+        f"<td>{r.repetitions_finished}{planned}</td>",
+        f"<td data-key=full_median data-value='{r.full_median:.6g}'>{_num(r.full_median)}</td>",
+        f"<td>{_num(r.full_iqr)}</td>",
+        f"<td>{_num(r.discrete_median)}</td>",
+        f"<td>{reached}</td>",
+        ev,
+        f"<td>{_num(r.submicro_equiv, '.0f')}</td>",
+        f"<td data-key=wall_seconds data-value='{wall:.6g}'>{_num(wall / 60, '.1f', ' min')}</td>",
+        f"<td data-key=wall_saving_pct data-value='{_raw(r.wall_saving_pct)}'>{save_w}</td>",
+        f"<td data-key=submicro_saving_pct data-value='{_raw(r.submicro_saving_pct)}'>{save_s}</td>",
+        f"<td>{paper}</td>",
+    ]
+    return f'<tr data-approach="{_e(r.approach)}">{"".join(cells)}</tr>'
+
+
+def _raw(x: float | None) -> str:
+    return "" if x is None else f"{x:.6g}"
+
+
+def _verdict(summary: CampaignSummary) -> str:
+    return '<div class="verdict" id="verdict">' + "".join(
+        f"<p>{_e(line)}</p>" for line in summary.verdict) + "</div>"
+
+
+def _missing(data: CampaignData) -> str:
+    if not data.missing:
+        return ""
+    items = "".join(f"<li>{_e(m)}</li>" for m in data.missing)
+    return (f'<div class="missing" id="missing"><h2 style="margin-top:0;border:0">What is '
+            f'missing</h2><ul>{items}</ul></div>')
+
+
+def _controller(data: CampaignData, approach: str, summary: CampaignSummary) -> str:
+    best = data.best.get(approach)
+    label = "manual FSM (Fig. 2)" if approach == MANUAL else f"best controller of {approach}"
+    out = [f'<section id="controller-{_e(approach)}"><h3>{_e(label)}</h3>']
+    if best is None:
+        if approach == MANUAL:
+            from pfsm.grammar import MANUAL_VECTOR
+
+            best = {"vector": MANUAL_VECTOR.tolist()}
+        else:
+            out.append("<p class=unavailable>best.json has no entry for this approach: no "
+                       "controller to show.</p></section>")
+            return "".join(out)
+    vector = best.get("vector") or []
+    svg, words = _fsm_svg(vector, f"fsm-{approach}", None)
+    facts = [f"<p>Vector: <code>{_e(_vector_text(vector))}</code></p>"]
+    if "repetition" in best and approach != MANUAL:
+        facts.append(f"<p>From repetition {_e(best['repetition'])}"
+                     + (f"; mean re-evaluated cost {_num(best.get('reeval_mean'))}"
+                        if best.get("reeval_mean") is not None else "") + ".</p>")
+    ver = best.get("verification")
+    if ver:
+        facts.append(
+            "<p>Verification on the microscopic model: completion probability "
+            f"<b>{_num(ver.get('completion_probability'), '.3f')}</b> (black floor seen, then "
+            f"white zone reached within the horizon); expected cost "
+            f"{_num(ver.get('expected_cost_micro'))}.</p>")
+        findings = ver.get("findings") or []
+        if findings:
+            rows = "".join(
+                f"<tr><td class='name sev-{_e(f.get('severity', 'info'))}'>{_e(f.get('severity', ''))}"
+                f"</td><td class=name>{_e(f.get('kind', ''))}</td>"
+                f"<td class=name>{_e(f.get('message', ''))}</td></tr>" for f in findings)
+            facts.append(f"<table><tr><th>severity</th><th>finding</th><th class=name>message</th>"
+                         f"</tr>{rows}</table>")
+        else:
+            facts.append("<p>No structural findings.</p>")
+    else:
+        facts.append("<p>No verification summary in best.json.</p>")
+    facts.append(f"<details><summary>The FSM in words</summary><pre>{_e(words)}</pre></details>")
+    out.append(_figure(f"fsm-{approach}", svg,
+                       f"FSM diagram of the {_e(label)}: double circle = initial state; arrows "
+                       "are transitions with their conditions (thresholds in brackets).",
+                       words))
+    traj = data.trajectories.get(approach)
+    traj_svg = None
+    why = "trajectories/" + approach + ".csv is missing"
+    if traj is not None and data.fixed_arena is not None:
+        traj_svg = figures.trajectory_figure(data.fixed_arena, traj, title=f"{approach}: one "
+                                             "episode on the fixed layout", salt=f"traj-{approach}")
+    elif data.fixed_arena is None:
+        why = "fixed_layout_arena.json is missing"
+    out.append('<div class="controller"><div>' + "".join(facts) + "</div><div>"
+               + _figure(f"traj-{approach}", traj_svg,
+                         f"One trajectory of the {_e(label)} on the fixed layout of Fig. 5, "
+                         "coloured by the active behaviour.", why)
+               + "</div></div></section>")
+    return "".join(out)
+
+
+def _scenario_of(data: CampaignData):
+    from dataclasses import fields
+
+    from pfsm.scenario import DEFAULT_SCENARIO, Scenario
+
+    base = data.campaign.get("scenario")
+    if not isinstance(base, Mapping):
+        return DEFAULT_SCENARIO, "the built-in default scenario (campaign.json records none)"
+    names = {f.name for f in fields(Scenario)}
+    try:
+        return Scenario(**{k: v for k, v in base.items() if k in names}), "campaign.json's scenario"
+    except (PfsmError, TypeError, ValueError) as exc:
+        return DEFAULT_SCENARIO, f"the default scenario (campaign.json's scenario is unusable: {exc})"
+
+
+def _micro_params(data: CampaignData) -> tuple[Any | None, str]:
+    """The microscopic parameter set the campaign used, and a sentence on where it came from."""
+    try:
+        from pfsm.params import params_from_dict, params_from_scenario
+    except Exception as exc:  # the parameter module may be absent in an older checkout
+        return None, f"pfsm.params is not available ({type(exc).__name__}: {exc})"
+    scenario, where = _scenario_of(data)
+    if data.calibration is not None:
+        try:
+            return (params_from_dict(data.calibration, scenario=scenario,
+                                     source="calibration.json", log_name="calibration.json"),
+                    f"calibration.json (the parameter file the campaign used) over {where}")
+        except (PfsmError, TypeError, ValueError, KeyError) as exc:
+            prior = params_from_scenario(scenario)
+            return prior, (f"calibration.json could not be read ({exc}); shown instead: the "
+                           f"analytic prior from {where}")
+    return params_from_scenario(scenario), f"the analytic prior (eq. 4, Table IV) from {where}"
+
+
+def _pfsm_section(data: CampaignData) -> str:
+    out = ['<h2 id="pfsms">Microscopic model: perceptual PFSMs and their probabilities</h2>']
+    params, where = _micro_params(data)
+    out.append(f"<p>Probabilities per microscopic step, from {_e(where)}. The source of each "
+               "number: <code>geometry</code> (eq. 4 from the arena's geometry), <code>paper</code> "
+               "(a figure or rule the paper states), <code>calibrated:&lt;log&gt;</code> "
+               "(estimated from logs).</p>")
+    if params is not None:
+        d = params.to_dict()
+        shorts = sorted({p["behavior"] for p in d["probabilities"]},
+                        key=lambda b: ["BB", "LF", "SP"].index(b) if b in ("BB", "LF", "SP") else 9)
+        keys = list(dict.fromkeys(p["key"] for p in d["probabilities"]))
+        cell = {(p["behavior"], p["key"]): p for p in d["probabilities"]}
+        floor_keys = [k for k in keys if k.split("@")[0] in ("WF-GF", "GF-WF", "GF-BF", "BF-GF")]
+        coll_keys = [k for k in keys if k not in floor_keys]
+        for title, ks in (("Floor-colour PFSM", floor_keys), ("Collision PFSM", coll_keys)):
+            rows = []
+            for k in ks:
+                tds = []
+                for b in shorts:
+                    p = cell.get((b, k))
+                    if p is None:
+                        tds.append("<td>0</td>")
+                    else:
+                        tip = _e(p.get("rule") or "")
+                        tds.append(f"<td title='{tip}'>{p['value']:.4g}<br><span class=note>"
+                                   f"{_e(p['source'])}</span></td>")
+                rows.append(f"<tr><td class=name>P<sub>{_e(k)}</sub></td>{''.join(tds)}</tr>")
+            head = "".join(f"<th>{_e(b)}</th>" for b in shorts)
+            out.append(f"<h3>{title}</h3><table class=params><tr><th class=name>probability</th>"
+                       f"{head}</tr>{''.join(rows)}</table>")
+        speeds = ", ".join(f"{_e(k)} {v:g} m/s" for k, v in d["speeds"].items())
+        p_i = ", ".join(f"{_e(k)} {v:.4g}" for k, v in d["P_i"].items())
+        out.append(f"<p>Mean speeds: {speeds}. Initial floor probabilities: {p_i}. Step "
+                   f"{d['dt_s']:g} s; horizon {d['horizon_steps']} steps. Sources of these: "
+                   + _e(", ".join(f"{k}: {v}" for k, v in d["sources"].items()) or "—") + ".</p>")
+        out.append(_pfsm_diagrams(params))
+    else:
+        out.append(f"<p class=unavailable>No parameter table: {_e(where)}.</p>")
+    cfg = data.first_config
+    sources = (cfg or {}).get("params_sources")
+    if sources:
+        rows = "".join(f"<tr><td class=name>{_e(k)}</td><td class=name>{_e(v)}</td></tr>"
+                       for k, v in sources.items())
+        out.append("<h3>Sources recorded by the synthesis runs (config.json)</h3>"
+                   f"<table><tr><th class=name>probability</th><th class=name>source</th></tr>"
+                   f"{rows}</table>")
+    scatter = figures.calibration_scatter(data)
+    if scatter is not None or data.calibration is not None:
+        out.append(_figure("fig-calibration", scatter,
+                           "Calibration validation: for each FSM of the validation panel, the "
+                           "calibrated microscopic model's expected cost against the "
+                           "submicroscopic mean cost with its 95 % interval; points on the "
+                           "dashed line are predicted exactly.",
+                           "calibration_validation.csv is missing (no validation was run)"))
+    return "".join(out)
+
+
+def _pfsm_diagrams(params: Any) -> str:
+    """Perceptual PFSM pictures when pfsm.render.chain can draw them (a table is shown anyway)."""
+    if shutil.which("dot") is None:
+        return ""
+    try:
+        from pfsm.render import chain
+    except Exception:
+        return "<p class=note>PFSM diagrams are not available in this version (pfsm.render.chain).</p>"
+    graph_fn = getattr(chain, "pfsm_graph", None)
+    if graph_fn is None:
+        return "<p class=note>PFSM diagrams are not available in this version.</p>"
+    parts = []
+    for kind in ("floor", "collision"):
+        for b in ("BB", "LF"):
+            try:
+                g = graph_fn(kind, b, params=params)
+                svg = figures.strip_svg_preamble(g.pipe(format="svg").decode("utf-8"))
+            except Exception as exc:  # drawing is a nicety; the table above holds the numbers
+                return f"<p class=note>PFSM diagrams could not be drawn: {_e(exc)}</p>"
+            svg = re.sub(r'\bid="', f'id="pfsm-{kind}-{b}-', svg)
+            parts.append(_figure(f"pfsm-{kind}-{b}", svg,
+                                 f"{kind} PFSM under {b} with the probabilities used.", ""))
+    return "".join(parts)
+
+
+def _provenance(data: CampaignData) -> str:
+    c = data.campaign
+    rows = []
+
+    def row(k: str, v: Any) -> None:
+        rows.append(f"<tr><td class=name>{_e(k)}</td><td class=name>{v}</td></tr>")
+
+    cmd = c.get("command")
+    if isinstance(cmd, list):
+        cmd = shlex.join(str(x) for x in cmd)
+    row("command", f"<code>{_e(cmd or '—')}</code>")
+    row("campaign directory", f"<code>{_e(data.root.resolve())}</code>")
+    row("preset", _e(c.get("preset", "—")))
+    row("repetitions", _e(c.get("repetitions", "—")))
+    row("re-evaluation episodes (Fig. 4)", _e(c.get("reeval_episodes", "—")))
+    row("fixed-layout episodes (Fig. 5)", _e(c.get("fixed_layout_episodes", "—")))
+    row("root seed", _e(c.get("seed", "—")))
+    seeds = c.get("seeds") or {}
+    if seeds:
+        row("seeds per repetition", "<br>".join(
+            f"{_e(a)}: {_e(', '.join(str(s) for s in v))}" for a, v in seeds.items()))
+    row("parameter file", _e(c.get("params_file") or "none (analytic prior)"))
+    scen = c.get("scenario")
+    if isinstance(scen, Mapping) and scen:
+        row("scenario", "<br>".join(f"{_e(k)} = {_e(v)}" for k, v in scen.items()))
+    else:
+        row("scenario", "not recorded")
+    versions = dict(c.get("versions") or {})
+    row("package versions (campaign)", _e(", ".join(f"{k} {v}" for k, v in versions.items()) or "—"))
+    row("started", _e(c.get("started", "—")))
+    row("finished", _e(c.get("finished") or "not finished"))
+    import matplotlib
+
+    import pfsm
+
+    now = _dt.datetime.now(_dt.UTC).strftime("%Y-%m-%dT%H:%M:%SZ")
+    row("report written", _e(f"{now} by pfsm {pfsm.__version__} (Python {platform.python_version()}, "
+                            f"numpy {np.__version__}, matplotlib {matplotlib.__version__})"))
+    return f'<h2 id="provenance">Provenance</h2><table id="provenance-table">{"".join(rows)}</table>'
+
+
+# --------------------------------------------------------------------------- page
+
+
+def build_report(data: CampaignData) -> str:
+    """The report of ``data`` as one self-contained HTML document (text)."""
+    summary = summarize(data)
+    approaches = data.approaches
+    name = data.root.resolve().name
+    status = "finished" if data.finished else "incomplete"
+    parts = [
+        "<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'>",
+        f"<title>pfsm campaign report — {_e(name)}</title>",
+        "<meta name='viewport' content='width=device-width, initial-scale=1'>",
+        f"<style>{_CSS}</style></head><body>",
+        f"<h1>FSM synthesis campaign: {_e(name)}</h1>",
+        f"<p class=subtitle>Approaches {_e(', '.join(approaches) or '—')} against the manual FSM "
+        f"of Fig. 2; preset {_e(data.campaign.get('preset', '—'))}; campaign {status}. Costs are "
+        "eq. 1 (lower is better); the submicroscopic model is the pymunk simulator (the paper's "
+        "Webots).</p>",
+        "<nav><a href='#summary'>Summary</a><a href='#fig4'>Fig. 4</a><a href='#fig5'>Fig. 5</a>"
+        "<a href='#fig6'>Fig. 6</a><a href='#fig7'>Fig. 7</a><a href='#controllers'>Controllers</a>"
+        "<a href='#pfsms'>Microscopic model</a><a href='#provenance'>Provenance</a></nav>",
+        "<h2 id='verdict-heading'>Verdict</h2>",
+        _verdict(summary),
+        _missing(data),
+        "<h2 id='summary'>Summary per approach</h2>",
+        _summary_table(summary),
+        "<p class=note>Re-evaluated cost: every episode of every repetition's final candidate in "
+        "pymunk, pooled (median and interquartile range, IQR). “Reached the manual FSM”: the "
+        "median full cost is at or below the upper end of the 95 % interval of the manual FSM's "
+        "median (distribution-free, order statistics). Evaluations and wall time: medians over "
+        "finished runs. Saving against A1: 100 × (1 − value / A1's value) of the medians; the "
+        "paper reports about 25 % for A2 and 75 % for A3 (Sec. IV-B).</p>",
+        "<h2 id='figures'>Figures</h2>",
+        _figure("fig4", figures.fig4_reeval(data, approaches),
+                "<b>Fig. 4</b> — re-evaluated costs of the final candidates: the discrete part alone "
+                "with the continuous part at its default (blue) and the full vector (orange); every "
+                "episode of every repetition is one sample; the dashed line is the manual FSM's "
+                "median. Boxes: quartiles and median; whiskers: 1.5 IQR.",
+                "reeval.csv is missing"),
+        _figure("fig5", figures.fig5_fixed_layout(data, approaches),
+                "<b>Fig. 5</b> — the best candidate of each approach, and the manual FSM, "
+                "re-evaluated many times on one fixed layout and start position (the arena of the "
+                "trajectory pictures below).", "fixed_layout.csv is missing"),
+        _figure("fig6", figures.fig6_learning_curves(data, approaches),
+                "<b>Fig. 6</b> — learning curves: the optimiser's best cost against evaluations, "
+                "microscopic evaluations converted to submicroscopic-equivalent ones by the "
+                "measured wall-time ratio; line: median over repetitions, band: interquartile "
+                "range; dotted lines: change from the first to the second stage. The first stage "
+                "of A3/A3x reports microscopic costs, which need not match pymunk's scale.",
+                "no run has a history.csv"),
+        _figure("fig7", figures.fig7_wall_time(data, approaches),
+                "<b>Fig. 7</b> — wall-clock time per synthesis stage (median over finished runs, "
+                "minutes), without parallel speed-ups.", "no run has finished (no result.json)"),
+        "<h2 id='controllers'>Controllers</h2>",
+        "<p>For each approach its best controller (best.json): the FSM diagram, its vector, its "
+        "verification summary and one trajectory on the fixed layout.</p>",
+    ]
+    for a in [*approaches, MANUAL]:
+        parts.append(_controller(data, a, summary))
+    parts.append(_pfsm_section(data))
+    parts.append(_provenance(data))
+    parts.append(f"<script>{_SCRIPT}</script></body></html>")
+    return "\n".join(parts)
+
+
+def write_report(campaign_dir: str | Path, output: str | Path) -> ReportResult:
+    """Read ``campaign_dir`` and write its report to ``output`` (atomically).
+
+    Raises
+    ------
+    PfsmError
+        When the directory is missing or holds no campaign (see :func:`reports.load.load_campaign`).
+    """
+    data = load_campaign(campaign_dir)
+    text = build_report(data)
+    out = Path(output)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=out.parent, prefix=f".{out.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as fh:
+            fh.write(text)
+        os.replace(tmp, out)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    ids = tuple(re.findall(r'<figure id="([^"]+)"', text))
+    return ReportResult(path=out, bytes=len(text.encode("utf-8")), figures=ids,
+                        missing=data.missing, approaches=data.approaches)

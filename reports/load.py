@@ -1,0 +1,324 @@
+"""Reading a campaign directory (``docs/results-format.md``) into one frozen :class:`CampaignData`.
+
+The reader is tolerant of what is missing: a campaign that was interrupted still gives a
+:class:`CampaignData` with everything that finished, and :attr:`CampaignData.missing` lists, in
+plain words, what is absent and what that costs the report.  Only a directory that holds nothing
+of a campaign at all is an error.  Files that are present but malformed (bad JSON, a CSV without
+its documented columns) are errors that name the file and what it should hold.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import pandas as pd
+
+from pfsm.errors import PfsmError
+
+__all__ = [
+    "CAMPAIGN_LAYOUT",
+    "RunData",
+    "CampaignData",
+    "load_campaign",
+    "load_run",
+]
+
+#: What a campaign directory holds, for error messages (see docs/results-format.md).
+CAMPAIGN_LAYOUT = (
+    "a campaign directory (written by `pfsm campaign --out DIR`) holds campaign.json, "
+    "runs/<approach>/rep<k>/ (one synthesis run each: config.json, history.csv, result.json, ...), "
+    "reeval.csv, fixed_layout.csv, best.json, fixed_layout_arena.json and trajectories/<approach>.csv"
+    " (see docs/results-format.md)"
+)
+
+# Documented columns of each table; a file that lacks one of them is malformed.
+_COLUMNS = {
+    "history.csv": ("stage", "level", "iteration", "evaluations", "evaluations_submicro_equiv",
+                    "best_cost", "best_vector", "wall_seconds"),
+    "reeval.csv": ("approach", "repetition", "variant", "episode", "seed", "cost"),
+    "fixed_layout.csv": ("approach", "episode", "seed", "cost"),
+    "trajectory": ("t", "x", "y", "theta", "behavior", "fsm_state"),
+    "calibration_validation.csv": ("fsm", "micro_cost", "submicro_mean", "submicro_low",
+                                   "submicro_high"),
+}
+_REP_DIR = re.compile(r"^rep(\d+)$")
+
+
+@dataclass(frozen=True, eq=False)
+class RunData:
+    """One synthesis run directory ``runs/<approach>/rep<k>/``.
+
+    Attributes
+    ----------
+    approach, repetition : which run this is.
+    path : the run directory.
+    config : ``config.json`` (None when absent).
+    history : ``history.csv``, one row per optimiser iteration (None when absent).
+    result : ``result.json`` (None while the run has not finished).
+    final_fsm : ``final_fsm.json`` (None when absent).
+    """
+
+    approach: str
+    repetition: int
+    path: Path
+    config: Mapping[str, Any] | None
+    history: pd.DataFrame | None
+    result: Mapping[str, Any] | None
+    final_fsm: Mapping[str, Any] | None = None
+
+    @property
+    def finished(self) -> bool:
+        """A run finished when its ``result.json`` exists (it is written last)."""
+        return self.result is not None
+
+
+@dataclass(frozen=True, eq=False)
+class CampaignData:
+    """Everything a campaign directory holds, as read; absent parts are None or empty.
+
+    Attributes
+    ----------
+    root : the directory.
+    campaign : ``campaign.json`` (empty when absent).
+    approaches : the approaches of the campaign, in campaign order (the manual FSM excluded).
+    runs : every run directory found, by approach then repetition.
+    reeval : ``reeval.csv`` (Fig. 4), columns approach, repetition, variant, episode, seed, cost.
+    fixed_layout : ``fixed_layout.csv`` (Fig. 5).
+    best : ``best.json``: ``{approach: {vector, repetition, reeval_mean, verification}}``.
+    fixed_arena : ``fixed_layout_arena.json`` as read (arena JSON plus ``start``).
+    trajectories : ``{approach: table}`` from ``trajectories/<approach>.csv``.
+    calibration : ``calibration.json`` (the parameter file used), if any.
+    calibration_validation : ``calibration_validation.csv``, if any.
+    missing : plain-language notes on what is absent and what that means for the report.
+    """
+
+    root: Path
+    campaign: Mapping[str, Any]
+    approaches: tuple[str, ...]
+    runs: tuple[RunData, ...]
+    reeval: pd.DataFrame | None
+    fixed_layout: pd.DataFrame | None
+    best: Mapping[str, Any]
+    fixed_arena: Mapping[str, Any] | None
+    trajectories: Mapping[str, pd.DataFrame]
+    calibration: Mapping[str, Any] | None
+    calibration_validation: pd.DataFrame | None
+    missing: tuple[str, ...] = field(default=())
+
+    @property
+    def finished(self) -> bool:
+        """True when ``campaign.json`` records a ``finished`` time."""
+        return bool(self.campaign.get("finished"))
+
+    def runs_of(self, approach: str) -> tuple[RunData, ...]:
+        """The runs of one approach, by repetition."""
+        return tuple(r for r in self.runs if r.approach == approach)
+
+    @property
+    def first_config(self) -> Mapping[str, Any] | None:
+        """The ``config.json`` of the first run that has one (for parameter sources)."""
+        for r in self.runs:
+            if r.config is not None:
+                return r.config
+        return None
+
+
+# --------------------------------------------------------------------------- readers
+
+
+def _read_json(path: Path) -> Any:
+    try:
+        return json.loads(path.read_text())
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise PfsmError(f"{str(path)!r} is not valid JSON: {exc}") from None
+
+
+def _read_json_object(path: Path) -> dict[str, Any] | None:
+    if not path.is_file():
+        return None
+    data = _read_json(path)
+    if not isinstance(data, dict):
+        raise PfsmError(f"{str(path)!r} must hold one JSON object, got {type(data).__name__}")
+    return data
+
+
+def _read_table(path: Path, kind: str) -> pd.DataFrame | None:
+    if not path.is_file():
+        return None
+    try:
+        table = pd.read_csv(path)
+    except pd.errors.EmptyDataError:
+        table = pd.DataFrame(columns=list(_COLUMNS[kind]))
+    except (pd.errors.ParserError, UnicodeDecodeError) as exc:
+        raise PfsmError(f"{str(path)!r} does not parse as CSV: {exc}") from None
+    absent = [c for c in _COLUMNS[kind] if c not in table.columns]
+    if absent:
+        raise PfsmError(
+            f"{str(path)!r} lacks the column(s) {', '.join(absent)}; documented columns: "
+            f"{', '.join(_COLUMNS[kind])} (docs/results-format.md)"
+        )
+    if "cost" in table.columns:
+        table["cost"] = pd.to_numeric(table["cost"], errors="coerce")
+    return table
+
+
+def load_run(path: str | Path, approach: str | None = None, repetition: int | None = None) -> RunData:
+    """Read one synthesis run directory (``pfsm synth --out RUN``).
+
+    ``approach`` and ``repetition`` default to what the directory's place and ``config.json`` say.
+    """
+    p = Path(path)
+    config = _read_json_object(p / "config.json")
+    if approach is None:
+        approach = str((config or {}).get("approach", p.parent.name))
+    if repetition is None:
+        m = _REP_DIR.match(p.name)
+        repetition = int(m.group(1)) if m else 0
+    history = _read_table(p / "history.csv", "history.csv")
+    if history is not None:
+        for c in ("evaluations", "evaluations_submicro_equiv", "best_cost", "wall_seconds"):
+            history[c] = pd.to_numeric(history[c], errors="coerce")
+    return RunData(
+        approach=approach,
+        repetition=repetition,
+        path=p,
+        config=config,
+        history=history,
+        result=_read_json_object(p / "result.json"),
+        final_fsm=_read_json_object(p / "final_fsm.json"),
+    )
+
+
+def _load_runs(root: Path) -> list[RunData]:
+    runs_dir = root / "runs"
+    out: list[RunData] = []
+    if not runs_dir.is_dir():
+        return out
+    for adir in sorted(p for p in runs_dir.iterdir() if p.is_dir()):
+        reps = []
+        for rdir in adir.iterdir():
+            m = _REP_DIR.match(rdir.name)
+            if rdir.is_dir() and m:
+                reps.append((int(m.group(1)), rdir))
+        for k, rdir in sorted(reps):
+            out.append(load_run(rdir, adir.name, k))
+    return out
+
+
+def _missing_notes(root: Path, campaign: Mapping[str, Any], approaches: tuple[str, ...],
+                   runs: list[RunData], tables: Mapping[str, Any]) -> list[str]:
+    notes: list[str] = []
+    if not campaign:
+        notes.append("campaign.json is missing: the campaign's settings, seeds and provenance are "
+                     "unknown; the report shows the runs and tables that are present.")
+    elif not campaign.get("finished"):
+        notes.append("campaign.json records no `finished` time: the campaign was interrupted or is "
+                     "still running, so this report shows only the work that had finished.")
+    planned = int(campaign.get("repetitions", 0) or 0)
+    for a in approaches:
+        found = {r.repetition: r for r in runs if r.approach == a}
+        reps = sorted(set(range(planned)) | set(found)) if planned else sorted(found)
+        not_started = [k for k in reps if k not in found]
+        unfinished = [k for k, r in sorted(found.items()) if not r.finished]
+        if not found:
+            notes.append(f"{a}: no run directory under runs/{a}/ — this approach has no results.")
+            continue
+        if not_started:
+            notes.append(f"{a}: repetition(s) {_ranges(not_started)} of {planned} never started.")
+        if unfinished:
+            notes.append(
+                f"{a}: repetition(s) {_ranges(unfinished)} have no result.json (they did not finish);"
+                " their learning curves are drawn up to their last finished iteration, and they are "
+                "left out of wall-time and evaluation counts."
+            )
+    what = {
+        "reeval": ("reeval.csv", "the re-evaluated costs (Fig. 4, summary table)"),
+        "fixed_layout": ("fixed_layout.csv", "the fixed-layout comparison (Fig. 5)"),
+        "best": ("best.json", "the best controllers, their diagrams and verification"),
+        "fixed_arena": ("fixed_layout_arena.json", "the trajectory pictures' arena"),
+    }
+    for key, (name, use) in what.items():
+        if not tables.get(key):
+            notes.append(f"{name} is missing: {use} cannot be shown.")
+    if tables.get("best") and tables.get("fixed_arena"):
+        traj = root / "trajectories"
+        for a in list(approaches) + ["manual"]:
+            if a in tables["best_keys"] and not (traj / f"{a}.csv").is_file():
+                notes.append(f"trajectories/{a}.csv is missing: no trajectory picture for {a}.")
+    return notes
+
+
+def _ranges(ks: list[int]) -> str:
+    return ", ".join(str(k) for k in ks)
+
+
+def load_campaign(path: str | Path) -> CampaignData:
+    """Read a campaign directory (``pfsm campaign --out DIR``) as ``docs/results-format.md`` writes it.
+
+    Parameters
+    ----------
+    path : the campaign directory.
+
+    Returns
+    -------
+    CampaignData
+        What is there; :attr:`CampaignData.missing` says what is not.
+
+    Raises
+    ------
+    PfsmError
+        When ``path`` does not exist, is not a directory, or holds nothing of a campaign; or when
+        a file that is present is malformed (the message names it).
+    """
+    root = Path(path)
+    if not root.exists():
+        raise PfsmError(f"campaign directory {str(root)!r} does not exist; {CAMPAIGN_LAYOUT}")
+    if not root.is_dir():
+        raise PfsmError(f"{str(root)!r} is a file, not a campaign directory; {CAMPAIGN_LAYOUT}")
+    campaign = _read_json_object(root / "campaign.json") or {}
+    runs = _load_runs(root)
+    reeval = _read_table(root / "reeval.csv", "reeval.csv")
+    fixed_layout = _read_table(root / "fixed_layout.csv", "fixed_layout.csv")
+    best = _read_json_object(root / "best.json") or {}
+    fixed_arena = _read_json_object(root / "fixed_layout_arena.json")
+    if not campaign and not runs and reeval is None and fixed_layout is None and not best:
+        what = "is empty" if not any(root.iterdir()) else "holds no campaign files"
+        raise PfsmError(
+            f"campaign directory {str(root)!r} {what}: campaign.json is missing and there is no "
+            f"runs/ folder; {CAMPAIGN_LAYOUT}"
+        )
+    approaches = tuple(str(a) for a in campaign.get("approaches", ()) if str(a) != "manual")
+    if not approaches:
+        seen = [r.approach for r in runs] + [str(a) for a in best if a != "manual"]
+        approaches = tuple(dict.fromkeys(a for a in seen if a != "manual"))
+    trajectories: dict[str, pd.DataFrame] = {}
+    tdir = root / "trajectories"
+    if tdir.is_dir():
+        for f in sorted(tdir.glob("*.csv")):
+            t = _read_table(f, "trajectory")
+            if t is not None:
+                trajectories[f.stem] = t
+    notes = _missing_notes(root, campaign, approaches, runs, {
+        "reeval": reeval is not None, "fixed_layout": fixed_layout is not None,
+        "best": bool(best), "fixed_arena": fixed_arena is not None, "best_keys": set(best),
+    })
+    return CampaignData(
+        root=root,
+        campaign=campaign,
+        approaches=approaches,
+        runs=tuple(runs),
+        reeval=reeval,
+        fixed_layout=fixed_layout,
+        best=best,
+        fixed_arena=fixed_arena,
+        trajectories=trajectories,
+        calibration=_read_json_object(root / "calibration.json"),
+        calibration_validation=_read_table(root / "calibration_validation.csv",
+                                           "calibration_validation.csv"),
+        missing=tuple(notes),
+    )
