@@ -109,6 +109,7 @@ class Estimates:
     dwell_km: dict[str, dict[str, Estimate]]
     sigma_oa: dict[str, dict[str, Estimate]]
     unmodelled: dict[str, dict[str, int]]
+    sigma_oa_pooled: Estimate | None
     steps: int
     runs: int
     dt_s: float
@@ -147,6 +148,10 @@ def _units(s: dict[str, np.ndarray], block_s: float, min_units: int) -> np.ndarr
     n_runs = int(s["run"].max()) + 1 if s["run"].size else 0
     if n_runs >= min_units:
         return s["run"]
+    # Few runs: blocks short enough to give about 20 units, but not shorter than 1 s, so that
+    # the correlation between neighbouring steps stays mostly within a block.
+    total = float(sum(np.ptp(s["t"][s["run"] == r]) for r in range(n_runs)))
+    block_s = float(np.clip(total / 20.0, 1.0, block_s))
     block = np.floor((s["t"] - s["t"].min()) / block_s).astype(np.int64)
     codes, _ = pd.factorize(pd.Series(list(zip(s["run"], block))), sort=False)
     return codes
@@ -278,7 +283,7 @@ def estimate(grid: pd.DataFrame, dt_s: float = 0.1, *, rng: np.random.Generator 
                                 int(moving.sum()), _n_runs(s, moving), None,
                                 "distance / time outside collision states, bootstrap over "
                                 + ("runs" if n_units == int(s["run"].max()) + 1 else
-                                   f"{block_s:g} s blocks"))
+                                   "blocks of runs"))
 
         probs: dict[str, Estimate] = {}
         for lab in TRANSITIONS:
@@ -364,6 +369,17 @@ def estimate(grid: pd.DataFrame, dt_s: float = 0.1, *, rng: np.random.Generator 
                     um[f"{names[a]}-{names[z]}"] = count
         unmodelled[name] = um
 
+    # Proximity while sensing over every behaviour: the chain has one sigma_oa for OS and WS.
+    pts = s["valid"] & np.isin(s["c"], (OS, WS))
+    pooled = None
+    if pts.any():
+        num = np.bincount(units[pts], weights=s["sigma_oa"][pts], minlength=n_units)
+        den = np.bincount(units[pts], minlength=n_units).astype(float)
+        pooled = Estimate(float(num.sum() / den.sum()),
+                          bootstrap_ratio(num, den, rng=rng, replicates=replicates),
+                          int(pts.sum()), _n_runs(s, pts), None,
+                          "mean proximity sigma_oa in OS and WS, all behaviours, bootstrap")
+
     delays: dict[str, Estimate] = {}
     for key, (bname, fam, code) in _DELAYS.items():
         names = FLOORS if fam == "f" else COLLISIONS
@@ -384,6 +400,6 @@ def estimate(grid: pd.DataFrame, dt_s: float = 0.1, *, rng: np.random.Generator 
 
     return Estimates(speeds=speeds, delays=delays, probabilities=probabilities,
                      probabilities_by_floor=by_floor, rates=rates, dwell=dwell, dwell_km=dwell_km,
-                     sigma_oa=sigma_oa, unmodelled=unmodelled, steps=int(step.sum()),
+                     sigma_oa=sigma_oa, unmodelled=unmodelled, sigma_oa_pooled=pooled, steps=int(step.sum()),
                      runs=int(s["run"].max()) + 1, dt_s=dt_s,
                      seed=int(seed) if seed is not None else None)

@@ -31,13 +31,20 @@ def calibrate_logset(logset: LogSet, *, scenario: Scenario = DEFAULT_SCENARIO,
     dt = scenario.dt_micro_s if dt_s is None else float(dt_s)
     grid = classify(resample(logset.samples, dt, max_gap_s=max_gap_s), logset.arenas, scenario)
     est = estimate(grid, dt, rng=rng, replicates=replicates)
+    v_bb = est.speeds["BB"].value if "BB" in est.speeds else scenario.v_BB_m_s
+    v_bb = v_bb if np.isfinite(v_bb) and v_bb > 0 else scenario.v_BB_m_s
+    fallback = {"T_OS_NO_BB": scenario.T_OS_NO_BB_s, "T_OC_NO_LF": scenario.T_OC_NO_LF_s,
+                "T_WF_GF_BB": 2 * scenario.white_zone_radius_m / v_bb,
+                "T_BF_GF_BB": 2 * scenario.black_patch_radius_m / v_bb,
+                "E_dist_LF": scenario.E_dist_LF_m}
     n_dropped = sum(logset.dropped.values())
     message = (f"dropped {n_dropped} bad row(s)" if n_dropped else "")
     return CalibrationResult(
         estimates=est, logs=logs if logs is not None else logset.sources,
         dropped=dict(logset.dropped), samples_read=len(logset.samples), dt_s=dt,
         seed=est.seed, wall_seconds=time.perf_counter() - start, message=message,
-        extra=dict(extra or {}))
+        extra=dict(extra or {}), fallback_delays=fallback,
+        fallback_speeds={"BB": scenario.v_BB_m_s, "LF": scenario.v_LF_m_s})
 
 
 def calibrate_logs(paths: str | Path | Iterable[str | Path], arena: Arena | str | Path | None = None,

@@ -70,6 +70,9 @@ class CalibrationResult:
     wall_seconds: float
     message: str = ""
     extra: Mapping[str, Any] = field(default_factory=dict)
+    fallback_delays: Mapping[str, float] = field(default_factory=dict)
+    fallback_speeds: Mapping[str, float] = field(default_factory=dict)
+    min_floor_steps: int = 200
 
     @property
     def source_tag(self) -> str:
@@ -95,24 +98,47 @@ class CalibrationResult:
             sm["speeds"][b] = _samples(est)
             src["speeds"][b] = tag
         for k, est in e.delays.items():
-            if not _finite(est.value):
-                missing.append(f"delays.{k} (no completed sojourn)")
-                continue
-            delays[k] = est.value
+            # No completed sojourn: the maximum likelihood is "never ends" (null, which the
+            # model's loader reads as an infinite delay); the interval says how sure that is.
+            delays[k] = est.value if _finite(est.value) else None
             iv["delays"][k] = _interval(est)
             sm["delays"][k] = _samples(est)
             src["delays"][k] = tag
+            if not _finite(est.value):
+                missing.append(f"delays.{k} (no completed sojourn in {est.samples} steps)")
+        for k, value in self.fallback_delays.items():
+            if k not in delays:  # not observable in these logs: the scenario's figure
+                delays[k] = value
+                iv["delays"][k] = [None, None]
+                sm["delays"][k] = {"samples": 0, "runs": 0, "events": 0}
+                src["delays"][k] = "paper"
+                missing.append(f"delays.{k} (not in the logs; the scenario's value is written)")
         for b, probs in e.probabilities.items():
             probabilities[b], iv["probabilities"][b] = {}, {}
             sm["probabilities"][b], src["probabilities"][b] = {}, {}
+
+            def put(key: str, est: Estimate, b: str = b) -> None:
+                probabilities[b][key] = est.value
+                iv["probabilities"][b][key] = _interval(est)
+                sm["probabilities"][b][key] = _samples(est)
+                src["probabilities"][b][key] = tag
+
             for lab, est in probs.items():
-                probabilities[b][lab] = est.value
-                iv["probabilities"][b][lab] = _interval(est)
-                sm["probabilities"][b][lab] = _samples(est)
-                src["probabilities"][b][lab] = tag
-        for name in ("BB", "LF"):
-            if name not in speeds:
-                missing.append(f"speeds.{name} (behaviour not in the logs)")
+                put(lab, est)
+            # Collision probabilities per floor (key "X-Y@F", read by the model on that floor)
+            # wherever the state was at risk long enough on that floor.
+            for floor, table in e.probabilities_by_floor.get(b, {}).items():
+                for lab, est in table.items():
+                    if est.samples >= self.min_floor_steps:
+                        put(f"{lab}@{floor}", est)
+        for name, value in self.fallback_speeds.items():
+            if name not in speeds:  # the model needs both speeds: the scenario's figure
+                speeds[name] = value
+                iv["speeds"][name] = [None, None]
+                sm["speeds"][name] = {"samples": 0, "runs": 0, "events": None}
+                src["speeds"][name] = "paper"
+                missing.append(f"speeds.{name} (behaviour not in the logs; the scenario's value "
+                               "is written)")
 
         def nested(d: Mapping[str, Any]) -> Any:
             if isinstance(d, Estimate):
@@ -131,7 +157,9 @@ class CalibrationResult:
             "probabilities": "binomial MLE over steps at risk at dt_s; exact Clopper-Pearson",
             "dwell_km": "Kaplan-Meier restricted mean of sojourns with observed entry; bootstrap",
         }
+        pooled = e.sigma_oa_pooled
         return {
+            "logs": list(self.logs),
             "speeds": speeds,
             "delays": delays,
             "probabilities": probabilities,
@@ -142,6 +170,7 @@ class CalibrationResult:
             "sources": src,
             "rates": nested(e.rates),
             "sigma_oa": nested(e.sigma_oa),
+            **({"sigma_oa_sensing": pooled.value} if pooled is not None else {}),
             "clearance": clearance,
             "dwell": nested(e.dwell),
             "dwell_km": nested(e.dwell_km),
