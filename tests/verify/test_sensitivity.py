@@ -1,0 +1,137 @@
+"""Exact sensitivities against finite differences and against the project's exact evaluation."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from pfsm.chain import N_PERCEPTS, build_chain
+from pfsm.errors import InvalidParams
+from pfsm.evaluate import completion, expected_cost
+from pfsm.grammar import MANUAL_FSM, FsmShape
+from pfsm.params import params_from_scenario
+from tests.pfsm.helpers import random_fsm
+from verify.sensitivity import full_chain, sensitivities
+
+PRIOR = params_from_scenario()
+
+
+def _both(fsm, params, T):
+    chain = build_chain(fsm, params)
+    return (expected_cost(chain, T).expected_cost, completion(chain, T).p_done_by_step[T])
+
+
+def _perturbed(params, entry, delta):
+    """``params`` with the parameter of ``entry`` moved by ``delta`` (None if not allowed)."""
+    try:
+        if entry.kind == "probability":
+            b, key = entry.name.split()
+            return params.with_probability(b, key, entry.value + delta)
+        if entry.kind == "speed":
+            b = entry.name.split()[1]
+            return params.with_(speeds_m_s={**params.speeds_m_s, b: entry.value + delta})
+        if entry.kind == "proximity":
+            return params.with_(sigma_oa_sensing=entry.value + delta)
+        gf, bf, wf = params.P_i
+        if entry.name == "P_i BF":
+            return params.with_(P_i=(gf - delta, bf + delta, wf))
+        return params.with_(P_i=(gf - delta, bf, wf + delta))
+    except InvalidParams:
+        return None
+
+
+def _finite_difference(fsm, params, entry, T):
+    """Central difference where the parameter can move both ways, one-sided otherwise.
+
+    The step is relative to the parameter: the cost bends on the scale of a probability itself.
+    """
+    h = 1e-4 * max(abs(entry.value), 1e-3)
+    up, down = _perturbed(params, entry, h), _perturbed(params, entry, -h)
+    if up is not None and down is not None:
+        a, b = _both(fsm, up, T), _both(fsm, down, T)
+        return [(x - y) / (2 * h) for x, y in zip(a, b)], "central"
+    h1 = 1e-7
+    base = _both(fsm, params, T)
+    one = _perturbed(params, entry, h1 if up is not None else -h1)
+    if one is None:
+        return None, "none"
+    sign = 1.0 if up is not None else -1.0
+    return [sign * (x - y) / h1 for x, y in zip(_both(fsm, one, T), base)], "one-sided"
+
+
+def _check_against_fd(fsm, params, T):
+    res = sensitivities(fsm, params, T)
+    checked = 0
+    for e in res.entries:
+        fd, how = _finite_difference(fsm, params, e, T)
+        if fd is None:
+            continue
+        rtol, atol = (2e-6, 1e-7) if how == "central" else (1e-3, 1e-5)
+        assert e.d_cost == pytest.approx(fd[0], rel=rtol, abs=atol), (e.name, how)
+        assert e.d_completion == pytest.approx(fd[1], rel=rtol, abs=atol), (e.name, how)
+        checked += 1
+    return res, checked
+
+
+def test_fig2_value_matches_exact_evaluation():
+    res = sensitivities(MANUAL_FSM)
+    chain = build_chain(MANUAL_FSM)
+    assert res.expected_cost == pytest.approx(expected_cost(chain).expected_cost, abs=1e-12)
+    assert res.completion_probability == pytest.approx(completion(chain).p_done_by_step[-1],
+                                                       abs=1e-12)
+    assert res.horizon_steps == 1200 and res.n_full_states == 2 * N_PERCEPTS
+
+
+def test_fig2_every_derivative_matches_finite_differences():
+    res, checked = _check_against_fd(MANUAL_FSM, PRIOR, 1200)
+    assert checked >= len(res.entries) - 3  # a few sit on a bound they cannot leave
+    # Fig. 2 uses BB and LF only: every stop probability has derivative 0
+    for e in res.entries:
+        if e.name.startswith("SP "):
+            assert e.d_cost == 0.0 and e.d_completion == 0.0
+
+
+def test_fig2_ranking_is_largest_first_and_meaningful():
+    res = sensitivities(MANUAL_FSM)
+    d = [abs(e.d_cost) for e in res.entries]
+    assert d == sorted(d, reverse=True)
+    # finding black first is what Fig. 2 waits for: more black patches, lower cost, sooner done
+    top = res.entries[0]
+    assert top.name == "BB GF-BF" and top.d_cost < 0 and top.d_completion > 0
+    assert res.by_name("v BB").d_cost < 0  # moving faster lowers eq. 1's cost
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_random_fsms_match_finite_differences(seed):
+    rng = np.random.default_rng(seed)
+    shape = FsmShape(3, 2, 2, 1) if seed % 3 == 2 else FsmShape()
+    fsm = random_fsm(rng, shape)
+    res, checked = _check_against_fd(fsm, PRIOR, 200)
+    assert checked > 0
+    chain = build_chain(fsm)
+    assert res.expected_cost == pytest.approx(expected_cost(chain, 200).expected_cost, abs=1e-12)
+
+
+def test_full_chain_restricts_to_the_built_chain():
+    rng = np.random.default_rng(11)
+    for fsm in [MANUAL_FSM] + [random_fsm(rng) for _ in range(20)]:
+        fc = full_chain(fsm)
+        chain = build_chain(fsm)
+        q, f, c, m = chain.states.T
+        idx = q * N_PERCEPTS + (f * 5 + c) * 2 + m
+        np.testing.assert_array_equal(fc.M[np.ix_(idx, idx)], chain.P)
+        np.testing.assert_array_equal(fc.x0[idx], chain.initial)
+        np.testing.assert_array_equal(fc.reward[idx], chain.reward)
+        assert fc.x0.sum() == pytest.approx(1.0) and np.allclose(fc.M.sum(axis=1), 1.0)
+
+
+def test_all_stop_fsm_depends_only_on_the_initial_floor():
+    from pfsm.grammar import complete, decode
+
+    stop = decode(complete("3 3 1 0 0 0 0 0"))
+    res = sensitivities(stop)
+    moving = [e for e in res.nonzero() if e.kind != "initial" and not e.name.startswith("SP ")]
+    assert moving == []
+    # cost = P_GF * 1 + P_BF * 0.5 + P_WF * 1: d/dP_BF (GF taking the rest) = -0.5, d/dP_WF = 0
+    assert res.by_name("P_i BF").d_cost == pytest.approx(-0.5, abs=1e-12)
+    assert res.by_name("P_i WF").d_cost == pytest.approx(0.0, abs=1e-12)

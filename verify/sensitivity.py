@@ -1,0 +1,388 @@
+"""Exact sensitivities of the expected cost and of the completion probability.
+
+Which calibration figures matter for this FSM?  This module answers with the exact derivative of
+
+- the expected cost ``J = (1/T) sum_{k<T} x_0 M^k r`` (eq. 1 on the product chain), and
+- the completion probability ``p = x_0 M_d^T 1_done`` (``M_d``: ``done`` made absorbing, so
+  ``p`` is the probability of having been in ``done`` by step ``T``),
+
+with respect to every microscopic parameter: each per-step probability ``P^b_{X-Y}`` of the
+parameter set, the mean speeds ``v^BB``, ``v^LF`` (through ``sigma_mv``), the proximity while
+sensing ``sigma_oa`` and the initial floor probabilities ``P^i_BF``, ``P^i_WF`` (``P^i_GF`` takes
+the rest).
+
+How: reverse-mode (adjoint) differentiation of the exact finite-horizon evaluation.  With
+``pi_k = x_0 M^k`` and ``v_s = sum_{i<s} M^i r``,
+
+    T dJ = dx_0 . v_T  +  sum_{j=0}^{T-2} pi_j dM v_{T-1-j}  +  (sum_{k<T} pi_k) . dr
+         = dx_0 . v_T  +  < dM, G >  +  (sum_k pi_k) . dr,   G = sum_j pi_j^T v_{T-1-j}
+
+and likewise for ``p`` with ``u_s = M_d^s 1_done``.  ``G`` is computed once; every parameter
+then costs one inner product with its ``dM``.  The transition matrix is bilinear in the floor and
+collision PFSMs (``M = F (x) C`` on each slot's rows, :func:`pfsm.chain.percept_kernels`) and
+each PFSM is affine in each of its probabilities, so ``dM`` is exact: it is built from the same
+per-behaviour factors with the one differentiated factor replaced by its (0, +1, -1) derivative.
+
+The derivatives are taken on the **full** product space ``(q, f, c, m)``, not only the states
+reachable at the current parameters: a probability that is 0 now (e.g. Braitenberg's OS-OC) opens
+states whose first-order effect counts.  At a probability of 0 or 1 the derivative is the
+one-sided one the parameter can actually move in (the chain is polynomial in its parameters, so
+both sides agree).
+
+No finite difference is used here; the tests check these numbers against central differences and
+against an independent forward-mode propagation.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from pfsm.chain import (
+    N_PERCEPTS,
+    P_COLL,
+    P_FLOOR,
+    P_SEEN,
+    Chain,
+    next_state_table,
+    percept_index,
+    state_reward,
+)
+from pfsm.evaluate import check_horizon
+from pfsm.grammar import Fsm
+from pfsm.params import BEHAVIOR_SHORTS, MicroParams, params_from_scenario
+from pfsm.perception import FLOOR_TRANSITIONS, collision_matrix, floor_matrix
+from pfsm.percepts import BF, GF, NO, OC, OS, WC, WF, WS
+
+__all__ = [
+    "ParameterSensitivity",
+    "SensitivityResult",
+    "sensitivities",
+    "full_chain",
+    "FullChain",
+    "percept_kernel",
+]
+
+
+@dataclass(frozen=True)
+class ParameterSensitivity:
+    """Derivatives with respect to one microscopic parameter.
+
+    Attributes
+    ----------
+    name : str
+        ``"BB GF-BF"`` (behaviour and Table IV transition, ``@F`` for one floor), ``"v BB"``,
+        ``"sigma_oa sensing"``, ``"P_i BF"``.
+    kind : str
+        ``"probability"``, ``"speed"``, ``"proximity"`` or ``"initial"``.
+    value : float
+        The parameter's current value.
+    unit : str
+        ``"per step"``, ``"m/s"`` or ``""``.
+    source : str
+        Where the value came from (``geometry``, ``paper``, ``calibrated:<log>``).
+    d_cost, d_completion : float
+        ``dJ/dtheta`` and ``dp/dtheta`` (per unit of the parameter).
+    """
+
+    name: str
+    kind: str
+    value: float
+    unit: str
+    source: str
+    d_cost: float
+    d_completion: float
+    rule: str = ""
+
+    def effect(self, relative: float = 0.1) -> float:
+        """First-order change of the cost when the parameter grows by ``relative`` of itself."""
+        return relative * self.value * self.d_cost
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "parameter": self.name,
+            "kind": self.kind,
+            "value": self.value,
+            "unit": self.unit,
+            "source": self.source,
+            "d_cost": self.d_cost,
+            "d_completion": self.d_completion,
+            "cost_change_for_10_percent": self.effect(0.1),
+        }
+
+
+@dataclass(frozen=True)
+class SensitivityResult:
+    """Exact sensitivities of one FSM under one parameter set, largest ``|d_cost|`` first."""
+
+    expected_cost: float
+    completion_probability: float
+    horizon_steps: int
+    dt_s: float
+    entries: tuple[ParameterSensitivity, ...]
+    params_name: str
+    n_full_states: int
+    method: str = "reverse-mode (adjoint) differentiation of the exact finite-horizon evaluation"
+    wall_seconds: float = 0.0
+
+    def nonzero(self, atol: float = 1e-15) -> list[ParameterSensitivity]:
+        """Entries whose derivatives are not both zero (parameters this FSM depends on)."""
+        return [e for e in self.entries
+                if abs(e.d_cost) > atol or abs(e.d_completion) > atol]
+
+    def by_name(self, name: str) -> ParameterSensitivity:
+        for e in self.entries:
+            if e.name == name:
+                return e
+        raise KeyError(name)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "expected_cost": self.expected_cost,
+            "completion_probability": self.completion_probability,
+            "horizon_steps": self.horizon_steps,
+            "dt_s": self.dt_s,
+            "method": self.method,
+            "params": self.params_name,
+            "wall_seconds": self.wall_seconds,
+            "entries": [e.to_dict() for e in self.entries],
+        }
+
+
+# --------------------------------------------------------------------------- the full chain
+
+
+def percept_kernel(F: np.ndarray, C: np.ndarray) -> np.ndarray:
+    """``(30, 30)`` one-step percept kernel of one behaviour from its two PFSM factors.
+
+    ``K[p, p'] = F[f, f'] C[f, c, c'] [m' == (m or f' == BF)]``, the formula of
+    :func:`pfsm.chain.percept_kernels`; bilinear in ``(F, C)``, so a derivative factor in place
+    of ``F`` or ``C`` gives the derivative kernel.  ``F``: ``(3, 3)``, ``C``: ``(3, 5, 5)``.
+    """
+    seen_next = np.zeros((2, 3, 2))
+    for m in range(2):
+        for f2 in range(3):
+            seen_next[m, f2, int(m == 1 or f2 == BF)] = 1.0
+    K = F[:, None, None, :, None, None] * C[:, :, None, None, :, None] \
+        * seen_next[None, None, :, :, None, :]
+    return K.reshape(N_PERCEPTS, N_PERCEPTS)
+
+
+@dataclass(frozen=True, eq=False)
+class FullChain:
+    """The product chain over every ``(q, f, c, m)``, reachable or not.
+
+    ``index = q * 30 + p`` with ``p = (f * 5 + c) * 2 + m`` (the order of :mod:`pfsm.chain`).
+    Restricted to the reachable states it is :func:`pfsm.chain.build_chain`'s chain.
+    """
+
+    fsm: Fsm
+    params: MicroParams
+    M: np.ndarray  # (n, n)
+    x0: np.ndarray  # (n,)
+    reward: np.ndarray  # (n,)
+    done: np.ndarray  # (n,) bool
+    next_state: np.ndarray  # (N_S, 30)
+    F: np.ndarray = field(repr=False)  # (3, 3, 3) floor factors per behaviour index
+    C: np.ndarray = field(repr=False)  # (3, 3, 5, 5) collision factors
+
+    @property
+    def n(self) -> int:
+        return int(self.M.shape[0])
+
+    def initial_index(self, f: int) -> int:
+        """Full index the FSM starts in on floor ``f`` (after its first evaluation)."""
+        p = percept_index(f, NO, int(f == BF))
+        return int(self.next_state[self.fsm.initial_state, p]) * N_PERCEPTS + p
+
+
+def _expand(fsm: Fsm, next_state: np.ndarray, kernels: np.ndarray) -> np.ndarray:
+    """Full ``(N_S 30, N_S 30)`` matrix from per-behaviour ``(3, 30, 30)`` kernels."""
+    n_s = fsm.shape.n_states
+    M = np.zeros((n_s * N_PERCEPTS, n_s * N_PERCEPTS))
+    rows = np.arange(N_PERCEPTS)[:, None]
+    cols_p = np.arange(N_PERCEPTS)
+    for q in range(n_s):
+        cols = next_state[q] * N_PERCEPTS + cols_p
+        M[q * N_PERCEPTS + rows, cols[None, :]] = kernels[fsm.states[q].behavior - 1]
+    return M
+
+
+def full_chain(fsm: Fsm, params: MicroParams | None = None) -> FullChain:
+    """Build the full product chain of ``fsm`` (see :class:`FullChain`)."""
+    params = params_from_scenario() if params is None else params
+    F, C = np.array(params.floor_matrices), np.array(params.collision_matrices)
+    nq = next_state_table(fsm)
+    kernels = np.stack([percept_kernel(F[b], C[b]) for b in range(3)])
+    M = _expand(fsm, nq, kernels)
+    n_s = fsm.shape.n_states
+    q = np.repeat(np.arange(n_s), N_PERCEPTS)
+    p = np.tile(np.arange(N_PERCEPTS), n_s)
+    f, c, m = P_FLOOR[p], P_COLL[p], P_SEEN[p]
+    B = np.array(fsm.behaviors)
+    reward = state_reward(B[q], f, c, m, params)
+    done = (f == WF) & (m == 1)
+    fc = FullChain(fsm, params, M, np.zeros(n_s * N_PERCEPTS), reward, done, nq, F, C)
+    for floor, prob in enumerate(params.P_i):
+        fc.x0[fc.initial_index(floor)] += prob
+    return fc
+
+
+# --------------------------------------------------------------------------- derivatives
+
+
+def _d_floor(key: str) -> np.ndarray:
+    """``dF/dP_{X-Y}``: +1 at ``[X, Y]``, -1 on the diagonal at ``[X, X]`` (the self-loop)."""
+    return floor_matrix({key: 1.0}) - floor_matrix({})
+
+
+def _d_collision(key: str, given: dict[str, float]) -> np.ndarray:
+    """``dC/dP_{X-Y}`` per floor; a plain key moves only the floors without an ``@F`` override."""
+    name, _, floor = key.partition("@")
+    d = {key: 1.0}
+    if not floor:
+        d.update({k: 0.0 for k in given if k.startswith(name + "@")})
+    return collision_matrix(d) - collision_matrix({})
+
+
+def _forward(M: np.ndarray, x0: np.ndarray, steps: int) -> np.ndarray:
+    """``(steps, n)``: ``x0 M^k`` for ``k = 0..steps-1``."""
+    out = np.empty((steps, x0.size))
+    x = x0
+    for k in range(steps):
+        out[k] = x
+        x = x @ M
+    return out
+
+
+def _backward(M: np.ndarray, first: np.ndarray, add: np.ndarray | None, steps: int) -> np.ndarray:
+    """``(steps + 1, n)``: ``y_0 = 0``-or-``first`` recursion.
+
+    With ``add`` (rewards): ``y_0 = 0``, ``y_{s+1} = add + M y_s`` (so ``y_s = sum_{i<s} M^i r``).
+    Without: ``y_0 = first``, ``y_{s+1} = M y_s`` (so ``y_s = M^s first``).
+    """
+    out = np.empty((steps + 1, M.shape[0]))
+    y = np.zeros(M.shape[0]) if add is not None else first.astype(float)
+    for s in range(steps + 1):
+        out[s] = y
+        y = (add + M @ y) if add is not None else M @ y
+    return out
+
+
+def sensitivities(fsm_or_chain: Fsm | Chain, params: MicroParams | None = None,
+                  horizon_steps: int | None = None) -> SensitivityResult:
+    """Exact derivatives of the expected cost and completion probability of an FSM.
+
+    Parameters
+    ----------
+    fsm_or_chain : Fsm or Chain
+        The FSM (with ``params``, the prior by default) or a built chain (its parameters).
+    params : MicroParams, optional
+        Parameter set when an FSM is given.
+    horizon_steps : int, optional
+        ``T``; the parameters' horizon (1200 steps) by default.
+
+    Returns
+    -------
+    SensitivityResult
+        One entry per parameter, sorted by ``|d_cost|`` (then ``|d_completion|``), largest first.
+    """
+    t0 = time.perf_counter()
+    if isinstance(fsm_or_chain, Chain):
+        fsm, params = fsm_or_chain.fsm, fsm_or_chain.params
+    else:
+        fsm = fsm_or_chain
+        params = params_from_scenario() if params is None else params
+    T = check_horizon(params.horizon_steps if horizon_steps is None else horizon_steps)
+    fc = full_chain(fsm, params)
+    M, x0, r, done = fc.M, fc.x0, fc.reward, fc.done
+    Md = M.copy()
+    Md[done] = 0.0
+    Md[done, done] = 1.0
+
+    # cost: pi_k (k < T), v_s = sum_{i<s} M^i r (s <= T)
+    Pi = _forward(M, x0, T)
+    V = _backward(M, None, r, T)
+    G = Pi[: T - 1].T @ V[T - 1:0:-1] if T > 1 else np.zeros_like(M)
+    J = float(x0 @ V[T]) / T
+    visits = Pi.sum(axis=0)
+    # completion: pi'_k (k < T), u_s = M_d^s 1_done (s <= T)
+    Pd = _forward(Md, x0, T)
+    U = _backward(Md, done.astype(float), None, T)
+    Gd = Pd.T @ U[T - 1::-1]
+    p_done = float(x0 @ U[T])
+    keep = (~done).astype(float)[:, None]  # done rows of M_d do not move with the parameters
+
+    # per behaviour: H[b][p, p'] = sum over slots q of behaviour b of G[q p, nq(q, p') p']
+    n_s = fsm.shape.n_states
+    cols_p = np.arange(N_PERCEPTS)
+
+    def fold(Gm: np.ndarray) -> np.ndarray:
+        H = np.zeros((3, N_PERCEPTS, N_PERCEPTS))
+        for q in range(n_s):
+            cols = fc.next_state[q] * N_PERCEPTS + cols_p
+            H[fsm.states[q].behavior - 1] += Gm[q * N_PERCEPTS:(q + 1) * N_PERCEPTS][:, cols]
+        return H
+
+    H, Hd = fold(G), fold(Gd * keep)
+    entries: list[ParameterSensitivity] = []
+    for prob in params.probabilities:
+        b = BEHAVIOR_SHORTS.index(prob.behavior)
+        if prob.key in FLOOR_TRANSITIONS:
+            dK = percept_kernel(_d_floor(prob.key), fc.C[b])
+        else:
+            dK = percept_kernel(fc.F[b], _d_collision(prob.key, params.by_behavior(prob.behavior)))
+        entries.append(ParameterSensitivity(
+            f"{prob.behavior} {prob.key}", "probability", float(prob.value), "per step",
+            prob.source, float(np.sum(dK * H[b])) / T, float(np.sum(dK * Hd[b])), prob.rule,
+        ))
+
+    # rewards: speeds (sigma_mv) and proximity while sensing (sigma_oa)
+    q = np.repeat(np.arange(n_s), N_PERCEPTS)
+    p = np.tile(np.arange(N_PERCEPTS), n_s)
+    f, c, m = P_FLOOR[p], P_COLL[p], P_SEEN[p]
+    B = np.array(fsm.behaviors)[q]
+    sigma_F = np.where(m == 1, np.where(f == WF, 0.0, 0.5), 1.0)
+    colliding = (c == OC) | (c == WC)
+    sensing = (c == OS) | (c == WS)
+    sigma_oa = np.where(c == NO, 0.0, np.where(sensing, params.sigma_oa_sensing, 1.0))
+    for short in ("BB", "LF"):
+        bi = BEHAVIOR_SHORTS.index(short) + 1
+        # r = (1 - v/V_max (1 - sigma_oa)) sigma_F off collisions
+        dr = np.where((B == bi) & ~colliding, -(1.0 - sigma_oa) * sigma_F / params.V_max_m_s, 0.0)
+        entries.append(ParameterSensitivity(
+            f"v {short}", "speed", float(params.speeds_m_s[short]), "m/s",
+            params.sources.get("speeds", ""), float(visits @ dr) / T, 0.0,
+            "sigma_mv = v / V_max (eq. 1)",
+        ))
+    sigma_mv = np.where(colliding, 0.0, params.speed_array[B - 1] / params.V_max_m_s)
+    dr = np.where(sensing, sigma_mv * sigma_F, 0.0)
+    entries.append(ParameterSensitivity(
+        "sigma_oa sensing", "proximity", float(params.sigma_oa_sensing), "",
+        params.sources.get("sigma_oa_sensing", ""), float(visits @ dr) / T, 0.0,
+        "mean proximity sigma_oa in OS and WS",
+    ))
+    # initial floor probabilities, P^i_GF taking the rest
+    for floor, short in ((BF, "BF"), (WF, "WF")):
+        dx0 = np.zeros_like(x0)
+        dx0[fc.initial_index(floor)] += 1.0
+        dx0[fc.initial_index(GF)] -= 1.0
+        entries.append(ParameterSensitivity(
+            f"P_i {short}", "initial", float(params.P_i[floor]), "",
+            params.sources.get("P_i", ""), float(dx0 @ V[T]) / T, float(dx0 @ U[T]),
+            "initial floor probability, P_i GF takes the rest",
+        ))
+    entries.sort(key=lambda e: (-abs(e.d_cost), -abs(e.d_completion), e.name))
+    return SensitivityResult(
+        expected_cost=J,
+        completion_probability=p_done,
+        horizon_steps=T,
+        dt_s=params.dt_s,
+        entries=tuple(entries),
+        params_name=params.name,
+        n_full_states=fc.n,
+        wall_seconds=time.perf_counter() - t0,
+    )
