@@ -202,3 +202,16 @@ def campaign_dir(tmp_path: Path) -> tuple[Path, dict]:
     """A finished synthetic campaign: A1, A2, A3, A3x with three repetitions each."""
     root = tmp_path / "campaign"
     return root, write_campaign(root)
+
+
+@pytest.fixture(scope="module")
+def written_report(tmp_path_factory) -> tuple[Path, dict, Path, str]:
+    """(campaign dir, what was written, report path, report text) of the finished fixture."""
+    from reports.html import write_report
+
+    base = tmp_path_factory.mktemp("report")
+    root = base / "campaign"
+    written = write_campaign(root)
+    out = base / "out" / "report.html"
+    write_report(root, out)
+    return root, written, out, out.read_text(encoding="utf-8")

@@ -1,0 +1,169 @@
+"""The HTML report of a synthetic campaign: self-contained, every figure, the right numbers."""
+
+from __future__ import annotations
+
+import json
+import re
+import statistics
+
+import numpy as np
+import pytest
+
+from pfsm.cli.main import main
+from pfsm.errors import PfsmError
+from reports.figures import learning_curve
+from reports.html import FIGURE_IDS, write_report
+from reports.load import RunData, load_campaign
+from reports.summary import median_interval, summarize
+from tests.reports.conftest import write_campaign
+
+APPROACHES = ("A1", "A2", "A3", "A3x")
+
+
+def _row(text: str, approach: str) -> str:
+    rows = re.findall(rf'<tr[^>]*data-approach="{approach}"[^>]*>(.*?)</tr>', text, flags=re.S)
+    assert len(rows) == 1, f"{approach}: {len(rows)} summary rows"
+    return rows[0]
+
+
+def _cell_value(row: str, key: str) -> str:
+    m = re.search(rf"data-key={key} data-value='([^']*)'>([^<]*)<", row)
+    assert m, f"no {key} cell in {row[:200]}"
+    return m.group(1), m.group(2)
+
+
+def test_report_is_one_self_contained_file(written_report):
+    _, _, out, text = written_report
+    assert sorted(p.name for p in out.parent.iterdir()) == ["report.html"]
+    lowered = text.lower()
+    for bad in ('src="http', "src='http", 'href="http', "href='http", "@import", "url(http",
+                "<link", "<img", "<iframe", "//cdn", "fonts.googleapis"):
+        assert bad not in lowered, f"external resource reference {bad!r} in the report"
+    assert "<?xml" not in text and "<!DOCTYPE svg" not in text
+    assert text.count("<script>") == 1 and text.count("<style>") == 1
+
+
+def test_every_figure_is_present_and_drawn(written_report):
+    _, _, _, text = written_report
+    ids = [*FIGURE_IDS, "fig-calibration"]
+    ids += [f"fsm-{a}" for a in [*APPROACHES, "manual"]]
+    ids += [f"traj-{a}" for a in [*APPROACHES, "manual"]]
+    for fid in ids:
+        m = re.search(rf'<figure id="{fid}">(.*?)</figure>', text, flags=re.S)
+        assert m, f"figure {fid} is missing"
+        assert "<svg" in m.group(1), f"figure {fid} has no picture"
+        assert "Not available" not in m.group(1)
+    # every figure carries a legend (matplotlib writes the legend as a group with id legend_1)
+    for fid in (*FIGURE_IDS, "traj-A1", "fig-calibration"):
+        body = re.search(rf'<figure id="{fid}">(.*?)</figure>', text, flags=re.S).group(1)
+        assert 'id="legend_' in body, f"figure {fid} has no legend"
+
+
+def test_summary_table_rows_and_savings_from_the_data(written_report):
+    _, written, _, text = written_report
+    assert len(re.findall(r'<tr[^>]*data-approach="', text)) == len(APPROACHES) + 1  # + manual
+    wall = {a: statistics.median(written["wall_seconds"][(a, k)] for k in range(3))
+            for a in APPROACHES}
+    sub = {a: statistics.median(written["submicro"][(a, k)] for k in range(3)) for a in APPROACHES}
+    assert _cell_value(_row(text, "A1"), "wall_saving_pct") == ("", "baseline")
+    for a in ("A2", "A3", "A3x"):
+        row = _row(text, a)
+        expected = 100.0 * (1.0 - wall[a] / wall["A1"])
+        raw, shown = _cell_value(row, "wall_saving_pct")
+        assert float(raw) == pytest.approx(expected, rel=1e-5)
+        assert shown == f"{expected:.1f} %"
+        raw, _ = _cell_value(row, "submicro_saving_pct")
+        assert float(raw) == pytest.approx(100.0 * (1.0 - sub[a] / sub["A1"]), rel=1e-5)
+    # the fixture's A3 takes far less wall time than A1, as in the paper (test data, not a result)
+    assert 60 < 100.0 * (1.0 - wall["A3"] / wall["A1"]) < 95
+    assert "≈ 25 %" in _row(text, "A2") and "≈ 75 %" in _row(text, "A3")
+
+
+def test_summary_medians_match_the_reeval_table(campaign_dir):
+    root, written = campaign_dir
+    s = summarize(load_campaign(root))
+    for a in [*APPROACHES, "manual"]:
+        full = [r[5] for r in written["reeval"] if r[0] == a and r[2] == "full"]
+        row = s.row(a) if a != "manual" else s.manual
+        assert row.full_median == pytest.approx(statistics.median(full))
+        assert row.full_n == len(full)
+    limit = s.manual.full_interval.high
+    for r in s.rows:
+        assert r.reached_manual == (r.full_median <= limit)
+
+
+def test_median_interval_known_answers():
+    # n = 20: the textbook order statistics x_(6), x_(15), coverage 1 - 2 P(B <= 5) = 0.9586
+    iv = median_interval(np.arange(1.0, 21.0))
+    assert (iv.low, iv.high, iv.exact) == (6.0, 15.0, True)
+    assert iv.confidence == pytest.approx(1 - 2 * 21700 / 2**20)
+    iv = median_interval([5.0, 1.0, 3.0, 2.0, 4.0, 6.0])  # n = 6: x_(1), x_(6), 1 - 2/64
+    assert (iv.low, iv.high, iv.confidence) == (1.0, 6.0, pytest.approx(62 / 64))
+    assert not median_interval([1.0, 2.0, 3.0]).exact
+
+
+def test_learning_curve_median_band_and_stage_change():
+    import pandas as pd
+
+    def run(xs, ys, stages):
+        h = pd.DataFrame({"stage": stages, "level": "submicro", "iteration": range(len(xs)),
+                          "evaluations": xs, "evaluations_submicro_equiv": xs, "best_cost": ys,
+                          "best_vector": "[1]", "wall_seconds": xs})
+        return RunData("A2", 0, None, None, h, None)
+
+    runs = [run([10, 20, 30], [0.9, 0.8, 0.7], ["d", "d", "c"]),
+            run([10, 20, 40], [0.6, 0.5, 0.4], ["d", "c", "c"]),
+            run([10, 30, 50], [0.8, 0.6, 0.2], ["d", "d", "c"])]
+    lc = learning_curve(runs, np.array([5.0, 10.0, 25.0, 45.0, 60.0]))
+    assert np.isnan(lc["median"][0])  # before any run's first iteration
+    # at x = 10: values 0.9, 0.6, 0.8; at 25: 0.8, 0.5, 0.8; at 45: 0.7, 0.4, 0.6; at 60: .7 .4 .2
+    assert lc["median"][1:] == pytest.approx([0.8, 0.8, 0.6, 0.4])
+    assert lc["q1"][4] == pytest.approx(0.3) and lc["q3"][4] == pytest.approx(0.55)
+    assert lc["stage_change"] == pytest.approx(20.0)  # ends of first stage: 20, 10, 30
+
+
+def test_missing_directory_is_a_clear_error(tmp_path):
+    with pytest.raises(PfsmError, match="does not exist.*campaign.json"):
+        load_campaign(tmp_path / "nowhere")
+    (tmp_path / "empty").mkdir()
+    with pytest.raises(PfsmError, match=r"is empty: campaign\.json is missing.*reeval\.csv"):
+        write_report(tmp_path / "empty", tmp_path / "r.html")
+    assert not (tmp_path / "r.html").exists()
+
+
+def test_malformed_table_names_file_and_column(campaign_dir):
+    root, _ = campaign_dir
+    (root / "reeval.csv").write_text("approach,repetition,cost\nA1,0,0.5\n")
+    with pytest.raises(PfsmError, match=r"reeval\.csv.*variant, episode"):
+        load_campaign(root)
+
+
+def test_interrupted_campaign_reports_what_is_there(tmp_path):
+    root = tmp_path / "c"
+    write_campaign(root, finished=False, unfinished=("A3", 1), skip=("fixed_layout.csv",),
+                   calibration=False)
+    out = tmp_path / "r.html"
+    result = write_report(root, out)
+    text = out.read_text()
+    assert 'id="missing"' in text and "What is missing" in text
+    assert "no `finished` time" in text and "interrupted" in text
+    assert "A3: repetition(s) 1 have no result.json" in text
+    fig5 = re.search(r'<figure id="fig5">(.*?)</figure>', text, flags=re.S).group(1)
+    assert "Not available: fixed_layout.csv is missing" in fig5
+    assert ">2 of 3<" in _row(text, "A3")
+    assert "incomplete" in re.search(r'id="verdict">(.*?)</div>', text, flags=re.S).group(1)
+    for fid in ("fig4", "fig6", "fig7"):
+        assert "<svg" in re.search(rf'<figure id="{fid}">(.*?)</figure>', text, flags=re.S).group(1)
+    assert any("fixed_layout.csv" in m for m in result.missing)
+
+
+def test_cli_report_json_and_errors(campaign_dir, tmp_path, capsys):
+    root, _ = campaign_dir
+    out = tmp_path / "cli.html"
+    assert main(["report", str(root), "-o", str(out), "--json"]) == 0
+    payload = json.loads(capsys.readouterr().out)
+    assert payload["path"] == str(out) and out.is_file()
+    assert set(FIGURE_IDS) <= set(payload["figures"])
+    assert main(["report", str(tmp_path / "missing"), "-o", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "does not exist" in err
