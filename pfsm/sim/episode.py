@@ -198,7 +198,8 @@ def run_episode(fsm: Fsm, seed: int | np.random.SeedSequence | None = None, *,
         b.velocity = (target[0] * math.cos(a), target[0] * math.sin(a))
         b.angular_velocity = target[1]
 
-    body.velocity_func = velocity_func
+    default_velocity = pymunk.Body.update_velocity
+    contact_mode = False  # whether pymunk calls velocity_func (a Python callback, ~5 us)
 
     vmax = robot.max_wheel_speed_m_s
     axle = robot.axle_m
@@ -259,11 +260,17 @@ def run_episode(fsm: Fsm, seed: int | np.random.SeedSequence | None = None, *,
         if gap < min_gap:
             min_gap = gap
         if gap > abs(v) * dT + margin:
+            if contact_mode:
+                body.velocity_func = default_velocity
+                contact_mode = False
             body.velocity = (v * c, v * s)
             body.angular_velocity = target[1]
             for _ in range(n_free):
                 space.step(dt_free)
         else:
+            if not contact_mode:
+                body.velocity_func = velocity_func
+                contact_mode = True
             for _ in range(n_contact):
                 space.step(dt_contact)
         x, y = body.position

@@ -54,7 +54,7 @@ class Khepera4:
     # pymunk steps per control step: one in free space, more when a contact may begin within
     # the step (penetration at impact is at most speed * step / substeps; see the docs)
     physics_substeps: int = 1
-    contact_substeps: int = 8
+    contact_substeps: int = 4
     ir_noise_rel: float = 0.05
     ground_noise: float = 0.03
     light_noise: float = 0.01

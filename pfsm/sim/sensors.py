@@ -78,6 +78,11 @@ class SensorModel:
         self._near = tuple((ox, oy, orad, (self.r + self.range + orad) ** 2)
                            for ox, oy, orad in self.obstacles)
         self._wall_near = self.r + self.range
+        # a ground sensor lies within ``reach`` of the centre
+        reach = max(math.hypot(fx, fy) for fx, fy in self.ground_xy) + 1e-9
+        self._patch_reach = tuple(
+            (px, py, (math.sqrt(r2) + reach) ** 2) for px, py, r2 in (*self.black, self.white)
+        )
 
     # -- infrared --------------------------------------------------------------------------
 
@@ -141,9 +146,12 @@ class SensorModel:
     def ir(self, x: float, y: float, c: float, s: float, noise: list[float]) -> list[float]:
         """Raw infrared values (0..1023), one per sensor, with multiplicative noise."""
         k = self.robot.ir_noise_rel
+        far = _V[-1]
+        rng_ = self.range
         out = []
         for d, n in zip(self.ir_distances(x, y, c, s), noise):
-            v = ir_value(d) * (1.0 + k * n)
+            # most sensors see nothing: skip the table look-up then
+            v = (far if d >= rng_ else ir_value(d)) * (1.0 + k * n)
             out.append(0.0 if v < 0.0 else (IR_MAX_VALUE if v > IR_MAX_VALUE else v))
         return out
 
@@ -164,10 +172,22 @@ class SensorModel:
         """Normalised grey levels under the four ground sensors, with additive noise."""
         k = self.robot.ground_noise
         out = []
+        if self._far_from_patches(x, y):
+            for n in noise:
+                g = GREY_LEVEL_GREY + k * n
+                out.append(0.0 if g < 0.0 else (1.0 if g > 1.0 else g))
+            return out
         for (fx, fy), n in zip(self.ground_xy, noise):
             g = self.grey_level(x + c * fx - s * fy, y + s * fx + c * fy) + k * n
             out.append(0.0 if g < 0.0 else (1.0 if g > 1.0 else g))
         return out
+
+    def _far_from_patches(self, x: float, y: float) -> bool:
+        """True when no ground sensor can be over a black patch or the white zone."""
+        for px, py, lim2 in self._patch_reach:
+            if (x - px) ** 2 + (y - py) ** 2 <= lim2:
+                return False
+        return True
 
     # -- light -----------------------------------------------------------------------------
 
