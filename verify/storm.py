@@ -1,0 +1,175 @@
+"""The one thin adapter around stormpy (Storm's Python bindings, 2.0).
+
+Everything in the toolkit that talks to Storm goes through this module; ``stormpy`` is imported
+lazily, and a missing installation raises :class:`~pfsm.errors.DependencyMissing`.
+
+- :func:`build_from_drn`, :func:`build_from_prism`: a sparse model from a file;
+- :func:`build_dtmc`: a sparse DTMC from an in-memory matrix, labels and state rewards;
+- :func:`build_from_chain`: the same for a :class:`pfsm.chain.Chain`, with the auxiliary start
+  state that :mod:`pfsm.export` writes, so both give identical numbers;
+- :func:`check`: a PCTL property, its value at the single initial state (or at all states).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from pfsm.errors import DependencyMissing, InvalidProperty, PfsmError
+
+__all__ = [
+    "stormpy_module",
+    "build_from_drn",
+    "build_from_prism",
+    "build_dtmc",
+    "build_from_chain",
+    "parse_property",
+    "check",
+    "check_all_states",
+]
+
+
+def stormpy_module() -> Any:
+    """Import stormpy, or raise :class:`DependencyMissing` with how to get it."""
+    try:
+        import stormpy
+    except ImportError as exc:
+        raise DependencyMissing(
+            "stormpy (Storm's Python bindings) is not installed; `pip install stormpy` "
+            "(needed for model checking and Storm cross-checks)"
+        ) from exc
+    return stormpy
+
+
+def _existing(path: str | Path, what: str) -> str:
+    p = Path(path)
+    if not p.is_file():
+        raise PfsmError(f"{what} file {str(p)!r} does not exist")
+    return str(p)
+
+
+def build_from_drn(path: str | Path) -> Any:
+    """A sparse model from Storm's explicit DRN format."""
+    sp = stormpy_module()
+    try:
+        return sp.build_model_from_drn(_existing(path, "DRN"))
+    except RuntimeError as exc:
+        raise PfsmError(f"Storm could not read the DRN file {str(path)!r}: {exc}") from None
+
+
+def build_from_prism(path: str | Path) -> Any:
+    """A sparse model from a PRISM-language file, with all its labels and reward models."""
+    sp = stormpy_module()
+    try:
+        program = sp.parse_prism_program(_existing(path, "PRISM"))
+        return sp.build_model(program)
+    except RuntimeError as exc:
+        raise PfsmError(f"Storm could not read the PRISM file {str(path)!r}: {exc}") from None
+
+
+def build_dtmc(P: Any, labels: Mapping[str, Sequence[bool] | np.ndarray], *,
+               state_rewards: Mapping[str, Sequence[float] | np.ndarray] | None = None,
+               initial: int | Sequence[int] = 0) -> Any:
+    """A sparse Storm DTMC from a transition matrix, labels and state rewards, in memory.
+
+    Parameters
+    ----------
+    P : ``(n, n)`` row-stochastic matrix, dense numpy or ``scipy.sparse``.
+    labels : label name -> ``(n,)`` booleans (``init`` is added from ``initial``).
+    state_rewards : reward model name -> ``(n,)`` state rewards.
+    initial : initial state index (or indices).
+    """
+    sp = stormpy_module()
+    from stormpy import datastructures, models
+
+    try:
+        from scipy import sparse
+
+        is_sparse = sparse.issparse(P)
+    except ImportError:  # pragma: no cover - scipy is a hard dependency
+        is_sparse = False
+    if is_sparse:
+        coo = P.tocoo()
+        n = P.shape[0]
+        order = np.lexsort((coo.col, coo.row))
+        rows, cols, vals = coo.row[order], coo.col[order], coo.data[order]
+        builder = datastructures.SparseMatrixBuilder(rows=n, columns=n, entries=len(vals))
+        builder.add_next_values(rows.tolist(), cols.tolist(), vals.tolist(), [])
+        matrix = builder.build()
+    else:
+        P = np.asarray(P, dtype=float)
+        n = P.shape[0]
+        matrix = datastructures.build_sparse_matrix(P)
+    labeling = models.StateLabeling(n)
+    init = [initial] if isinstance(initial, (int, np.integer)) else list(initial)
+    labeling.add_label("init")
+    for i in init:
+        labeling.add_label_to_state("init", int(i))
+    for name, mask in labels.items():
+        labeling.add_label(name)
+        for i in np.flatnonzero(np.asarray(mask, dtype=bool)):
+            labeling.add_label_to_state(name, int(i))
+    rewards = {
+        name: models.SparseRewardModel(optional_state_reward_vector=[float(x) for x in vec])
+        for name, vec in (state_rewards or {}).items()
+    }
+    components = models.SparseModelComponents(
+        transition_matrix=matrix, state_labeling=labeling, reward_models=rewards
+    )
+    del sp
+    return models.SparseDtmc(components)
+
+
+def build_from_chain(chain: Any) -> Any:
+    """The product chain as a Storm DTMC, with the auxiliary start state of the export (0)."""
+    n = chain.n_states
+    P = np.zeros((n + 1, n + 1))
+    P[0, 1:] = chain.initial
+    P[1:, 1:] = chain.P
+    labels = {name: np.concatenate([[False], mask]) for name, mask in chain.labels.items()}
+    return build_dtmc(P, labels, state_rewards={"cost": np.concatenate([[0.0], chain.reward])},
+                      initial=0)
+
+
+def parse_property(prop: str, model_or_program: Any = None) -> Any:
+    """Parse one PCTL property (PRISM syntax); :class:`InvalidProperty` if it does not parse."""
+    sp = stormpy_module()
+    try:
+        props = sp.parse_properties(prop) if model_or_program is None else \
+            sp.parse_properties(prop, model_or_program)
+    except RuntimeError as exc:
+        raise InvalidProperty(f"property {prop!r} does not parse: {exc}") from None
+    if len(props) != 1:
+        raise InvalidProperty(f"{prop!r} holds {len(props)} properties; give exactly one")
+    return props[0]
+
+
+def _run(model: Any, prop: str, only_initial: bool) -> Any:
+    sp = stormpy_module()
+    formula = parse_property(prop)
+    try:
+        return sp.model_checking(model, formula, only_initial_states=only_initial)
+    except RuntimeError as exc:
+        raise InvalidProperty(f"Storm cannot check {prop!r} on this model: {exc}") from None
+
+
+def check(model: Any, prop: str) -> float:
+    """The value of ``prop`` at the model's single initial state.
+
+    Quantitative properties give their number; qualitative ones 1.0 (holds) or 0.0.
+    """
+    inits = list(model.initial_states)
+    if len(inits) != 1:
+        raise PfsmError(f"the model has {len(inits)} initial states; check() needs exactly one")
+    result = _run(model, prop, True)
+    value = result.get_value(inits[0]) if hasattr(result, "get_value") else result.at(inits[0])
+    return float(value)
+
+
+def check_all_states(model: Any, prop: str) -> np.ndarray:
+    """``(n,)`` values of a quantitative ``prop`` at every state of the model."""
+    result = _run(model, prop, False)
+    return np.array([float(result.get_value(i)) for i in range(model.nr_states)])
