@@ -1,0 +1,139 @@
+"""Calibration from the pymunk simulator in one go: simulate, log, calibrate.
+
+The controllers are the single-behaviour FSMs (Braitenberg, light following and stop alone) and
+two that switch, because some quantities are only seen after a switch: ``LF->BB`` (light
+following until something is in range, then Braitenberg until nothing is) shows collisions and
+wall contacts entered under light following and left under Braitenberg, and light following
+started next to an obstacle or a wall; the manual FSM of Fig. 2 (Braitenberg until black, then
+light following) shows light following started from black floor anywhere in the arena.
+
+The episodes are written as a Parquet log in the schema of ``cli.md`` with one arena file per run
+(into ``log_dir``, or a temporary folder), and that log goes through exactly the code path of
+``pfsm calibrate --log``.
+"""
+
+from __future__ import annotations
+
+import tempfile
+import time
+from collections.abc import Callable, Mapping
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from pfsm.errors import InvalidLog
+from pfsm.grammar import BEHAVIORS, MANUAL_VECTOR, complete, decode
+from pfsm.scenario import DEFAULT_SCENARIO, Scenario
+
+from .pipeline import calibrate_logs
+from .result import CalibrationResult
+
+__all__ = ["CONTROLLERS", "simulated_log", "calibrate_from_sim"]
+
+#: Controllers of ``--from-sim``: name -> FSM vector (default shape; continuous part Fig. 2's).
+#: Conditions 3 and 4 ("in range" and "not in range") never hold together, so ``C = 3 4 3 4``
+#: is a transition that never fires: a single-behaviour FSM.
+CONTROLLERS: Mapping[str, str] = {
+    "BB": "[1 1 1 0 3 4 3 4]",
+    "LF": "[2 2 1 0 3 4 3 4]",
+    "SP": "[3 3 1 0 3 4 3 4]",
+    "LF->BB": "[2 1 1 0 3 0 4 0]",
+    "manual": " ".join(str(int(v)) for v in MANUAL_VECTOR[:8]),
+}
+#: Episodes of each controller relative to ``episodes`` (stop needs few: nothing changes).
+_SHARE = {"BB": 1.0, "LF": 1.0, "SP": 0.2, "LF->BB": 1.0, "manual": 1.0}
+
+
+def _trajectory_frame(ep, run: str, arena_name: str) -> pd.DataFrame:
+    t = ep.trajectory
+    n = len(t.behavior)
+    short = np.array([""] + [BEHAVIORS[i].short for i in BEHAVIORS.ids], dtype=object)
+    return pd.DataFrame({
+        "run": run, "t": t.t_s[:n], "x": t.x_m[:n], "y": t.y_m[:n], "theta": t.theta_rad[:n],
+        "behavior": short[t.behavior.astype(int)], "fsm_state": t.fsm_state.astype(int),
+        "arena": arena_name,
+    })
+
+
+def simulated_log(folder: str | Path, *, episodes: int = 20, seed: int = 0,
+                  scenario: Scenario = DEFAULT_SCENARIO, workers: int = 1,
+                  controllers: Mapping[str, str] = CONTROLLERS,
+                  progress: Callable[[int, int], None] | None = None) -> tuple[Path, dict]:
+    """Simulate the controllers and write one Parquet log with its arena files into ``folder``.
+
+    Returns the log path and the provenance (controller vectors, episodes, seed).  Controller
+    ``i`` runs with seed ``SeedSequence(seed).spawn(...)[i]``, so each controller's episodes do
+    not depend on which other controllers run or on ``workers``.
+    """
+    from pfsm.sim.simulate import simulate
+
+    if episodes < 1:
+        raise InvalidLog(f"--episodes {episodes}; allowed: an integer >= 1")
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    children = np.random.SeedSequence(seed).spawn(len(controllers))
+    frames = []
+    provenance: dict = {"simulator": "pfsm.sim (pymunk)", "seed": seed, "controllers": {}}
+    total = sum(max(1, round(episodes * _SHARE.get(n, 1.0))) for n in controllers)
+    done = 0
+    pool = ProcessPoolExecutor(max_workers=workers) if workers > 1 else None
+    try:
+        for (name, vector), child in zip(controllers.items(), children):
+            n = max(1, round(episodes * _SHARE.get(name, 1.0)))
+            child_seed = int(child.generate_state(1, np.uint64)[0] >> np.uint64(1))
+            fsm = decode(complete(vector))
+            result = simulate(fsm, n, child_seed, record=True, scenario=scenario,
+                              executor=pool)
+            for i, ep in enumerate(result.episode_results):
+                run = f"{name}#{i}"
+                arena_name = f"arena.{name.replace('->', '-')}.{i}.json"
+                ep.world.arena.to_json(folder / arena_name)
+                frames.append(_trajectory_frame(ep, run, arena_name))
+            provenance["controllers"][name] = {"vector": vector, "episodes": n,
+                                               "seed": child_seed, "mean_cost": result.mean}
+            done += n
+            if progress is not None:
+                progress(done, total)
+    finally:
+        if pool is not None:
+            pool.shutdown()
+    log = folder / "sim-log.parquet"
+    pd.concat(frames, ignore_index=True).to_parquet(log, index=False)
+    return log, provenance
+
+
+def calibrate_from_sim(*, episodes: int = 20, seed: int = 0,
+                       scenario: Scenario = DEFAULT_SCENARIO, workers: int = 1,
+                       log_dir: str | Path | None = None,
+                       progress: Callable[[int, int], None] | None = None,
+                       replicates: int = 1000) -> CalibrationResult:
+    """Simulate, log and calibrate (``pfsm calibrate --from-sim``).
+
+    Parameters
+    ----------
+    episodes : int
+        Episodes per controller (stop gets a fifth of them).
+    seed : int
+        Seeds the simulation and the bootstrap.
+    log_dir : path, optional
+        Keep the log and arena files there (default: a temporary folder, removed after).
+    """
+    start = time.perf_counter()
+    tmp = None
+    if log_dir is None:
+        tmp = tempfile.TemporaryDirectory(prefix="pfsm-calibrate-")
+        folder = Path(tmp.name)
+    else:
+        folder = Path(log_dir)
+    try:
+        log, provenance = simulated_log(folder, episodes=episodes, seed=seed, scenario=scenario,
+                                        workers=workers, progress=progress)
+        result = calibrate_logs(log, None, scenario=scenario, rng=seed, replicates=replicates)
+    finally:
+        if tmp is not None:
+            tmp.cleanup()
+    logs = (f"pymunk:seed={seed},episodes={episodes}" if log_dir is None else str(log),)
+    return CalibrationResult(**{**result.__dict__, "logs": logs, "extra": provenance,
+                                "wall_seconds": time.perf_counter() - start})

@@ -1,0 +1,211 @@
+"""How well a calibrated microscopic model predicts the submicroscopic (pymunk) one.
+
+A panel of FSMs (the manual one of Fig. 2, each single-behaviour one, and ``N`` random ones of the
+default shape, distinct after canonicalisation) is evaluated twice: the exact expected cost on the
+microscopic chain (:func:`pfsm.evaluate.expected_cost` under the given parameters, and under the
+paper's Table V prior for comparison) and the mean pymunk cost over ``episodes`` episodes with
+its 95 % t-interval.  Agreement is summarised by the Spearman rank correlation and the mean
+absolute error between the two levels.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from scipy import stats
+
+from pfsm.grammar import (
+    DEFAULT_SHAPE,
+    MANUAL_VECTOR,
+    canonical,
+    complete,
+    decode,
+    discrete_bounds,
+)
+from pfsm.params import MicroParams, load_params, params_from_scenario
+from pfsm.scenario import DEFAULT_SCENARIO, Scenario
+
+__all__ = ["PanelEntry", "ValidationResult", "panel_vectors", "validate", "save_scatter"]
+
+
+@dataclass(frozen=True)
+class PanelEntry:
+    """One FSM of the panel: its costs on both levels."""
+
+    name: str
+    vector: tuple[float, ...]
+    micro_cost: float
+    micro_cost_prior: float
+    sim_mean: float
+    sim_interval: tuple[float, float]
+    sim_std: float
+    episodes: int
+
+
+@dataclass(frozen=True)
+class ValidationResult:
+    """Microscopic predictions against pymunk on a panel of FSMs.
+
+    ``spearman`` / ``mae`` compare the calibrated chain with pymunk, ``spearman_prior`` /
+    ``mae_prior`` the chain with the paper's Table V values.
+    """
+
+    entries: tuple[PanelEntry, ...]
+    spearman: float
+    mae: float
+    spearman_prior: float
+    mae_prior: float
+    params_name: str
+    episodes: int
+    seed: int
+    wall_seconds: float
+    message: str = ""
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "panel": [{"name": e.name, "vector": list(e.vector), "micro_cost": e.micro_cost,
+                       "micro_cost_table_v": e.micro_cost_prior, "sim_mean": e.sim_mean,
+                       "sim_interval": list(e.sim_interval), "sim_std": e.sim_std,
+                       "episodes": e.episodes} for e in self.entries],
+            "spearman": self.spearman,
+            "mae": self.mae,
+            "table_v": {"spearman": self.spearman_prior, "mae": self.mae_prior},
+            "params": self.params_name,
+            "fsms": len(self.entries),
+            "episodes": self.episodes,
+            "seed": self.seed,
+            "wall_seconds": self.wall_seconds,
+            "message": self.message,
+        }
+
+
+def panel_vectors(n_random: int, rng: np.random.Generator | int | None = 0
+                  ) -> list[tuple[str, np.ndarray]]:
+    """The manual FSM, the three single-behaviour ones and ``n_random`` distinct random ones.
+
+    Random FSMs draw every discrete entry uniformly within the grammar's bounds and take the
+    default continuous part; FSMs equal after :func:`pfsm.grammar.canonical` are drawn again.
+    """
+    rng = np.random.default_rng(rng)
+    out = [("manual", MANUAL_VECTOR.copy())]
+    for b, name in ((1, "BB only"), (2, "LF only"), (3, "SP only")):
+        out.append((name, complete(f"[{b} {b} 1 0 3 4 3 4]")))
+    seen = {tuple(canonical(v)) for _, v in out}
+    lo, hi = discrete_bounds(DEFAULT_SHAPE)
+    tries = 0
+    while len(out) < 4 + n_random and tries < 100 * (n_random + 1):
+        tries += 1
+        v = complete(rng.integers(lo.astype(int), hi.astype(int) + 1).astype(float))
+        key = tuple(canonical(v))
+        if key in seen:
+            continue
+        seen.add(key)
+        out.append((f"random {len(out) - 3}", v))
+    return out
+
+
+def _t_interval(costs: np.ndarray) -> tuple[float, float]:
+    n = costs.size
+    if n < 2:
+        return (math.nan, math.nan)
+    half = stats.t.ppf(0.975, n - 1) * costs.std(ddof=1) / math.sqrt(n)
+    return (float(costs.mean() - half), float(costs.mean() + half))
+
+
+def validate(params: MicroParams | str | Path, *, panel: int = 30, episodes: int = 20,
+             seed: int = 0, workers: int = 1, scenario: Scenario = DEFAULT_SCENARIO,
+             progress: Callable[[int, int], None] | None = None) -> ValidationResult:
+    """Compare the microscopic model under ``params`` with pymunk on a panel of FSMs.
+
+    Parameters
+    ----------
+    params : MicroParams or path of a calibration file (``pfsm calibrate -o P.json``).
+    panel : int
+        Random FSMs beside the manual and the three single-behaviour ones.
+    episodes : int
+        pymunk episodes per FSM.
+    seed : int
+        Seeds the panel and the episodes (FSM ``i`` uses child ``i`` of ``SeedSequence(seed)``).
+    workers : int
+        Local processes for the episodes.
+    """
+    from pfsm.chain import build_chain
+    from pfsm.evaluate import expected_cost
+    from pfsm.sim.simulate import simulate
+
+    start = time.perf_counter()
+    if not isinstance(params, MicroParams):
+        params = load_params(params, scenario=scenario)
+    prior = params_from_scenario(scenario)
+    vectors = panel_vectors(panel, np.random.default_rng(seed))
+    children = np.random.SeedSequence(seed).spawn(len(vectors))
+    entries = []
+    pool = ProcessPoolExecutor(max_workers=workers) if workers > 1 else None
+    try:
+        for i, ((name, v), child) in enumerate(zip(vectors, children)):
+            fsm = decode(v)
+            micro = expected_cost(build_chain(fsm, params)).expected_cost
+            micro_prior = expected_cost(build_chain(fsm, prior)).expected_cost
+            child_seed = int(child.generate_state(1, np.uint64)[0] >> np.uint64(1))
+            sim = simulate(fsm, episodes, child_seed, scenario=scenario, executor=pool)
+            costs = np.asarray(sim.costs)
+            entries.append(PanelEntry(name, tuple(float(x) for x in v), micro, micro_prior,
+                                      float(costs.mean()), _t_interval(costs), sim.std,
+                                      episodes))
+            if progress is not None:
+                progress(i + 1, len(vectors))
+    finally:
+        if pool is not None:
+            pool.shutdown()
+    micro = np.array([e.micro_cost for e in entries])
+    micro_p = np.array([e.micro_cost_prior for e in entries])
+    sim_mean = np.array([e.sim_mean for e in entries])
+    rho = float(stats.spearmanr(micro, sim_mean).statistic)
+    rho_p = float(stats.spearmanr(micro_p, sim_mean).statistic)
+    mae = float(np.mean(np.abs(micro - sim_mean)))
+    mae_p = float(np.mean(np.abs(micro_p - sim_mean)))
+    return ValidationResult(tuple(entries), rho, mae, rho_p, mae_p, params.name, episodes, seed,
+                            time.perf_counter() - start,
+                            f"{len(entries)} FSMs, {episodes} pymunk episodes each")
+
+
+def save_scatter(result: ValidationResult, path: str | Path) -> Path:
+    """Scatter plot: microscopic cost (x) against the pymunk mean with its interval (y)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    e = result.entries
+    sim = np.array([x.sim_mean for x in e])
+    lo = np.array([x.sim_interval[0] for x in e])
+    hi = np.array([x.sim_interval[1] for x in e])
+    micro = np.array([x.micro_cost for x in e])
+    prior = np.array([x.micro_cost_prior for x in e])
+    fig, ax = plt.subplots(figsize=(5.5, 5.0), dpi=120)
+    yerr = np.vstack([sim - lo, hi - sim])
+    ax.errorbar(micro, sim, yerr=yerr, fmt="o", color="tab:blue", ms=4, capsize=2,
+                label=f"calibrated: Spearman {result.spearman:.2f}, MAE {result.mae:.3f}")
+    ax.errorbar(prior, sim, yerr=yerr, fmt="o", mfc="none", color="tab:orange", ms=4, capsize=2,
+                alpha=0.7, label=f"Table V: Spearman {result.spearman_prior:.2f}, "
+                                 f"MAE {result.mae_prior:.3f}")
+    top = float(np.nanmax(np.concatenate([sim, micro, prior, hi]))) * 1.05 + 0.01
+    ax.plot([0, top], [0, top], color="grey", lw=0.8, ls="--")
+    ax.set_xlim(0, top)
+    ax.set_ylim(0, top)
+    ax.set_xlabel("microscopic expected cost (exact)")
+    ax.set_ylabel(f"pymunk mean cost ({result.episodes} episodes, 95 % interval)")
+    ax.set_title(f"{len(e)} FSMs: microscopic vs submicroscopic")
+    ax.legend(loc="upper left", fontsize=8)
+    fig.tight_layout()
+    p = Path(path)
+    fig.savefig(p)
+    plt.close(fig)
+    return p

@@ -1,0 +1,165 @@
+"""``pfsm calibrate``: microscopic parameters from logs, from pymunk, and their validation.
+
+Forms (``cli.md``, issue 5):
+
+- ``pfsm calibrate --log L [--log L2 ...] [--arena A.json] [-o P.json] [--json] [--drop-bad-rows]``
+- ``pfsm calibrate --from-sim [--episodes N] [--seed S] [--workers W] [--log-dir D] [-o P.json]``
+- ``pfsm calibrate convert --swistrack particles.csv --onboard onboard.csv [--units m|mm]
+  [--run ID] -o log.csv``
+- ``pfsm calibrate validate --params P.json [--panel N] [--episodes E] [--picture F.png]``
+
+The calibration itself lives in the ``calibrate`` package; this module only parses and prints.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from pfsm.cli.common import add_json_option, emit, progress
+from pfsm.errors import InvalidLog
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "calibrate", help="microscopic parameters from logs or from pymunk",
+        description="Calibrate the microscopic model's probabilities, speeds and delays from logs "
+                    "(cli.md schema, CSV or Parquet), or from the pymunk simulator (--from-sim). "
+                    "Sub-actions: convert (SwisTrack + on-board log -> log), validate.")
+    p.add_argument("--log", action="append", default=[], metavar="L",
+                   help="log file (CSV or Parquet); repeat for several")
+    p.add_argument("--arena", metavar="A.json",
+                   help="one arena for every run (default: each run's 'arena' column)")
+    p.add_argument("-o", "--output", metavar="P.json", help="write the parameter file here")
+    p.add_argument("--drop-bad-rows", action="store_true",
+                   help="drop bad rows (counted per reason) instead of stopping at the first")
+    p.add_argument("--from-sim", action="store_true",
+                   help="simulate single-behaviour (and switching) controllers in pymunk, then "
+                        "calibrate")
+    p.add_argument("--episodes", type=int, default=20, metavar="N",
+                   help="--from-sim: episodes per controller (default 20)")
+    p.add_argument("--seed", type=int, default=0, metavar="S",
+                   help="seed of the simulation and of the bootstrap (default 0)")
+    p.add_argument("--workers", type=int, default=1, metavar="W",
+                   help="--from-sim: local processes (default 1)")
+    p.add_argument("--log-dir", metavar="DIR", help="--from-sim: keep the simulated log here")
+    p.add_argument("--bootstrap", type=int, default=1000, metavar="B",
+                   help="bootstrap replicates for the intervals (default 1000)")
+    add_json_option(p)
+    p.set_defaults(func=run)
+    actions = p.add_subparsers(dest="calibrate_action", metavar="ACTION")
+    actions.required = False
+
+    c = actions.add_parser("convert", help="SwisTrack particles.csv + on-board log -> log.csv")
+    c.add_argument("--swistrack", required=True, metavar="particles.csv")
+    c.add_argument("--onboard", required=True, metavar="onboard.csv")
+    c.add_argument("--units", choices=("m", "mm"), default="m",
+                   help="unit of the tracker's world coordinates (default m)")
+    c.add_argument("--run", metavar="ID", help="run id (default: the tracker file's stem)")
+    c.add_argument("-o", "--output", required=True, metavar="log.csv")
+    add_json_option(c)
+    c.set_defaults(func=run_convert)
+
+    v = actions.add_parser("validate", help="calibrated microscopic model against pymunk")
+    v.add_argument("--params", required=True, metavar="P.json")
+    v.add_argument("--panel", type=int, default=30, metavar="N",
+                   help="random FSMs beside the manual and single-behaviour ones (default 30)")
+    v.add_argument("--episodes", type=int, default=20, metavar="E",
+                   help="pymunk episodes per FSM (default 20)")
+    v.add_argument("--seed", type=int, default=0, metavar="S")
+    v.add_argument("--workers", type=int, default=1, metavar="W")
+    v.add_argument("--picture", metavar="F.png", help="scatter plot (png, svg or pdf)")
+    add_json_option(v)
+    v.set_defaults(func=run_validate)
+
+
+class _Bar:
+    """A progress callback ``(done, total)`` drawing a tqdm bar on stderr."""
+
+    def __init__(self, desc: str):
+        self.desc = desc
+        self.bar = None
+
+    def __call__(self, done: int, total: int) -> None:
+        if self.bar is None:
+            self.bar = progress(total=total, desc=self.desc)
+        self.bar.update(done - self.bar.n)
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
+
+
+def run(args: argparse.Namespace) -> int:
+    from calibrate.fromsim import calibrate_from_sim
+    from calibrate.pipeline import calibrate_logs
+    from calibrate.result import format_result
+
+    if args.from_sim and args.log:
+        raise InvalidLog("give either --log FILE ... or --from-sim, not both")
+    if args.bootstrap < 10:
+        raise InvalidLog(f"--bootstrap {args.bootstrap}; allowed: an integer >= 10")
+    if args.from_sim:
+        if args.episodes < 1:
+            raise InvalidLog(f"--episodes {args.episodes}; allowed: an integer >= 1")
+        bar = _Bar("pymunk episodes")
+        try:
+            result = calibrate_from_sim(episodes=args.episodes, seed=args.seed,
+                                        workers=max(1, args.workers), log_dir=args.log_dir,
+                                        progress=bar, replicates=args.bootstrap)
+        finally:
+            bar.close()
+    elif args.log:
+        result = calibrate_logs(args.log, args.arena,
+                                policy="drop" if args.drop_bad_rows else "stop",
+                                rng=args.seed, replicates=args.bootstrap)
+    else:
+        raise InvalidLog("nothing to calibrate from: give --log FILE (repeatable) or --from-sim")
+    if args.output:
+        result.to_json(Path(args.output))
+    text = format_result(result)
+    if args.output:
+        text += f"\nwrote {args.output}"
+    emit(args, result.to_dict(), text)
+    return 0
+
+
+def run_convert(args: argparse.Namespace) -> int:
+    from calibrate.swistrack import convert
+
+    result = convert(args.swistrack, args.onboard, units=args.units, run=args.run,
+                     output=args.output)
+    payload = {"path": result.path, "samples": len(result.log), "frames": result.frames,
+               "particles": result.particles, "dropped_particles": result.dropped_particles,
+               "dropped_before_onboard": result.dropped_before_onboard, "run": result.run,
+               "message": result.message}
+    emit(args, payload, f"{result.message}\nwrote {result.path}")
+    return 0
+
+
+def run_validate(args: argparse.Namespace) -> int:
+    from calibrate.validate import save_scatter, validate
+
+    if args.panel < 0:
+        raise InvalidLog(f"--panel {args.panel}; allowed: an integer >= 0")
+    if args.episodes < 2:
+        raise InvalidLog(f"--episodes {args.episodes}; allowed: an integer >= 2 (for an interval)")
+    bar = _Bar("panel FSMs")
+    try:
+        result = validate(args.params, panel=args.panel, episodes=args.episodes, seed=args.seed,
+                          workers=max(1, args.workers), progress=bar)
+    finally:
+        bar.close()
+    payload = result.to_dict()
+    if args.picture:
+        payload["picture"] = str(save_scatter(result, args.picture))
+    lines = [f"{'FSM':10s} {'micro':>7s} {'TableV':>7s} {'pymunk':>7s}  95 % interval"]
+    for e in result.entries:
+        lines.append(f"{e.name:10s} {e.micro_cost:7.4f} {e.micro_cost_prior:7.4f} "
+                     f"{e.sim_mean:7.4f}  [{e.sim_interval[0]:.4f}, {e.sim_interval[1]:.4f}]")
+    lines.append(f"calibrated: Spearman {result.spearman:.3f}, MAE {result.mae:.4f}")
+    lines.append(f"Table V:    Spearman {result.spearman_prior:.3f}, MAE {result.mae_prior:.4f}")
+    if args.picture:
+        lines.append(f"wrote {args.picture}")
+    emit(args, payload, "\n".join(lines))
+    return 0
