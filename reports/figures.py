@@ -363,15 +363,20 @@ def trajectory_figure(arena_json: Mapping[str, Any], trajectory: Any, *, title: 
     from matplotlib.lines import Line2D
     from matplotlib.patches import Circle, Patch, Rectangle, Wedge
 
-    fig, ax = plt.subplots(figsize=(6.2, 5.0))
+    fig, ax = plt.subplots(figsize=(6.4, 7.0))
     ax.add_patch(Rectangle((0, 0), arena.width, arena.height, facecolor="#c8c8c8",
-                           edgecolor="black", linewidth=2))
+                           edgecolor="none"))
     w = arena.white_zone
-    ax.add_patch(Wedge((w.x, w.y), w.r, 0, 360, facecolor="white", edgecolor="#999999"))
+    # The white zone is the part of its disc inside the arena (a quarter disc at the corner).
+    white = Wedge((w.x, w.y), w.r, 0, 360, facecolor="white", edgecolor="#999999")
+    ax.add_patch(white)
+    white.set_clip_path(Rectangle((0, 0), arena.width, arena.height, transform=ax.transData))
     for d in arena.black_patches:
         ax.add_patch(Circle((d.x, d.y), d.r, facecolor="#202020", edgecolor="none"))
     for d in arena.obstacles:
         ax.add_patch(Circle((d.x, d.y), d.r, facecolor="#8b5a2b", edgecolor="black"))
+    ax.add_patch(Rectangle((0, 0), arena.width, arena.height, facecolor="none",
+                           edgecolor="black", linewidth=2.5))  # the walls
     x = trajectory["x"].to_numpy(dtype=float)
     y = trajectory["y"].to_numpy(dtype=float)
     beh = [_behavior_id(b) for b in trajectory["behavior"]]
@@ -396,9 +401,9 @@ def trajectory_figure(arena_json: Mapping[str, Any], trajectory: Any, *, title: 
     ax.plot(lx, ly, marker="*", color="#f0c000", markersize=16, markeredgecolor="black")
     handles.append(Line2D([], [], marker="*", color="#f0c000", markeredgecolor="black",
                           linestyle="", markersize=12, label="light"))
-    for b in sorted({b for b in beh if b is not None}):
+    for b in sorted({b for b in beh if b is not None}):  # only the behaviours that ran
         handles.append(Line2D([], [], color=BEHAVIOR_COLORS.get(b, "#000000"), linewidth=2.2,
-                              label=f"path: {BEHAVIORS[b].short} {BEHAVIORS[b].name}"))
+                              label=f"path while {BEHAVIORS[b].short} runs"))
     pad = 0.05
     ax.set_xlim(-pad, max(arena.width, lx) + pad)
     ax.set_ylim(-pad, max(arena.height, ly) + pad)
@@ -406,9 +411,9 @@ def trajectory_figure(arena_json: Mapping[str, Any], trajectory: Any, *, title: 
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
     duration = float(trajectory["t"].iloc[-1]) if len(trajectory) else 0.0
-    ax.set_title(f"{title} ({duration:.0f} s)", fontsize=11)
-    ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False,
-              fontsize=8)
+    ax.set_title(f"{title} ({duration:.0f} s)", fontsize=12)
+    ax.legend(handles=handles, loc="upper center", bbox_to_anchor=(0.5, -0.09), frameon=False,
+              fontsize=10, ncol=3, columnspacing=1.2)
     return svg_text(fig, salt)
 
 
@@ -445,6 +450,6 @@ def calibration_scatter(data: CampaignData) -> str | None:
     ax.set_title("Calibration validation", fontsize=11)
     ax.legend(handles=[*ax.get_legend_handles_labels()[0],
                        Line2D([], [], color="black", linestyle="--", label="perfect prediction")],
-              loc="upper left", fontsize=8, frameon=False)
+              loc="lower right", fontsize=9, frameon=True, framealpha=0.9)
     _style(ax)
     return svg_text(fig, "calibration")

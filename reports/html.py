@@ -260,10 +260,6 @@ def _controller(data: CampaignData, approach: str, summary: CampaignSummary) -> 
     else:
         facts.append("<p>No verification summary in best.json.</p>")
     facts.append(f"<details><summary>The FSM in words</summary><pre>{_e(words)}</pre></details>")
-    out.append(_figure(f"fsm-{approach}", svg,
-                       f"FSM diagram of the {_e(label)}: double circle = initial state; arrows "
-                       "are transitions with their conditions (thresholds in brackets).",
-                       words))
     traj = data.trajectories.get(approach)
     traj_svg = None
     why = "trajectories/" + approach + ".csv is missing"
@@ -272,7 +268,13 @@ def _controller(data: CampaignData, approach: str, summary: CampaignSummary) -> 
                                              "episode on the fixed layout", salt=f"traj-{approach}")
     elif data.fixed_arena is None:
         why = "fixed_layout_arena.json is missing"
-    out.append('<div class="controller"><div>' + "".join(facts) + "</div><div>"
+    out.append("".join(facts))
+    out.append('<div class="controller"><div>'
+               + _figure(f"fsm-{approach}", svg,
+                         f"FSM diagram of the {_e(label)}: double circle = initial state; arrows "
+                         "are transitions with their conditions (thresholds in brackets); state "
+                         "colour = behaviour.", words)
+               + "</div><div>"
                + _figure(f"traj-{approach}", traj_svg,
                          f"One trajectory of the {_e(label)} on the fixed layout of Fig. 5, "
                          "coloured by the active behaviour.", why)
@@ -325,22 +327,31 @@ def _pfsm_section(data: CampaignData) -> str:
         d = params.to_dict()
         shorts = sorted({p["behavior"] for p in d["probabilities"]},
                         key=lambda b: ["BB", "LF", "SP"].index(b) if b in ("BB", "LF", "SP") else 9)
-        keys = list(dict.fromkeys(p["key"] for p in d["probabilities"]))
-        cell = {(p["behavior"], p["key"]): p for p in d["probabilities"]}
-        floor_keys = [k for k in keys if k.split("@")[0] in ("WF-GF", "GF-WF", "GF-BF", "BF-GF")]
-        coll_keys = [k for k in keys if k not in floor_keys]
+        # One row per transition of Table IV; a collision probability that differs per floor
+        # ("X-Y@F") is shown inside its transition's cell, one line per floor.
+        base_keys = list(dict.fromkeys(p["key"].split("@")[0] for p in d["probabilities"]))
+        cell: dict[tuple[str, str], list[dict[str, Any]]] = {}
+        for p in d["probabilities"]:
+            cell.setdefault((p["behavior"], p["key"].split("@")[0]), []).append(p)
+        floor_keys = [k for k in base_keys if k in ("WF-GF", "GF-WF", "GF-BF", "BF-GF")]
+        coll_keys = [k for k in base_keys if k not in floor_keys]
         for title, ks in (("Floor-colour PFSM", floor_keys), ("Collision PFSM", coll_keys)):
             rows = []
             for k in ks:
                 tds = []
                 for b in shorts:
-                    p = cell.get((b, k))
-                    if p is None:
+                    entries = cell.get((b, k), [])
+                    if not entries:
                         tds.append("<td>0</td>")
-                    else:
+                        continue
+                    lines = []
+                    for p in sorted(entries, key=lambda p: p["key"]):
+                        floor = p["key"].partition("@")[2]
                         tip = _e(p.get("rule") or "")
-                        tds.append(f"<td title='{tip}'>{p['value']:.4g}<br><span class=note>"
-                                   f"{_e(p['source'])}</span></td>")
+                        lines.append(f"<span title='{tip}'>{'on ' + _e(floor) + ': ' if floor else ''}"
+                                     f"{p['value']:.4g} <span class=note>{_e(p['source'])}"
+                                     "</span></span>")
+                    tds.append(f"<td>{'<br>'.join(lines)}</td>")
                 rows.append(f"<tr><td class=name>P<sub>{_e(k)}</sub></td>{''.join(tds)}</tr>")
             head = "".join(f"<th>{_e(b)}</th>" for b in shorts)
             out.append(f"<h3>{title}</h3><table class=params><tr><th class=name>probability</th>"
