@@ -1,0 +1,59 @@
+"""``pfsm rank``: exact cost of every discrete FSM of the default shape, best first."""
+
+from __future__ import annotations
+
+import argparse
+
+from pfsm.cli.commands.cost import add_model_options, horizon_steps_from_args, params_from_args
+from pfsm.cli.common import add_json_option, emit
+
+
+def _count(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"{value} is negative; allowed: an integer >= 0")
+    return value
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("rank", help="exact cost of every discrete FSM of the default shape")
+    p.add_argument("--top", type=_count, default=10, metavar="K",
+                   help="how many of the best distinct FSMs to print (default 10)")
+    add_model_options(p)
+    add_json_option(p)
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from pfsm.grammar import MANUAL_VECTOR
+    from pfsm.rank import rank_all
+
+    params = params_from_args(args)
+    T = horizon_steps_from_args(args, params)
+    res = rank_all(params, horizon_steps=T)
+    top = res.top(args.top)
+    manual_rank = res.manual_rank()
+    manual_cost = res.cost_of(MANUAL_VECTOR)
+    payload = {
+        "top": [{"vector": t["vector"], "cost": t["cost"],
+                 "equivalent_vectors": t["equivalent_vectors"]} for t in top],
+        "manual_rank": manual_rank,
+        "manual_cost": manual_cost,
+        "vectors": res.n_vectors,
+        "distinct": res.n_distinct,
+        "horizon_steps": res.horizon_steps,
+        "dt_s": res.dt_s,
+        "params": res.params_name,
+        "wall_seconds": res.wall_seconds,
+    }
+    lines = [f"{res.n_vectors} discrete vectors, {res.n_distinct} distinct chains, "
+             f"{res.horizon_steps} steps of {res.dt_s:g} s, {res.wall_seconds:.3f} s"]
+    for i, t in enumerate(top, 1):
+        disc = " ".join(str(int(x)) for x in t["vector"][: res.shape.n_discrete])
+        lines.append(f"{i:3d}. [{disc}]  cost {t['cost']:.6f}  ({t['equivalent_vectors']} vectors)")
+    lines.append(f"manual FSM (Fig. 2): cost {manual_cost:.6f}, rank {manual_rank} of {res.n_vectors}")
+    emit(args, payload, "\n".join(lines))
+    return 0
