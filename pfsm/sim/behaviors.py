@@ -8,7 +8,9 @@ the ``max_wheel_speed_m_s`` limit).  Parameters are the vector's values in ``[0,
 - cruise speed ``v_c = BB_SPEED_SLOPE * a * V_max`` (0.25: ``a = 0.5`` gives 0.10 m/s, whose
   mean with the slow-downs near obstacles is close to Table V's ``v_BB = 0.08 m/s``);
 - ``d`` is a threshold on the normalised infrared value ``x_i = ir_i / 1023``: a sensor reacts
-  only above it, with activation ``s_i = (x_i - d) / (1 - d)``.  On the lookup table
+  only above it, with activation ``s_i = sqrt((x_i - d) / (1 - d))`` (the square root makes
+  the robot turn away decisively just inside its range instead of cruising along a wall at the
+  range's edge).  On the lookup table
   ``d = 0.25`` starts reacting 0.088 m from the rim (Table V's sensor range is 0.09 m); larger
   ``d`` react later (0.5 -> 0.05 m), smaller ones earlier (0.15 -> 0.19 m); below the far value
   ``120 / 1023 = 0.117`` every sensor always reacts;
@@ -127,13 +129,16 @@ class Braitenberg:
         self.turn_dir = 0.0
 
     def wheels(self, ir: list[float], light: list[float] | None) -> tuple[float, float]:
+        sqrt = math.sqrt
         thr = self._thr
         k = self._scale
-        s0 = (ir[0] - thr) * k if ir[0] > thr else 0.0
-        s1 = (ir[1] - thr) * k if ir[1] > thr else 0.0
-        s2 = (ir[2] - thr) * k if ir[2] > thr else 0.0
-        s6 = (ir[6] - thr) * k if ir[6] > thr else 0.0
-        s7 = (ir[7] - thr) * k if ir[7] > thr else 0.0
+        # square root: decisive already just above the threshold, so the robot turns away
+        # instead of cruising along a wall at the edge of its range
+        s0 = sqrt((ir[0] - thr) * k) if ir[0] > thr else 0.0
+        s1 = sqrt((ir[1] - thr) * k) if ir[1] > thr else 0.0
+        s2 = sqrt((ir[2] - thr) * k) if ir[2] > thr else 0.0
+        s6 = sqrt((ir[6] - thr) * k) if ir[6] > thr else 0.0
+        s7 = sqrt((ir[7] - thr) * k) if ir[7] > thr else 0.0
         left = s1 + s2
         right = s7 + s6
         front = s0 + 0.5 * (s1 + s7)
