@@ -310,6 +310,11 @@ def _validate_one(path: Path, arena: Arena | str | Path | None, policy: str,
                  lambda i: f"{at(i)}: time {t[i]:g} s does not increase (previous sample "
                  f"{prev_text.get(i, '?')}); time must be strictly increasing within a run")
 
+    if policy == "stop":
+        # A run is only "too short" after its bad rows are gone: report those first.
+        first = problems.first()
+        if first is not None:
+            raise InvalidLog(f"log file {str(path)!r}, {first[2]}")
     ok = ~problems.any()
     short = np.zeros(n, dtype=bool)
     short_text: dict[str, str] = {}

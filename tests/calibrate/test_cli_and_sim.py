@@ -1,0 +1,129 @@
+"""``pfsm calibrate`` in all its forms, and the pymunk path on short episodes."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from calibrate.fromsim import CONTROLLERS, calibrate_from_sim
+from calibrate.validate import panel_vectors, save_scatter, validate
+from pfsm.cli.main import main
+from pfsm.grammar import canonical, decode
+from pfsm.params import load_params
+from pfsm.scenario import DEFAULT_SCENARIO
+
+from . import synthetic as syn
+
+EXAMPLES = Path(__file__).resolve().parents[2] / "docs" / "examples"
+SHORT = DEFAULT_SCENARIO.with_(horizon_s=8.0)
+
+
+@pytest.fixture()
+def passes_log(tmp_path):
+    frame = syn.straight_passes(8, 0.08, 0.05, np.random.default_rng(0))
+    return syn.write_log(frame, tmp_path)
+
+
+def test_calibrate_log_json_and_output(passes_log, tmp_path, capsys):
+    log, arena = passes_log
+    out = tmp_path / "P.json"
+    code = main(["calibrate", "--log", str(log), "--arena", str(arena), "-o", str(out), "--json",
+                 "--bootstrap", "50"])
+    assert code == 0
+    payload = json.loads(capsys.readouterr().out)
+    assert json.loads(out.read_text())["probabilities"] == payload["probabilities"]
+    assert payload["dt_s"] == 0.1 and payload["speeds"]["BB"] == pytest.approx(0.08)
+    load_params(out)  # the model's loader (pfsm cost --params) reads it
+
+
+def test_calibrate_several_logs_and_text_output(passes_log, tmp_path, capsys):
+    log, arena = passes_log
+    log2 = tmp_path / "copy.csv"
+    log2.write_text(log.read_text())
+    assert main(["calibrate", "--log", str(log), "--log", str(log2), "--arena", str(arena),
+                 "--bootstrap", "20"]) == 0
+    text = capsys.readouterr().out
+    assert "calibration from 2 log(s)" in text and "16 runs" in text
+
+
+def test_bad_log_exits_2_with_one_line(tmp_path, capsys):
+    syn.ARENA.to_json(tmp_path / "arena.json")
+    (tmp_path / "log.csv").write_text("run,t,x,y,theta,behavior\na,0,0.5,0.5,0,BB\na,0.1,0.5,0.5,0,XX\n")
+    code = main(["calibrate", "--log", str(tmp_path / "log.csv"), "--arena",
+                 str(tmp_path / "arena.json")])
+    err = capsys.readouterr().err
+    assert code == 2 and err.count("\n") == 1 and "line 3, run a" in err
+    code = main(["calibrate", "--log", str(tmp_path / "log.csv"), "--arena",
+                 str(tmp_path / "arena.json"), "--drop-bad-rows", "--json", "--bootstrap", "10"])
+    assert code == 2  # one valid row left: the run is too short, nothing to estimate
+    assert main(["calibrate"]) == 2
+    assert "give --log FILE" in capsys.readouterr().err
+
+
+def test_drop_bad_rows_reports_counts(tmp_path, capsys):
+    frame = syn.straight_passes(6, 0.08, 0.1, np.random.default_rng(1))
+    frame.loc[3, "behavior"] = "XX"
+    log, arena = syn.write_log(frame, tmp_path)
+    assert main(["calibrate", "--log", str(log), "--arena", str(arena), "--drop-bad-rows",
+                 "--json", "--bootstrap", "10"]) == 0
+    assert json.loads(capsys.readouterr().out)["dropped"] == {"unknown behaviour": 1}
+
+
+def test_convert_command(tmp_path, capsys):
+    out = tmp_path / "log.csv"
+    assert main(["calibrate", "convert", "--swistrack", str(EXAMPLES / "particles.csv"),
+                 "--onboard", str(EXAMPLES / "onboard.csv"), "--units", "mm", "--run", "demo",
+                 "-o", str(out), "--json"]) == 0
+    payload = json.loads(capsys.readouterr().out)
+    assert payload["dropped_particles"] == 3 and payload["samples"] == 180
+    assert main(["calibrate", "--log", str(out), "--arena", str(EXAMPLES / "arena.json"),
+                 "--bootstrap", "10"]) == 0
+
+
+def test_controllers_are_what_they_claim():
+    from pfsm.grammar import complete
+
+    for name in ("BB", "LF", "SP"):
+        fsm = decode(complete(CONTROLLERS[name]))
+        assert {s.behavior for s in fsm.states} == {{"BB": 1, "LF": 2, "SP": 3}[name]}
+
+
+def test_panel_is_distinct_and_starts_with_the_named_fsms():
+    panel = panel_vectors(12, 3)
+    assert [n for n, _ in panel[:4]] == ["manual", "BB only", "LF only", "SP only"]
+    assert len({tuple(canonical(v)) for _, v in panel}) == len(panel) == 16
+
+
+def test_from_sim_and_validate_on_short_episodes(tmp_path):
+    """The whole pymunk path on 8 s episodes (the real figures come from the slow test)."""
+    result = calibrate_from_sim(episodes=1, seed=3, scenario=SHORT, log_dir=tmp_path / "sim",
+                                replicates=20)
+    out = result.to_dict()
+    assert set(out["generated"]["controllers"]) == set(CONTROLLERS)
+    assert (tmp_path / "sim" / "sim-log.parquet").is_file()
+    assert out["speeds"]["SP"] == 0.0
+    path = tmp_path / "P.json"
+    result.to_json(path)
+    params = load_params(path, scenario=SHORT)
+    v = validate(params, panel=1, episodes=2, seed=1, scenario=SHORT)
+    assert len(v.entries) == 5
+    sp = v.entries[3]
+    assert sp.name == "SP only" and sp.sim_std == 0.0  # the stop FSM never moves
+    assert -1 <= v.spearman <= 1 and v.mae >= 0
+    assert save_scatter(v, tmp_path / "scatter.png").stat().st_size > 1000
+
+
+@pytest.mark.slow
+def test_calibrated_model_predicts_pymunk(tmp_path):
+    """The issue's figures: panel of >= 30 FSMs, Spearman >= 0.8 and MAE <= 0.05."""
+    result = calibrate_from_sim(episodes=30, seed=11, workers=2)
+    path = tmp_path / "P.json"
+    result.to_json(path)
+    v = validate(path, panel=30, episodes=20, seed=12, workers=2)
+    print(f"calibrated: Spearman {v.spearman:.3f} MAE {v.mae:.4f}; "
+          f"Table V: Spearman {v.spearman_prior:.3f} MAE {v.mae_prior:.4f}")
+    assert v.spearman >= 0.8
+    assert v.mae <= 0.05
