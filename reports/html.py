@@ -207,8 +207,9 @@ def _raw(x: float | None) -> str:
     return "" if x is None else f"{x:.6g}"
 
 
-def _verdict(summary: CampaignSummary) -> str:
-    return '<div class="verdict" id="verdict">' + "".join(
+def _verdict(summary: CampaignSummary, finished: bool) -> str:
+    style = "" if finished else " style='border-left-color:#e8710a;background:#fff8ee'"
+    return f'<div class="verdict" id="verdict"{style}>' + "".join(
         f"<p>{_e(line)}</p>" for line in summary.verdict) + "</div>"
 
 
@@ -472,7 +473,7 @@ def build_report(data: CampaignData) -> str:
         "<a href='#fig6'>Fig. 6</a><a href='#fig7'>Fig. 7</a><a href='#controllers'>Controllers</a>"
         "<a href='#pfsms'>Microscopic model</a><a href='#provenance'>Provenance</a></nav>",
         "<h2 id='verdict-heading'>Verdict</h2>",
-        _verdict(summary),
+        _verdict(summary, data.finished),
         _missing(data),
         "<h2 id='summary'>Summary per approach</h2>",
         _summary_table(summary),

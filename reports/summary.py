@@ -247,6 +247,11 @@ def _verdict(rows: list[ApproachSummary], manual: ApproachSummary | None,
             cost += f", {r.wall_saving_pct:.0f} % less wall time than A1"
         lines.append(f"{r.approach} reached the manual FSM's quality (median cost "
                      f"{r.full_median:.3f}) {cost}.")
+    timed = [r for r in reached if np.isfinite(r.wall_seconds)]
+    if len(timed) > 1:
+        cheapest = min(timed, key=lambda r: r.wall_seconds)
+        lines.append(f"Cheapest to reach the manual FSM's quality: {cheapest.approach} "
+                     f"({_minutes(cheapest.wall_seconds)} per run).")
     for r in missed:
         lines.append(f"{r.approach} did not reach it: median cost {r.full_median:.3f} is above "
                      f"the manual's interval.")

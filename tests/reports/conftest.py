@@ -179,7 +179,13 @@ def write_campaign(root: Path, *, seed: int = 20261213, approaches=("A1", "A2", 
                        [[round(t[i], 2), round(xy[i, 0], 4), round(xy[i, 1], 4), 0.0, beh[i],
                          int(i >= n // 2)] for i in range(n)])
     if calibration:
-        _write_json(root / "calibration.json", {"speeds": {"BB": 0.08, "LF": 0.2}, "dt_s": 0.1})
+        # A parameter file in the format of cli.md ("Calibrated parameters"); test values.
+        _write_json(root / "calibration.json", {
+            "speeds": {"BB": 0.085, "LF": 0.19},
+            "delays": {"T_OS_NO_BB": 4.1, "T_OC_NO_LF": 1.2, "T_WF_GF_BB": 5.0,
+                       "T_BF_GF_BB": 7.2, "E_dist_LF": 1.3},
+            "probabilities": {"BB": {"GF-BF": 0.0021}}, "dt_s": 0.1,
+            "logs": ["fixture-log.csv"]})
         _write_csv(root / "calibration_validation.csv",
                    ["fsm", "micro_cost", "submicro_mean", "submicro_low", "submicro_high"],
                    [[f"[1 2 1 0 4 6 3 {i % 7}]", round(0.4 + 0.05 * i, 3),

@@ -151,7 +151,7 @@ def test_interrupted_campaign_reports_what_is_there(tmp_path):
     fig5 = re.search(r'<figure id="fig5">(.*?)</figure>', text, flags=re.S).group(1)
     assert "Not available: fixed_layout.csv is missing" in fig5
     assert ">2 of 3<" in _row(text, "A3")
-    assert "incomplete" in re.search(r'id="verdict">(.*?)</div>', text, flags=re.S).group(1)
+    assert "incomplete" in re.search(r'id="verdict"[^>]*>(.*?)</div>', text, flags=re.S).group(1)
     for fid in ("fig4", "fig6", "fig7"):
         assert "<svg" in re.search(rf'<figure id="{fid}">(.*?)</figure>', text, flags=re.S).group(1)
     assert any("fixed_layout.csv" in m for m in result.missing)
@@ -167,3 +167,18 @@ def test_cli_report_json_and_errors(campaign_dir, tmp_path, capsys):
     assert main(["report", str(tmp_path / "missing"), "-o", str(out)]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "does not exist" in err
+
+
+def test_pfsm_tables_show_the_calibrated_probabilities_and_their_sources(written_report):
+    from pfsm.params import params_from_dict
+
+    root, _, _, text = written_report
+    section = text[text.index('id="pfsms"'):text.index('id="provenance"')]
+    assert "from calibration.json" in section
+    params = params_from_dict(json.loads((root / "calibration.json").read_text()))
+    p = params.get("BB", "GF-BF")
+    assert p.value == pytest.approx(0.0021) and p.source == "calibrated:fixture-log.csv"
+    row = re.search(r"P<sub>GF-BF</sub></td><td>(.*?)</td>", section, flags=re.S).group(1)
+    assert "0.0021" in row and "calibrated:fixture-log.csv" in row
+    assert "geometry" in section  # numbers the calibration does not touch keep their prior source
+    assert "Sources recorded by the synthesis runs" in section  # config.json's params_sources
