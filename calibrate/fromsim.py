@@ -57,48 +57,59 @@ def _trajectory_frame(ep, run: str, arena_name: str) -> pd.DataFrame:
     })
 
 
+def _episode(task: tuple):
+    """One recorded episode, seeded exactly as :func:`pfsm.sim.simulate.simulate` seeds it."""
+    from pfsm.sim.episode import run_episode
+    from pfsm.sim.simulate import episode_seed
+
+    fsm, seed, index, scenario = task
+    return run_episode(fsm, episode_seed(seed, index), scenario=scenario, record=True)
+
+
 def simulated_log(folder: str | Path, *, episodes: int = 20, seed: int = 0,
                   scenario: Scenario = DEFAULT_SCENARIO, workers: int = 1,
                   controllers: Mapping[str, str] = CONTROLLERS,
                   progress: Callable[[int, int], None] | None = None) -> tuple[Path, dict]:
     """Simulate the controllers and write one Parquet log with its arena files into ``folder``.
 
-    Returns the log path and the provenance (controller vectors, episodes, seed).  Controller
-    ``i`` runs with seed ``SeedSequence(seed).spawn(...)[i]``, so each controller's episodes do
-    not depend on which other controllers run or on ``workers``.
+    Returns the log path and the provenance (controller vectors, episodes, seeds, mean costs).
+    Controller ``i`` gets the seed of child ``i`` of ``SeedSequence(seed)``, and its episode
+    ``j`` the seed :func:`pfsm.sim.simulate.simulate` would give it, so the episodes do not
+    depend on which other controllers run or on ``workers``.
     """
-    from pfsm.sim.simulate import simulate
-
     if episodes < 1:
         raise InvalidLog(f"--episodes {episodes}; allowed: an integer >= 1")
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     children = np.random.SeedSequence(seed).spawn(len(controllers))
-    frames = []
     provenance: dict = {"simulator": "pfsm.sim (pymunk)", "seed": seed, "controllers": {}}
-    total = sum(max(1, round(episodes * _SHARE.get(n, 1.0))) for n in controllers)
-    done = 0
+    tasks, owners = [], []
+    for (name, vector), child in zip(controllers.items(), children):
+        n = max(1, round(episodes * _SHARE.get(name, 1.0)))
+        child_seed = int(child.generate_state(1, np.uint64)[0] >> np.uint64(1))
+        fsm = decode(complete(vector))
+        provenance["controllers"][name] = {"vector": vector, "episodes": n, "seed": child_seed}
+        for j in range(n):
+            tasks.append((fsm, child_seed, j, scenario))
+            owners.append((name, j))
+    frames = []
+    costs: dict[str, list[float]] = {name: [] for name in controllers}
     pool = ProcessPoolExecutor(max_workers=workers) if workers > 1 else None
     try:
-        for (name, vector), child in zip(controllers.items(), children):
-            n = max(1, round(episodes * _SHARE.get(name, 1.0)))
-            child_seed = int(child.generate_state(1, np.uint64)[0] >> np.uint64(1))
-            fsm = decode(complete(vector))
-            result = simulate(fsm, n, child_seed, record=True, scenario=scenario,
-                              executor=pool)
-            for i, ep in enumerate(result.episode_results):
-                run = f"{name}#{i}"
-                arena_name = f"arena.{name.replace('->', '-')}.{i}.json"
-                ep.world.arena.to_json(folder / arena_name)
-                frames.append(_trajectory_frame(ep, run, arena_name))
-            provenance["controllers"][name] = {"vector": vector, "episodes": n,
-                                               "seed": child_seed, "mean_cost": result.mean}
-            done += n
+        results = pool.map(_episode, tasks, chunksize=2) if pool else map(_episode, tasks)
+        for done, ((name, j), ep) in enumerate(zip(owners, results), start=1):
+            run = f"{name}#{j}"
+            arena_name = f"arena.{name.replace('->', '-')}.{j}.json"
+            ep.world.arena.to_json(folder / arena_name)
+            frames.append(_trajectory_frame(ep, run, arena_name))
+            costs[name].append(float(ep.cost))
             if progress is not None:
-                progress(done, total)
+                progress(done, len(tasks))
     finally:
         if pool is not None:
             pool.shutdown()
+    for name, c in costs.items():
+        provenance["controllers"][name]["mean_cost"] = float(np.mean(c))
     log = folder / "sim-log.parquet"
     pd.concat(frames, ignore_index=True).to_parquet(log, index=False)
     return log, provenance

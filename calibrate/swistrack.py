@@ -220,9 +220,9 @@ def convert(swistrack: str | Path, onboard: str | Path, *, units: str = "m",
     log = pd.DataFrame({
         "run": run_id,
         "t": (joined["time"] - t0).dt.total_seconds().round(6),
-        "x": joined["x"],
-        "y": joined["y"],
-        "theta": joined["theta"],
+        "x": joined["x"].round(6),  # micrometres: far below any tracker's resolution
+        "y": joined["y"].round(6),
+        "theta": joined["theta"].round(6),
         "behavior": [BEHAVIORS[int(b)].short for b in joined["behavior"]],
     })
     for c in OPTIONAL_COLUMNS:

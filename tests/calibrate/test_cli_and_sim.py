@@ -127,3 +127,12 @@ def test_calibrated_model_predicts_pymunk(tmp_path):
           f"Table V: Spearman {v.spearman_prior:.3f} MAE {v.mae_prior:.4f}")
     assert v.spearman >= 0.8
     assert v.mae <= 0.05
+
+
+def test_from_sim_episodes_are_seeded_as_simulate_seeds_them():
+    from calibrate.fromsim import _episode
+    from pfsm.grammar import complete
+    from pfsm.sim.simulate import simulate
+
+    fsm = decode(complete(CONTROLLERS["BB"]))
+    assert _episode((fsm, 5, 1, SHORT)).cost == simulate(fsm, 2, 5, scenario=SHORT).costs[1]
