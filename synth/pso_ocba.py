@@ -20,7 +20,8 @@ Two comparison modes share everything except the evaluations (``resampling``):
 
 - ``"fixed"``: plain noisy MDPSO; each new position gets ``replications`` fresh evaluations
   per iteration (default 1) and each personal best ``pbest_reevaluations`` more (default 0);
-- ``"none"``: for a noise-free objective; each new design is evaluated once, never again.
+- ``"none"``: for a noise-free objective; each design is evaluated once, never again (costs
+  are remembered for the whole run, and kept in the checkpoint).
 
 Stopping: evaluation budget spent (an iteration that cannot get its first-phase evaluations
 is not started), iteration limit, ``patience`` iterations without a change of the global
@@ -162,6 +163,11 @@ class PsoOcbaSettings:
         return cls(**d)
 
 
+def _key(x: np.ndarray) -> bytes:
+    """Identity of a design: the bytes of its float64 vector."""
+    return np.ascontiguousarray(x, dtype=float).tobytes()
+
+
 class _Pools:
     """Designs of one iteration, pooled by exact vector equality, with their samples."""
 
@@ -171,7 +177,7 @@ class _Pools:
         self.samples: list[list[float]] = []
 
     def add(self, x: np.ndarray, samples=()) -> int:
-        key = np.ascontiguousarray(x, dtype=float).tobytes()
+        key = _key(x)
         k = self.index.get(key)
         if k is None:
             k = len(self.vectors)
@@ -306,6 +312,9 @@ class PsoOcba:
         self.success = False
         self.message = "not started"
         self.history: list[IterationRecord] = []
+        # "none" mode only: cost of every design evaluated so far, so a noise-free objective
+        # is never asked twice about the same vector (swarms revisit discrete designs a lot).
+        self._memo: dict[bytes, float] = {}
 
     # ------------------------------------------------------------------ lifecycle
 
@@ -336,6 +345,9 @@ class PsoOcba:
         self.nfev += int(idx.size)
         for k, c in zip(idx.tolist(), costs.tolist()):
             pools.samples[k].append(c)
+        if self.settings.resampling == "none":
+            for k, c in zip(idx.tolist(), costs.tolist()):
+                self._memo[_key(pools.vectors[k])] = c
 
     def _finish(self, message: str, success: bool = True) -> None:
         self.finished = True
@@ -374,7 +386,13 @@ class PsoOcba:
             if pb_idx is not None:
                 first[sorted(set(pb_idx))] += s.pbest_reevaluations
         else:
-            first[new_designs] = counts[new_designs] == 0
+            for k in new_designs:
+                if counts[k] == 0:
+                    known = self._memo.get(_key(pools.vectors[k]))
+                    if known is None:
+                        first[k] = 1
+                    else:
+                        pools.samples[k].append(known)
         budget = self.evaluations_per_iteration if s.resampling == "ocba" else int(first.sum())
         if s.max_evaluations is not None:
             left = s.max_evaluations - self.nfev
@@ -541,6 +559,7 @@ class PsoOcba:
             "gbest_index": self.gbest_index,
             "rng": self._rng.bit_generator.state,
             "history": [r.to_dict() for r in self.history],
+            "memo": [[np.frombuffer(k).tolist(), c] for k, c in self._memo.items()],
         }
 
     def state_dict(self) -> dict:
@@ -564,6 +583,7 @@ class PsoOcba:
             samples = [[float(v) for v in p] for p in state["pbest_samples"]]
             rng_state = dict(state["rng"])
             history = [IterationRecord.from_dict(r) for r in state["history"]]
+            memo = {_key(np.asarray(v, dtype=float)): float(c) for v, c in state["memo"]}
             scalars = (
                 int(state["iteration"]), int(state["nfev"]), int(state["stall"]),
                 int(state["idle"]),
@@ -599,6 +619,7 @@ class PsoOcba:
         (self.iteration, self.nfev, self.stall, self.idle, self.wall_seconds, self.finished,
          self.success, self.message, self.gbest_index) = scalars
         self.history = history
+        self._memo = memo
 
     @classmethod
     def from_state(
