@@ -40,6 +40,7 @@ __all__ = [
     "horizon_steps",
     "run_episode",
     "build_space",
+    "robot_for",
 ]
 
 _WALL_THICKNESS_M = 0.05
@@ -135,6 +136,17 @@ def episode_cost(arena: Arena, x: np.ndarray, y: np.ndarray, *, dt_s: float,
     return float(np.mean((1.0 - mv * (1.0 - oa)) * sF))
 
 
+def robot_for(scenario: Scenario, robot: Khepera4 = KHEPERA4) -> Khepera4:
+    """The robot with the scenario's radius and top speed (the scenario file wins, so the
+    physics, the cost and the calibration's classification use the same figures)."""
+    changes = {}
+    if robot.body_radius_m != scenario.robot_radius_m:
+        changes["body_radius_m"] = scenario.robot_radius_m
+    if robot.max_wheel_speed_m_s != scenario.V_max_m_s:
+        changes["max_wheel_speed_m_s"] = scenario.V_max_m_s
+    return robot.with_(**changes) if changes else robot
+
+
 def build_space(arena: Arena, start: Pose, robot: Khepera4 = KHEPERA4
                 ) -> tuple[pymunk.Space, pymunk.Body]:
     """The pymunk space of an arena and the robot's body at ``start``."""
@@ -180,6 +192,7 @@ def run_episode(fsm: Fsm, seed: int | np.random.SeedSequence | None = None, *,
     horizon_s : episode length, default ``scenario.horizon_s`` (120 s).
     record : keep the trajectory and the raw sensor readings (for logs and pictures).
     """
+    robot = robot_for(scenario, robot)
     rng = np.random.default_rng(seed)
     if world is None:
         world = fixed_world(scenario, robot) if fixed_layout else random_world(scenario, rng, robot)
