@@ -359,7 +359,6 @@ def trajectory_figure(arena_json: Mapping[str, Any], trajectory: Any, *, title: 
 
     arena = Arena.from_dict(arena_json, source="fixed_layout_arena.json")
     plt = _pyplot()
-    from matplotlib.collections import LineCollection
     from matplotlib.lines import Line2D
     from matplotlib.patches import Circle, Patch, Rectangle, Wedge
 
@@ -381,9 +380,15 @@ def trajectory_figure(arena_json: Mapping[str, Any], trajectory: Any, *, title: 
     y = trajectory["y"].to_numpy(dtype=float)
     beh = [_behavior_id(b) for b in trajectory["behavior"]]
     colors = [BEHAVIOR_COLORS.get(b, "#000000") for b in beh]
-    if x.size >= 2:
-        seg = np.stack([np.column_stack([x[:-1], y[:-1]]), np.column_stack([x[1:], y[1:]])], 1)
-        ax.add_collection(LineCollection(seg, colors=colors[:-1], linewidths=2.2))
+    # One polyline per stretch of the same behaviour (not one segment per sample): the SVG stays
+    # small for long episodes; each stretch ends on the next one's first point, so no gaps.
+    start_idx = 0
+    for i in range(1, x.size + 1):
+        if i == x.size or beh[i] != beh[start_idx]:
+            stop = min(i + 1, x.size)
+            ax.plot(x[start_idx:stop], y[start_idx:stop], color=colors[start_idx], linewidth=2.2,
+                    solid_capstyle="round")
+            start_idx = i
     start = arena_json.get("start") or ({"x": x[0], "y": y[0]} if x.size else None)
     handles = [Patch(facecolor="#c8c8c8", edgecolor="black", label="grey floor"),
                Patch(facecolor="#202020", label="black patch"),

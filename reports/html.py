@@ -114,20 +114,35 @@ def _figure(fid: str, svg: str | None, caption: str, why_missing: str) -> str:
 # --------------------------------------------------------------------------- FSM diagrams
 
 
-def _fsm_svg(vector: Sequence[float], prefix: str, title: str | None = None) -> tuple[str | None, str]:
+def _shape_of(data: CampaignData, approach: str, best: Mapping[str, Any]) -> Any:
+    """The FSM shape of a best controller: from its run's final_fsm.json, else the default."""
+    from pfsm.grammar import DEFAULT_SHAPE, FsmShape
+
+    for r in data.runs_of(approach):
+        if r.repetition == best.get("repetition") and r.final_fsm and "shape" in r.final_fsm:
+            s = r.final_fsm["shape"]
+            try:
+                return FsmShape(int(s["N_S"]), int(s["N_C"]), int(s["N_BP"]), int(s["N_CP"]))
+            except (KeyError, TypeError, ValueError, PfsmError):
+                break
+    return DEFAULT_SHAPE
+
+
+def _fsm_svg(vector: Sequence[float], prefix: str, shape: Any = None) -> tuple[str | None, str]:
     """(inline SVG of the FSM diagram or None, its description in words or an error message)."""
     from pfsm.grammar import DEFAULT_SHAPE, decode
 
+    shape = shape or DEFAULT_SHAPE
     try:
-        fsm = decode(np.asarray(vector, dtype=float), DEFAULT_SHAPE)
+        fsm = decode(np.asarray(vector, dtype=float), shape)
     except PfsmError as exc:
-        return None, f"the vector does not decode with the default shape: {exc}"
+        return None, f"the vector does not decode with shape {shape.as_tuple()}: {exc}"
     words = fsm.describe()
     if shutil.which("dot") is None:
         return None, words + "\n(graphviz `dot` is not installed, so no diagram is drawn)"
     from pfsm.render.fsm import fsm_graph
 
-    svg = fsm_graph(fsm, title=title).pipe(format="svg").decode("utf-8")
+    svg = fsm_graph(fsm).pipe(format="svg").decode("utf-8")
     svg = figures.strip_svg_preamble(svg)
     # Graphviz numbers its elements graph0, node1, ... in every picture: prefix them so the ids
     # stay unique when several diagrams share one page.
@@ -235,7 +250,7 @@ def _controller(data: CampaignData, approach: str, summary: CampaignSummary) -> 
                        "controller to show.</p></section>")
             return "".join(out)
     vector = best.get("vector") or []
-    svg, words = _fsm_svg(vector, f"fsm-{approach}", None)
+    svg, words = _fsm_svg(vector, f"fsm-{approach}", _shape_of(data, approach, best))
     facts = [f"<p>Vector: <code>{_e(_vector_text(vector))}</code></p>"]
     if "repetition" in best and approach != MANUAL:
         facts.append(f"<p>From repetition {_e(best['repetition'])}"
@@ -397,6 +412,7 @@ def _pfsm_diagrams(params: Any) -> str:
         return "<p class=note>PFSM diagrams are not available in this version.</p>"
     parts = []
     for kind in ("floor", "collision"):
+        pair = []
         for b in ("BB", "LF"):
             try:
                 g = graph_fn(kind, b, params=params)
@@ -404,9 +420,17 @@ def _pfsm_diagrams(params: Any) -> str:
             except Exception as exc:  # drawing is a nicety; the table above holds the numbers
                 return f"<p class=note>PFSM diagrams could not be drawn: {_e(exc)}</p>"
             svg = re.sub(r'\bid="', f'id="pfsm-{kind}-{b}-', svg)
-            parts.append(_figure(f"pfsm-{kind}-{b}", svg,
-                                 f"{kind} PFSM under {b} with the probabilities used.", ""))
-    return "".join(parts)
+            pair.append(_figure(f"pfsm-{kind}-{b}", svg,
+                                f"The {kind} PFSM under {b}: per-step probabilities and their "
+                                "sources; dashed edges have probability 0.", ""))
+        # The floor PFSMs are small enough to stand side by side; the collision ones are not.
+        if kind == "floor":
+            parts.append('<div class="controller"><div>' + "</div><div>".join(pair) + "</div></div>")
+        else:
+            parts.extend(pair)
+    return ("<h3>The perceptual PFSMs (Fig. 3) with these probabilities</h3>"
+            "<p class=note>Stop (SP) does not move, so no perceptual state changes under it "
+            "(Table IV, note i); its PFSMs are not drawn.</p>" + "".join(parts))
 
 
 def _provenance(data: CampaignData) -> str:
@@ -430,7 +454,12 @@ def _provenance(data: CampaignData) -> str:
     if seeds:
         row("seeds per repetition", "<br>".join(
             f"{_e(a)}: {_e(', '.join(str(s) for s in v))}" for a, v in seeds.items()))
-    row("parameter file", _e(c.get("params_file") or "none (analytic prior)"))
+    pfile = c.get("params_file")
+    if pfile:
+        pfile = f"{pfile}" + (" (copy in calibration.json)" if data.calibration is not None else "")
+    elif data.calibration is not None:
+        pfile = "calibration.json (campaign.json names no path)"
+    row("parameter file", _e(pfile or "none (analytic prior)"))
     scen = c.get("scenario")
     if isinstance(scen, Mapping) and scen:
         row("scenario", "<br>".join(f"{_e(k)} = {_e(v)}" for k, v in scen.items()))

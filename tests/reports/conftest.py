@@ -196,7 +196,7 @@ def write_campaign(root: Path, *, seed: int = 20261213, approaches=("A1", "A2", 
                 "fixed_layout_episodes": fixed_episodes,
                 "command": ["tests/reports/conftest.py", "synthetic test campaign"],
                 "versions": versions, "started": "2026-12-13T10:00:00Z", "scenario": scenario,
-                "params_file": None}
+                "params_file": "/data/fixture-calibration.json" if calibration else None}
     if finished:
         campaign["finished"] = "2026-12-13T11:00:00Z"
     _write_json(root / "campaign.json", campaign)
@@ -210,7 +210,7 @@ def campaign_dir(tmp_path: Path) -> tuple[Path, dict]:
     return root, write_campaign(root)
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture(scope="session")
 def written_report(tmp_path_factory) -> tuple[Path, dict, Path, str]:
     """(campaign dir, what was written, report path, report text) of the finished fixture."""
     from reports.html import write_report
