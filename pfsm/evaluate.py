@@ -27,6 +27,7 @@ __all__ = [
     "check_horizon",
     "horizon_sums",
     "expected_cost",
+    "expected_costs",
     "completion",
 ]
 
@@ -161,6 +162,26 @@ def expected_cost(chain: Chain | Fsm, horizon_steps: int | None = None) -> CostR
         wall_seconds=time.perf_counter() - t0,
         message=f"exact: {chain.n_states} states, binary doubling over {T} steps",
     )
+
+
+def expected_costs(chains: list[Chain], horizon_steps: int | None = None) -> np.ndarray:
+    """Exact expected costs of many chains at once: ``(len(chains),)``.
+
+    Chains of equal size are stacked and evaluated together by :func:`horizon_sums`, so numpy's
+    batched ``matmul`` does the work of one Python-level doubling per size.
+    """
+    if not chains:
+        return np.zeros(0)
+    T = check_horizon(chains[0].params.horizon_steps if horizon_steps is None else horizon_steps)
+    out = np.empty(len(chains))
+    sizes = np.array([c.n_states for c in chains])
+    for n in np.unique(sizes):
+        members = np.flatnonzero(sizes == n)
+        P = np.stack([chains[i].P for i in members])
+        x0 = np.stack([chains[i].initial for i in members])
+        r = np.stack([chains[i].reward for i in members])
+        out[members] = horizon_sums(P, x0, r, T) / T
+    return out
 
 
 def completion(chain: Chain, horizon_steps: int | None = None) -> CompletionResult:

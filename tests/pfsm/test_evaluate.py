@@ -95,3 +95,14 @@ def test_completion_never_done():
     res = completion(build_chain(fsm, PARAMS), 50)
     assert res.reach_probability == 0.0 and math.isinf(res.expected_steps)
     assert (res.p_done_by_step == 0).all()
+
+
+def test_expected_costs_batch_equals_single():
+    from pfsm.evaluate import expected_costs
+
+    rng = np.random.default_rng(12)
+    chains = [build_chain(random_fsm(rng), PARAMS) for _ in range(30)]
+    got = expected_costs(chains, 500)
+    want = [expected_cost(c, 500).expected_cost for c in chains]
+    assert np.allclose(got, want, atol=1e-13)
+    assert expected_costs([]).shape == (0,)
