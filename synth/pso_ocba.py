@@ -204,7 +204,8 @@ class PsoOcba:
     fun : callable
         ``fun(X, seeds) -> costs``, ``X`` of shape (k, n_dims), ``seeds`` int64 of shape (k,),
         costs of shape (k,), lower is better (contract in :mod:`synth.evaluation`).
-    bounds : scipy.optimize.Bounds or (lower, upper)
+    bounds : scipy.optimize.Bounds, (lower, upper) or synth.mdpso.SearchSpace
+        A ready SearchSpace makes ``integrality``, ``values`` and ``categorical`` unused.
     integrality : array_like of bool, shape (n_dims,), optional
         Integer variables.
     values : mapping or sequence, optional
@@ -224,6 +225,11 @@ class PsoOcba:
     problem_id : str
         Free text identifying the objective (approach, scenario, parameter file hash...). It
         enters the checkpoint fingerprint, so a checkpoint of another problem is refused.
+
+    Notes
+    -----
+    :func:`minimize_pso_ocba` shuts down a process pool the evaluator created (``workers`` an
+    int); with this class, use it as a context manager or call :meth:`close`.
     """
 
     def __init__(

@@ -111,6 +111,27 @@ def test_ocba_budget_per_iteration_and_seeds():
     assert res.samples.size > 2
 
 
+def test_personal_bests_keep_their_samples():
+    opt = PsoOcba(problems.sphere_sigma_5, **SPHERE,
+                  settings=PsoOcbaSettings(max_evaluations=10_000), rng=8)
+    opt.step()
+    for _ in range(15):
+        before_x, before_s = opt.pbest.copy(), [list(p) for p in opt.pbest_samples]
+        moved = opt.positions.copy()
+        opt.step()
+        for i in range(opt.n_particles):
+            if np.array_equal(opt.pbest[i], before_x[i]):
+                # Kept: its old samples are still there, first, maybe with more after them.
+                assert opt.pbest_samples[i][: len(before_s[i])] == before_s[i]
+            else:
+                # Replaced by the particle's new position, with its n0 or more samples.
+                np.testing.assert_array_equal(opt.pbest[i], moved[i])
+                assert len(opt.pbest_samples[i]) >= 2
+        g = opt.gbest_index
+        assert np.mean(opt.pbest_samples[g]) == min(np.mean(p) for p in opt.pbest_samples)
+    opt.close()
+
+
 def test_fixed_mode_spends_what_it_is_told():
     s = PsoOcbaSettings(
         max_iterations=5, resampling="fixed", replications=3, pbest_reevaluations=1
