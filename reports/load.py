@@ -288,6 +288,8 @@ def load_campaign(path: str | Path) -> CampaignData:
     fixed_arena = _read_json_object(root / "fixed_layout_arena.json")
     if not campaign and not runs and reeval is None and fixed_layout is None and not best:
         what = "is empty" if not any(root.iterdir()) else "holds no campaign files"
+        if (root / "config.json").is_file() or (root / "history.csv").is_file():
+            what += " (it looks like one synthesis run, `pfsm synth --out`, not a campaign)"
         raise PfsmError(
             f"campaign directory {str(root)!r} {what}: campaign.json is missing and there is no "
             f"runs/ folder; {CAMPAIGN_LAYOUT}"

@@ -8,6 +8,8 @@ import statistics
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from pfsm.cli.main import main
 from pfsm.errors import PfsmError
@@ -182,3 +184,38 @@ def test_pfsm_tables_show_the_calibrated_probabilities_and_their_sources(written
     assert "0.0021" in row and "calibrated:fixture-log.csv" in row
     assert "geometry" in section  # numbers the calibration does not touch keep their prior source
     assert "Sources recorded by the synthesis runs" in section  # config.json's params_sources
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.lists(st.floats(-1e3, 1e3, allow_nan=False), min_size=1, max_size=60))
+def test_median_interval_brackets_the_median_with_its_stated_coverage(xs):
+    from math import comb
+
+    iv = median_interval(xs)
+    assert iv.low <= float(np.median(xs)) <= iv.high
+    n, x = len(xs), sorted(xs)
+
+    def tail(j):  # P(B <= j - 1), B ~ Binomial(n, 1/2), with exact integers
+        return sum(comb(n, i) for i in range(j)) / 2**n
+
+    # independent reference: the largest rank j whose interval keeps 95 % coverage
+    j = max([k for k in range(1, n // 2 + 1) if tail(k) <= 0.025], default=0)
+    if j == 0:
+        assert not iv.exact and (iv.low, iv.high) == (x[0], x[-1])
+    else:
+        assert iv.exact and (iv.low, iv.high) == (x[j - 1], x[n - j])
+        assert iv.confidence == pytest.approx(1 - 2 * tail(j)) and iv.confidence >= 0.95
+
+
+def test_campaign_without_a1_says_savings_need_it(tmp_path):
+    root = tmp_path / "c"
+    write_campaign(root, approaches=("A3x", "A3"), repetitions=2, calibration=False)
+    s = summarize(load_campaign(root))
+    assert s.baseline is None and all(r.wall_saving_pct is None for r in s.rows)
+    assert any("A1 is not in this campaign" in line for line in s.verdict)
+
+
+def test_a_single_synthesis_run_is_not_a_campaign(campaign_dir):
+    root, _ = campaign_dir
+    with pytest.raises(PfsmError, match="looks like one synthesis run"):
+        load_campaign(root / "runs" / "A3" / "rep0")
