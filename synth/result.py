@@ -24,7 +24,8 @@ class IterationRecord:
     best_x : numpy.ndarray, shape (n_dims,)
         Global best vector.
     wall_seconds : float
-        Wall time since the start of the run (summed over resumed sessions).
+        Wall time spent in iterations so far (evaluations included, callbacks and checkpoint
+        writes not), summed over resumed sessions.
     """
 
     iteration: int
@@ -69,7 +70,8 @@ class OptimizeResult:
     nit : int
         Iterations completed.
     wall_seconds : float
-        Wall time of the run (summed over resumed sessions).
+        Wall time spent in iterations (see :class:`IterationRecord`), summed over resumed
+        sessions.
     seed : int
         Run seed; with the same problem and settings it reproduces the run.
     method : str
