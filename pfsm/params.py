@@ -110,7 +110,7 @@ def _check_key(behavior: str, key: str) -> None:
         )
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)  # hashable by identity: the dict fields are not hashable
 class MicroParams:
     """Every number the microscopic model needs, each with its source.
 
