@@ -58,7 +58,8 @@ def pfsm_graph(kind: str, behavior: str | int, params: Any) -> Any:
         raise PfsmError(f"perceptual PFSM {kind!r}; allowed: floor, collision")
     g = new_digraph(f"{kind}_{beh.short}", rankdir="LR", fontname="Helvetica", nodesep="0.5",
                     ranksep="1.1", pad="0.2")
-    g.attr(label=f"{kind} PFSM under {beh.short} ({beh.name}), per step of {params.dt_s:g} s",
+    g.attr(label=f"{kind} PFSM under {beh.short} ({beh.name}), per step of {params.dt_s:g} s"
+                 "\n(source in brackets; dashed: probability 0)",
            labelloc="t", fontsize="16")
     g.attr("node", fontname="Helvetica", style="filled", fontsize="13")
     g.attr("edge", fontname="Helvetica", fontsize="11")

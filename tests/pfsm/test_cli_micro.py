@@ -131,3 +131,14 @@ def test_mc_and_exact_outputs_are_json_numbers(capsys):
     out = run_json(capsys, "cost", "--manual", "--method", "mc", "--runs", "50", "--seed", "1")
     assert all(isinstance(x, (int, float)) for x in out["vector"])
     assert np.isfinite(out["expected_cost"])
+
+
+def test_storm_adapter_without_stormpy(monkeypatch):
+    import sys
+
+    from pfsm.errors import DependencyMissing
+    from verify import storm
+
+    monkeypatch.setitem(sys.modules, "stormpy", None)  # makes `import stormpy` fail
+    with pytest.raises(DependencyMissing, match="stormpy"):
+        storm.build_dtmc(np.eye(2), {})
