@@ -224,8 +224,13 @@ def _raw(x: float | None) -> str:
 
 def _verdict(summary: CampaignSummary, finished: bool) -> str:
     style = "" if finished else " style='border-left-color:#e8710a;background:#fff8ee'"
+    def para(line: str) -> str:
+        if re.match(r"^\d+ of \d+ approaches", line):  # the headline
+            return f"<p style='font-size:17px'><strong>{_e(line)}</strong></p>"
+        return f"<p>{_e(line)}</p>"
+
     return f'<div class="verdict" id="verdict"{style}>' + "".join(
-        f"<p>{_e(line)}</p>" for line in summary.verdict) + "</div>"
+        para(line) for line in summary.verdict) + "</div>"
 
 
 def _missing(data: CampaignData) -> str:

@@ -248,10 +248,16 @@ def _verdict(rows: list[ApproachSummary], manual: ApproachSummary | None,
         lines.append(f"{r.approach} reached the manual FSM's quality (median cost "
                      f"{r.full_median:.3f}) {cost}.")
     timed = [r for r in reached if np.isfinite(r.wall_seconds)]
-    if len(timed) > 1:
-        cheapest = min(timed, key=lambda r: r.wall_seconds)
-        lines.append(f"Cheapest to reach the manual FSM's quality: {cheapest.approach} "
-                     f"({_minutes(cheapest.wall_seconds)} per run).")
+    if rows and manual is not None and manual.full_interval is not None:
+        # The headline goes first: how many reached the reference, and the cheapest that did.
+        head = f"{len(reached)} of {len(rows)} approaches reached the manual FSM's quality"
+        if timed:
+            cheapest = min(timed, key=lambda r: r.wall_seconds)
+            head += (f"; the cheapest was {cheapest.approach}, in {_minutes(cheapest.wall_seconds)}"
+                     " of wall time per run")
+            if cheapest.wall_saving_pct is not None:
+                head += f" ({cheapest.wall_saving_pct:.0f} % less than A1)"
+        lines.insert(1 if not data.finished else 0, head + ".")
     for r in missed:
         lines.append(f"{r.approach} did not reach it: median cost {r.full_median:.3f} is above "
                      f"the manual's interval.")

@@ -92,6 +92,12 @@ def test_summary_medians_match_the_reeval_table(campaign_dir):
     limit = s.manual.full_interval.high
     for r in s.rows:
         assert r.reached_manual == (r.full_median <= limit)
+    reached = [r.approach for r in s.rows if r.reached_manual]
+    wall = {a: statistics.median(written["wall_seconds"][(a, k)] for k in range(3)) for a in reached}
+    cheapest = min(wall, key=wall.get)
+    head = next(line for line in s.verdict if " approaches reached" in line)
+    assert head.startswith(f"{len(reached)} of {len(APPROACHES)} approaches")
+    assert f"the cheapest was {cheapest}, in {wall[cheapest] / 60:.1f} min" in head
 
 
 def test_median_interval_known_answers():
