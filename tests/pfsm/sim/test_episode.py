@@ -9,7 +9,7 @@ from pfsm.percepts import BF, GF, WF
 from pfsm.scenario import DEFAULT_SCENARIO
 from pfsm.sim.episode import episode_cost, horizon_steps, run_episode, sigma_F_series
 from pfsm.sim.world import Pose, World, random_world
-from tests.pfsm.sim.conftest import BB_ALONE, LF_ALONE, SP_ALONE
+from tests.pfsm.sim.fsms import BB_ALONE, LF_ALONE, SP_ALONE
 
 V_MAX = DEFAULT_SCENARIO.V_max_m_s
 

@@ -9,7 +9,7 @@ from pfsm.grammar import DEFAULT_SHAPE, MANUAL_FSM, decode
 from pfsm.scenario import DEFAULT_SCENARIO
 from pfsm.sim.episode import run_episode
 from pfsm.sim.simulate import simulate
-from tests.pfsm.sim.conftest import BB_ALONE, LF_ALONE
+from tests.pfsm.sim.fsms import BB_ALONE, LF_ALONE
 
 V_MAX = DEFAULT_SCENARIO.V_max_m_s
 sl = DEFAULT_SHAPE.slices
@@ -52,7 +52,7 @@ def test_physics_sanity_many_episodes(fsm):
 
 @pytest.mark.slow
 def test_manual_fsm_many_episodes():
-    from tests.pfsm.sim.conftest import SP_ALONE
+    from tests.pfsm.sim.fsms import SP_ALONE
 
     manual = simulate(MANUAL_FSM, 100, 99, workers=2)
     assert manual.completed_fraction >= 0.75

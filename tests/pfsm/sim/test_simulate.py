@@ -4,7 +4,7 @@ import pytest
 from pfsm.errors import SimulationError
 from pfsm.grammar import MANUAL_FSM, MANUAL_VECTOR
 from pfsm.sim.simulate import check_simulator_determinism, evaluate_cost, simulate
-from tests.pfsm.sim.conftest import BB_ALONE, LF_ALONE, SP_ALONE
+from tests.pfsm.sim.fsms import BB_ALONE, LF_ALONE, SP_ALONE
 
 
 def test_serial_equals_parallel_bit_for_bit():
