@@ -24,24 +24,34 @@ import numpy as np
 import pandas as pd
 
 from pfsm.errors import InvalidLog
-from pfsm.grammar import BEHAVIORS, MANUAL_VECTOR, complete, decode
+from pfsm.grammar import BEHAVIORS, MANUAL_VECTOR, decode
 from pfsm.scenario import DEFAULT_SCENARIO, Scenario
 
+from .controllers import matched_vector
 from .pipeline import calibrate_logs
 from .result import CalibrationResult
 
 __all__ = ["CONTROLLERS", "simulated_log", "calibrate_from_sim"]
 
-#: Controllers of ``--from-sim``: name -> FSM vector (default shape; continuous part Fig. 2's).
-#: Conditions 3 and 4 ("in range" and "not in range") never hold together, so ``C = 3 4 3 4``
-#: is a transition that never fires: a single-behaviour FSM.
+#: Controllers of ``--from-sim``: name -> discrete part (default shape).  The continuous part is
+#: :func:`calibrate.controllers.matched_vector`'s, except for the manual FSM (Fig. 2 in full).
+#: Conditions 3 and 4 ("in range" and "not in range") with the same threshold never hold
+#: together, so ``C = 3 4 3 4`` is a transition that never fires: a single-behaviour FSM.
 CONTROLLERS: Mapping[str, str] = {
     "BB": "[1 1 1 0 3 4 3 4]",
     "LF": "[2 2 1 0 3 4 3 4]",
     "SP": "[3 3 1 0 3 4 3 4]",
     "LF->BB": "[2 1 1 0 3 0 4 0]",
-    "manual": " ".join(str(int(v)) for v in MANUAL_VECTOR[:8]),
+    "manual": " ".join(f"{v:g}" for v in MANUAL_VECTOR),
 }
+
+
+def controller_vector(text: str) -> np.ndarray:
+    """A controller's full vector: Fig. 2's for the manual FSM, matched parameters otherwise."""
+    from pfsm.grammar import DEFAULT_SHAPE, parse_vector
+
+    v = parse_vector(text)
+    return v if v.size > DEFAULT_SHAPE.n_discrete else matched_vector(v)
 #: Episodes of each controller relative to ``episodes`` (stop needs few: nothing changes).
 _SHARE = {"BB": 1.0, "LF": 1.0, "SP": 0.2, "LF->BB": 1.0, "manual": 1.0}
 
@@ -87,7 +97,7 @@ def simulated_log(folder: str | Path, *, episodes: int = 20, seed: int = 0,
     for (name, vector), child in zip(controllers.items(), children):
         n = max(1, round(episodes * _SHARE.get(name, 1.0)))
         child_seed = int(child.generate_state(1, np.uint64)[0] >> np.uint64(1))
-        fsm = decode(complete(vector))
+        fsm = decode(controller_vector(vector))
         provenance["controllers"][name] = {"vector": vector, "episodes": n, "seed": child_seed}
         for j in range(n):
             tasks.append((fsm, child_seed, j, scenario))

@@ -21,6 +21,7 @@ from typing import Any
 import numpy as np
 from scipy import stats
 
+from pfsm.errors import InvalidParams
 from pfsm.grammar import (
     DEFAULT_SHAPE,
     MANUAL_VECTOR,
@@ -31,6 +32,8 @@ from pfsm.grammar import (
 )
 from pfsm.params import MicroParams, load_params, params_from_scenario
 from pfsm.scenario import DEFAULT_SCENARIO, Scenario
+
+from .controllers import matched_vector
 
 __all__ = ["PanelEntry", "ValidationResult", "panel_vectors", "validate", "save_scatter"]
 
@@ -63,6 +66,7 @@ class ValidationResult:
     spearman_prior: float
     mae_prior: float
     params_name: str
+    continuous: str
     episodes: int
     seed: int
     wall_seconds: float
@@ -78,6 +82,7 @@ class ValidationResult:
             "mae": self.mae,
             "table_v": {"spearman": self.spearman_prior, "mae": self.mae_prior},
             "params": self.params_name,
+            "continuous": self.continuous,
             "fsms": len(self.entries),
             "episodes": self.episodes,
             "seed": self.seed,
@@ -86,23 +91,29 @@ class ValidationResult:
         }
 
 
-def panel_vectors(n_random: int, rng: np.random.Generator | int | None = 0
-                  ) -> list[tuple[str, np.ndarray]]:
+def panel_vectors(n_random: int, rng: np.random.Generator | int | None = 0, *,
+                  continuous: str = "matched") -> list[tuple[str, np.ndarray]]:
     """The manual FSM, the three single-behaviour ones and ``n_random`` distinct random ones.
 
-    Random FSMs draw every discrete entry uniformly within the grammar's bounds and take the
-    default continuous part; FSMs equal after :func:`pfsm.grammar.canonical` are drawn again.
+    Random FSMs draw every discrete entry uniformly within the grammar's bounds; FSMs equal
+    after :func:`pfsm.grammar.canonical` are drawn again.  ``continuous`` is ``"matched"``
+    (:func:`calibrate.controllers.matched_vector`: each behaviour with its calibrated parameters,
+    conditions at the model's sensor range) or ``"default"`` (the grammar's default, Fig. 2's
+    values slot by slot).  The manual FSM always keeps Fig. 2's continuous part.
     """
+    if continuous not in ("matched", "default"):
+        raise InvalidParams(f"continuous = {continuous!r}; allowed: matched or default")
+    fill = matched_vector if continuous == "matched" else complete
     rng = np.random.default_rng(rng)
     out = [("manual", MANUAL_VECTOR.copy())]
     for b, name in ((1, "BB only"), (2, "LF only"), (3, "SP only")):
-        out.append((name, complete(f"[{b} {b} 1 0 3 4 3 4]")))
+        out.append((name, fill(f"[{b} {b} 1 0 3 4 3 4]")))
     seen = {tuple(canonical(v)) for _, v in out}
     lo, hi = discrete_bounds(DEFAULT_SHAPE)
     tries = 0
     while len(out) < 4 + n_random and tries < 100 * (n_random + 1):
         tries += 1
-        v = complete(rng.integers(lo.astype(int), hi.astype(int) + 1).astype(float))
+        v = fill(rng.integers(lo.astype(int), hi.astype(int) + 1).astype(float))
         key = tuple(canonical(v))
         if key in seen:
             continue
@@ -121,6 +132,7 @@ def _t_interval(costs: np.ndarray) -> tuple[float, float]:
 
 def validate(params: MicroParams | str | Path, *, panel: int = 30, episodes: int = 20,
              seed: int = 0, workers: int = 1, scenario: Scenario = DEFAULT_SCENARIO,
+             continuous: str = "matched",
              progress: Callable[[int, int], None] | None = None) -> ValidationResult:
     """Compare the microscopic model under ``params`` with pymunk on a panel of FSMs.
 
@@ -135,6 +147,8 @@ def validate(params: MicroParams | str | Path, *, panel: int = 30, episodes: int
         Seeds the panel and the episodes (FSM ``i`` uses child ``i`` of ``SeedSequence(seed)``).
     workers : int
         Local processes for the episodes.
+    continuous : {"matched", "default"}
+        Continuous part of the panel's FSMs (see :func:`panel_vectors`).
     """
     from pfsm.chain import build_chain
     from pfsm.evaluate import expected_cost
@@ -144,7 +158,7 @@ def validate(params: MicroParams | str | Path, *, panel: int = 30, episodes: int
     if not isinstance(params, MicroParams):
         params = load_params(params, scenario=scenario)
     prior = params_from_scenario(scenario)
-    vectors = panel_vectors(panel, np.random.default_rng(seed))
+    vectors = panel_vectors(panel, np.random.default_rng(seed), continuous=continuous)
     children = np.random.SeedSequence(seed).spawn(len(vectors))
     entries = []
     pool = ProcessPoolExecutor(max_workers=workers) if workers > 1 else None
@@ -171,7 +185,8 @@ def validate(params: MicroParams | str | Path, *, panel: int = 30, episodes: int
     rho_p = float(stats.spearmanr(micro_p, sim_mean).statistic)
     mae = float(np.mean(np.abs(micro - sim_mean)))
     mae_p = float(np.mean(np.abs(micro_p - sim_mean)))
-    return ValidationResult(tuple(entries), rho, mae, rho_p, mae_p, params.name, episodes, seed,
+    return ValidationResult(tuple(entries), rho, mae, rho_p, mae_p, params.name, continuous,
+                            episodes, seed,
                             time.perf_counter() - start,
                             f"{len(entries)} FSMs, {episodes} pymunk episodes each")
 

@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from calibrate.fromsim import CONTROLLERS, calibrate_from_sim
+from calibrate.fromsim import CONTROLLERS, calibrate_from_sim, controller_vector
 from calibrate.validate import panel_vectors, save_scatter, validate
 from pfsm.cli.main import main
 from pfsm.grammar import canonical, decode
@@ -84,10 +84,10 @@ def test_convert_command(tmp_path, capsys):
 
 
 def test_controllers_are_what_they_claim():
-    from pfsm.grammar import complete
 
     for name in ("BB", "LF", "SP"):
-        fsm = decode(complete(CONTROLLERS[name]))
+        fsm = decode(controller_vector(CONTROLLERS[name]))
+        assert all(s.params == fsm.states[0].params for s in fsm.states)
         assert {s.behavior for s in fsm.states} == {{"BB": 1, "LF": 2, "SP": 3}[name]}
 
 

@@ -69,6 +69,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     v.add_argument("--seed", type=int, default=0, metavar="S")
     v.add_argument("--workers", type=int, default=1, metavar="W")
     v.add_argument("--picture", metavar="F.png", help="scatter plot (png, svg or pdf)")
+    v.add_argument("--continuous", choices=("matched", "default"), default="matched",
+                   help="continuous part of the panel's FSMs: each behaviour with its calibrated "
+                        "parameters and conditions at the sensor range (matched, default), or "
+                        "the grammar's default (Fig. 2's values slot by slot)")
     add_json_option(v)
     v.set_defaults(func=run_validate)
 
@@ -147,7 +151,8 @@ def run_validate(args: argparse.Namespace) -> int:
     bar = _Bar("panel FSMs")
     try:
         result = validate(args.params, panel=args.panel, episodes=args.episodes, seed=args.seed,
-                          workers=max(1, args.workers), progress=bar)
+                          workers=max(1, args.workers), continuous=args.continuous,
+                          progress=bar)
     finally:
         bar.close()
     payload = result.to_dict()
