@@ -390,7 +390,7 @@ def params_from_dict(data: Any, *, scenario: Scenario = DEFAULT_SCENARIO,
         )
     logs = data.get("logs", data.get("source"))
     if isinstance(logs, (list, tuple)):
-        logs = "+".join(str(x) for x in logs)
+        logs = ",".join(str(x) for x in logs)  # as calibrate.result.CalibrationResult.source_tag
     tag = f"calibrated:{logs or log_name or source}"
     dt_s = _number(data["dt_s"], f"{where}: dt_s", low=0.0, low_open=True, high=scenario.horizon_s)
 
