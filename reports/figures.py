@@ -37,6 +37,7 @@ VARIANT_COLORS = {"discrete": "#1f77b4", "full": "#ff7f0e"}
 LEVEL_COLORS = {"micro-exact": "#2ca02c", "micro-mc": "#98df8a", "submicro": "#ff7f0e"}
 _VARIANT_LABELS = {"discrete": "discrete part only (continuous part at its default)",
                    "full": "full vector"}
+_MAX_PATH_POINTS = 1500
 _FALLBACK = ("#8c564b", "#e377c2", "#bcbd22", "#7f7f7f")
 
 
@@ -379,16 +380,32 @@ def trajectory_figure(arena_json: Mapping[str, Any], trajectory: Any, *, title: 
     x = trajectory["x"].to_numpy(dtype=float)
     y = trajectory["y"].to_numpy(dtype=float)
     beh = [_behavior_id(b) for b in trajectory["behavior"]]
-    colors = [BEHAVIOR_COLORS.get(b, "#000000") for b in beh]
-    # One polyline per stretch of the same behaviour (not one segment per sample): the SVG stays
-    # small for long episodes; each stretch ends on the next one's first point, so no gaps.
-    start_idx = 0
+    if x.size > _MAX_PATH_POINTS:
+        # Thin a long episode (a 120 s pymunk run has 3750 samples) to keep the page light, but
+        # keep every sample where the behaviour changes and the last one.
+        step = int(np.ceil(x.size / _MAX_PATH_POINTS))
+        keep = np.zeros(x.size, dtype=bool)
+        keep[::step] = True
+        keep[-1] = True
+        changes = np.nonzero([beh[i] != beh[i - 1] for i in range(1, len(beh))])[0]
+        keep[changes] = keep[changes + 1] = True
+        x, y = x[keep], y[keep]
+        beh = [b for b, k in zip(beh, keep) if k]
+    # One path per behaviour, its stretches separated by NaN breaks (not one element per
+    # sample or per stretch): the SVG stays small even when the FSM switches often.  Each
+    # stretch ends on the next one's first point, so the path has no gaps.
+    pieces: dict[int | None, tuple[list[np.ndarray], list[np.ndarray]]] = {}
+    first = 0
     for i in range(1, x.size + 1):
-        if i == x.size or beh[i] != beh[start_idx]:
+        if i == x.size or beh[i] != beh[first]:
             stop = min(i + 1, x.size)
-            ax.plot(x[start_idx:stop], y[start_idx:stop], color=colors[start_idx], linewidth=2.2,
-                    solid_capstyle="round")
-            start_idx = i
+            xs, ys = pieces.setdefault(beh[first], ([], []))
+            xs += [x[first:stop], np.array([np.nan])]
+            ys += [y[first:stop], np.array([np.nan])]
+            first = i
+    for b, (xs, ys) in pieces.items():
+        ax.plot(np.concatenate(xs), np.concatenate(ys), color=BEHAVIOR_COLORS.get(b, "#000000"),
+                linewidth=2.2, solid_capstyle="round")
     start = arena_json.get("start") or ({"x": x[0], "y": y[0]} if x.size else None)
     handles = [Patch(facecolor="#c8c8c8", edgecolor="black", label="grey floor"),
                Patch(facecolor="#202020", label="black patch"),

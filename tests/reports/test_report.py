@@ -225,3 +225,22 @@ def test_a_single_synthesis_run_is_not_a_campaign(campaign_dir):
     root, _ = campaign_dir
     with pytest.raises(PfsmError, match="looks like one synthesis run"):
         load_campaign(root / "runs" / "A3" / "rep0")
+
+
+def test_trajectory_picture_colours_by_behaviour_and_stays_small(written_report):
+    import pandas as pd
+
+    from pfsm.render.fsm import BEHAVIOR_COLORS
+    from reports.figures import trajectory_figure
+
+    root, _, _, _ = written_report
+    arena = json.loads((root / "fixed_layout_arena.json").read_text())
+    n = 4000  # longer than a 120 s pymunk episode at 32 ms, switching behaviour every 7 samples
+    t = np.arange(n) * 0.032
+    traj = pd.DataFrame({"t": t, "x": 1.0 + 0.6 * np.cos(t / 20), "y": 1.0 + 0.6 * np.sin(t / 20),
+                         "theta": 0.0, "behavior": np.where((np.arange(n) // 7) % 2, "LF", 1),
+                         "fsm_state": 0})
+    svg = trajectory_figure(arena, traj, title="test", salt="t")
+    assert BEHAVIOR_COLORS[1] in svg and BEHAVIOR_COLORS[2] in svg
+    assert "path while BB runs" in svg and "path while LF runs" in svg
+    assert len(svg) < 150_000
