@@ -1,0 +1,419 @@
+"""Campaigns: every approach repeated, each final candidate re-evaluated in pymunk (Sec. IV).
+
+A campaign directory follows ``docs/results-format.md``. Work is done in units that each end
+with an atomic write (a synthesis run's ``result.json``, one re-evaluation part file, one
+fixed-layout part file), so a campaign run again with the same ``out`` skips what finished and
+an interrupted one loses at most the units in flight.
+
+Seeds: the campaign's root seed gives, through :class:`numpy.random.SeedSequence` spawn keys,
+one seed per (approach, repetition) synthesis run, one per re-evaluation and one for the fixed
+layout episodes, so every number is reproducible and independent of the number of workers.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import shutil
+import sys
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from datetime import UTC, datetime
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from pfsm.errors import SynthesisError
+from pfsm.grammar import DEFAULT_SHAPE, MANUAL_VECTOR, complete, decode, split
+from pfsm.scenario import DEFAULT_SCENARIO, Scenario
+
+__all__ = [
+    "CampaignSettings",
+    "CampaignResult",
+    "run_campaign",
+    "campaign_seed",
+    "REFERENCE",
+]
+
+#: Name of the manual FSM of Fig. 2 in every campaign table.
+REFERENCE = "manual"
+# First spawn keys of the campaign's seed streams.
+_SYNTH, _REEVAL, _FIXED = 0, 1, 2
+
+
+@dataclass(frozen=True)
+class CampaignSettings:
+    """What a campaign runs (paper, Sec. IV-A: 20 repetitions, 20 re-evaluations)."""
+
+    preset: str = "quick"
+    repetitions: int = 2
+    approaches: tuple[str, ...] = ("A3x", "A3")
+    seed: int = 0
+    reeval_episodes: int = 20
+    fixed_layout_episodes: int = 20
+    params_file: str | None = None
+    horizon_s: float | None = None  # None: the scenario's horizon
+
+    def __post_init__(self) -> None:
+        from synth.approaches import APPROACHES, PRESETS
+
+        object.__setattr__(self, "approaches", tuple(self.approaches))
+        if self.preset not in PRESETS:
+            raise SynthesisError(f"preset {self.preset!r}; allowed: {', '.join(PRESETS)}")
+        unknown = [a for a in self.approaches if a not in APPROACHES]
+        if unknown or not self.approaches:
+            raise SynthesisError(
+                f"approaches {list(self.approaches)!r}; allowed: one or more of {', '.join(APPROACHES)}"
+            )
+        if len(set(self.approaches)) != len(self.approaches):
+            raise SynthesisError(f"approaches {list(self.approaches)!r} repeat a name")
+        for name in ("repetitions", "reeval_episodes", "fixed_layout_episodes"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int) or v < 1:
+                raise SynthesisError(f"{name} = {v!r}; allowed: an integer >= 1")
+        if not isinstance(self.seed, int) or self.seed < 0:
+            raise SynthesisError(f"seed = {self.seed!r}; allowed: an integer >= 0")
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "preset": self.preset,
+            "repetitions": self.repetitions,
+            "approaches": list(self.approaches),
+            "seed": self.seed,
+            "reeval_episodes": self.reeval_episodes,
+            "fixed_layout_episodes": self.fixed_layout_episodes,
+            "params_file": self.params_file,
+            "horizon_s": self.horizon_s,
+        }
+
+
+@dataclass(frozen=True)
+class CampaignResult:
+    """A finished (or resumed-to-finish) campaign."""
+
+    results_dir: Path
+    settings: CampaignSettings
+    best: dict[str, dict[str, Any]] = field(repr=False)
+    wall_seconds: float = 0.0
+    skipped_units: int = 0
+    message: str = ""
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "results_dir": str(self.results_dir),
+            "settings": self.settings.to_dict(),
+            "best": self.best,
+            "wall_seconds": self.wall_seconds,
+            "skipped_units": self.skipped_units,
+            "message": self.message,
+        }
+
+
+def campaign_seed(root: int, *key: int) -> int:
+    """A child seed of the campaign's root seed, ``SeedSequence(root, spawn_key=key)``."""
+    ss = np.random.SeedSequence(root, spawn_key=tuple(int(k) for k in key))
+    return int(ss.generate_state(1, np.uint64)[0] >> np.uint64(1))
+
+
+# --------------------------------------------------------------------------- files
+
+
+def _atomic_write_text(path: Path, text: str) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    with open(tmp, "w") as fh:
+        fh.write(text)
+        fh.flush()
+        os.fsync(fh.fileno())
+    os.replace(tmp, path)
+
+
+def _write_json(path: Path, data: Any) -> None:
+    from pfsm.cli.common import to_jsonable
+
+    _atomic_write_text(path, json.dumps(to_jsonable(data), indent=2) + "\n")
+
+
+def _write_csv(path: Path, header: Sequence[str], rows: Sequence[Sequence[Any]]) -> None:
+    import io
+
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(header)
+    w.writerows(rows)
+    _atomic_write_text(path, buf.getvalue())
+
+
+def _read_csv_rows(path: Path) -> list[dict[str, str]]:
+    with open(path, newline="") as fh:
+        return list(csv.DictReader(fh))
+
+
+def _vector_text(v: Sequence[float]) -> str:
+    return "[" + " ".join(f"{float(x):g}" for x in v) + "]"
+
+
+def _versions() -> dict[str, str]:
+    from importlib import metadata
+
+    out = {"python": sys.version.split()[0]}
+    for pkg in ("pfsm", "numpy", "scipy", "networkx", "sympy", "pymunk", "pandas", "stormpy",
+                "graphviz", "matplotlib"):
+        try:
+            out[pkg] = metadata.version(pkg)
+        except metadata.PackageNotFoundError:
+            pass
+    return out
+
+
+def _now() -> str:
+    return datetime.now(UTC).isoformat(timespec="seconds")
+
+
+# --------------------------------------------------------------------------- campaign
+
+
+def _open_campaign(out: Path, settings: CampaignSettings, scenario: Scenario,
+                   command: Sequence[str]) -> dict[str, Any]:
+    """Create ``campaign.json``, or check that an existing one is the same campaign."""
+    from synth.approaches import APPROACHES
+
+    path = out / "campaign.json"
+    seeds = {
+        a: [campaign_seed(settings.seed, _SYNTH, APPROACHES.index(a), k)
+            for k in range(settings.repetitions)]
+        for a in settings.approaches
+    }
+    if path.exists():
+        try:
+            meta = json.loads(path.read_text())
+        except json.JSONDecodeError as exc:
+            raise SynthesisError(f"{path} is corrupted ({exc}); remove it or choose another --out") from None
+        recorded = meta.get("settings", {})
+        wanted = settings.to_dict()
+        diff = [k for k in wanted if recorded.get(k) != wanted[k]]
+        if diff:
+            details = "; ".join(f"{k}: {recorded.get(k)!r} there, {wanted[k]!r} asked" for k in diff)
+            raise SynthesisError(
+                f"{out} holds another campaign ({details}); use the same options to resume it, "
+                "or choose another --out"
+            )
+        meta.pop("finished", None)
+        meta["resumed"] = meta.get("resumed", []) + [_now()]
+    else:
+        meta = {
+            **settings.to_dict(),
+            "settings": settings.to_dict(),
+            "seeds": seeds,
+            "command": list(command),
+            "versions": _versions(),
+            "started": _now(),
+            "scenario": scenario.base(),
+        }
+    _write_json(path, meta)
+    return meta
+
+
+def _reeval_part(out: Path, approach: str, rep: int, variant: str) -> Path:
+    return out / "parts" / "reeval" / f"{approach}_rep{rep}_{variant}.csv"
+
+
+def _reevaluate(out: Path, approach: str, rep: int, vector: np.ndarray, settings: CampaignSettings,
+                scenario: Scenario, executor: Any, key: tuple[int, ...]) -> tuple[bool, list[float]]:
+    """Fig. 4: the candidate with its discrete part only, and in full. Returns (skipped, full)."""
+    from pfsm.sim.simulate import simulate
+
+    discrete, _ = split(vector)
+    variants = {"discrete": complete(discrete), "full": np.asarray(vector, float)}
+    skipped = True
+    full_costs: list[float] = []
+    for vi, (variant, v) in enumerate(variants.items()):
+        part = _reeval_part(out, approach, rep, variant)
+        if part.exists():
+            costs = [float(r["cost"]) for r in _read_csv_rows(part)]
+        else:
+            skipped = False
+            # Both variants see the same episodes (common random numbers): the blue/orange
+            # difference of Fig. 4 is then the continuous part's doing, not the layouts'.
+            seed = campaign_seed(settings.seed, _REEVAL, *key)
+            res = simulate(decode(v), settings.reeval_episodes, seed, scenario=scenario,
+                           horizon_s=settings.horizon_s, executor=executor)
+            costs = list(res.costs)
+            _write_csv(part, ["approach", "repetition", "variant", "episode", "seed", "cost"],
+                       [[approach, rep, variant, i, seed, c] for i, c in enumerate(costs)])
+        if variant == "full":
+            full_costs = costs
+        del vi
+    return skipped, full_costs
+
+
+def _verification(vector: np.ndarray, params: Any, horizon_steps: int | None) -> dict[str, Any]:
+    """Completion probability, exact microscopic cost and structural findings of a candidate."""
+    from pfsm.chain import build_chain
+    from pfsm.evaluate import completion, expected_cost
+    from verify.structure import structural_findings
+
+    fsm = decode(vector)
+    chain = build_chain(fsm, params)
+    comp = completion(chain, horizon_steps)
+    cost = expected_cost(chain, horizon_steps)
+    findings = structural_findings(fsm, chain)
+    return {
+        "completion_probability": float(comp.p_done_by_step[-1]),
+        "expected_completion_s": float(comp.expected_seconds),
+        "expected_cost_micro": float(cost.expected_cost),
+        "findings": [{"kind": f.kind, "severity": f.severity, "message": f.message}
+                     for f in findings],
+    }
+
+
+def _fixed_layout(out: Path, label: str, vector: np.ndarray, settings: CampaignSettings,
+                  scenario: Scenario, executor: Any, index: int) -> bool:
+    """Fig. 5 episodes on the fixed layout, and one recorded trajectory. Returns skipped."""
+    from pfsm.sim.simulate import simulate
+
+    part = out / "parts" / "fixed" / f"{label}.csv"
+    traj = out / "trajectories" / f"{label}.csv"
+    if part.exists() and traj.exists():
+        return True
+    seed = campaign_seed(settings.seed, _FIXED, index)
+    fsm = decode(vector)
+    res = simulate(fsm, settings.fixed_layout_episodes, seed, scenario=scenario,
+                   fixed_layout=True, horizon_s=settings.horizon_s, executor=executor)
+    _write_csv(part, ["approach", "episode", "seed", "cost"],
+               [[label, i, seed, c] for i, c in enumerate(res.costs)])
+    one = simulate(fsm, 1, seed, scenario=scenario, fixed_layout=True,
+                   horizon_s=settings.horizon_s, record=True)
+    tr = one.episode_results[0].trajectory
+    n = len(tr.behavior)
+    from pfsm.grammar import BEHAVIORS
+
+    _write_csv(traj, ["t", "x", "y", "theta", "behavior", "fsm_state"],
+               [[f"{tr.t_s[k]:.3f}", f"{tr.x_m[k]:.5f}", f"{tr.y_m[k]:.5f}",
+                 f"{tr.theta_rad[k]:.5f}", BEHAVIORS[int(tr.behavior[k])].short,
+                 int(tr.fsm_state[k])] for k in range(n)])
+    if not (out / "fixed_layout_arena.json").exists():
+        world = one.episode_results[0].world
+        arena = world.arena.to_dict()
+        arena["start"] = {"x": world.start.x_m, "y": world.start.y_m,
+                          "theta": world.start.theta_rad}
+        _write_json(out / "fixed_layout_arena.json", arena)
+    return False
+
+
+def _gather(out: Path, sub: str, name: str) -> None:
+    """Concatenate the part files of ``parts/sub`` into ``name`` (atomically)."""
+    parts = sorted((out / "parts" / sub).glob("*.csv"))
+    header: list[str] | None = None
+    rows: list[list[str]] = []
+    for p in parts:
+        with open(p, newline="") as fh:
+            r = csv.reader(fh)
+            h = next(r, None)
+            if h is None:
+                continue
+            header = header or h
+            rows.extend(r)
+    if header is not None:
+        _write_csv(out / name, header, rows)
+
+
+def run_campaign(out: str | Path, settings: CampaignSettings = CampaignSettings(), *,
+                 workers: int | None = None, scheduler: str | None = None,
+                 scenario: Scenario = DEFAULT_SCENARIO, progress: bool = True,
+                 command: Sequence[str] = (),
+                 log: Callable[[str], None] | None = None) -> CampaignResult:
+    """Run (or resume) a campaign into ``out``; see the module docstring.
+
+    Parameters
+    ----------
+    out : the campaign directory (created; an existing one is resumed if its settings match).
+    settings : approaches, repetitions, preset, seeds and episode counts.
+    workers : local processes for pymunk episodes (default: one per core).
+    scheduler : address of a Dask scheduler (``tcp://HOST:PORT``) to run episodes on instead.
+    """
+    from pfsm.params import load_params
+    from synth.approaches import APPROACHES, run_approach
+    from synth.executors import open_executor
+
+    say = log or (lambda msg: print(msg, file=sys.stderr, flush=True))
+    t0 = time.perf_counter()
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    meta = _open_campaign(out, settings, scenario, command)
+    params = load_params(settings.params_file) if settings.params_file else None
+    if settings.params_file and not (out / "calibration.json").exists():
+        shutil.copyfile(settings.params_file, out / "calibration.json")
+    horizon_steps = (None if settings.horizon_s is None
+                     else int(round(settings.horizon_s / scenario.dt_micro_s)))
+    skipped = 0
+    finals: dict[str, list[tuple[int, np.ndarray, float]]] = {}
+    with open_executor(workers=workers, scheduler=scheduler) as executor:
+        # 1. synthesis runs
+        total = len(settings.approaches) * settings.repetitions
+        done_count = 0
+        for a in settings.approaches:
+            for k in range(settings.repetitions):
+                run_dir = out / "runs" / a / f"rep{k}"
+                seed = meta["seeds"][a][k]
+                done_count += 1
+                result_file = run_dir / "result.json"
+                if result_file.exists():
+                    res = json.loads(result_file.read_text())
+                    vector = np.asarray(res["vector"], float)
+                    skipped += 1
+                    say(f"[{done_count}/{total}] {a} repetition {k}: finished before, skipped")
+                else:
+                    say(f"[{done_count}/{total}] {a} repetition {k} (seed {seed}) ...")
+                    r = run_approach(a, preset=settings.preset, seed=seed, out=run_dir,
+                                     params=params, params_file=settings.params_file,
+                                     workers=executor, resume=(run_dir / "checkpoint.json").exists(),
+                                     progress=progress, scenario=scenario)
+                    vector = np.asarray(r.vector, float)
+                    say(f"    {a} repetition {k}: cost {r.cost:.4f}, evaluations {r.evaluations}, "
+                        f"{r.wall_seconds:.1f} s")
+                finals.setdefault(a, []).append((k, vector, float("nan")))
+        # 2. re-evaluations (Fig. 4), the manual FSM as reference
+        say("re-evaluating the final candidates in pymunk (Fig. 4) ...")
+        jobs = [(REFERENCE, 0, MANUAL_VECTOR.copy(), (len(APPROACHES), 0))]
+        for a in settings.approaches:
+            for k, v, _ in finals[a]:
+                jobs.append((a, k, v, (APPROACHES.index(a), k)))
+        means: dict[tuple[str, int], float] = {}
+        for label, k, v, key in jobs:
+            was, costs = _reevaluate(out, label, k, v, settings, scenario, executor, key)
+            skipped += was
+            means[(label, k)] = float(np.mean(costs))
+        _gather(out, "reeval", "reeval.csv")
+        # 3. the best candidate of each approach on the fixed layout (Fig. 5), verified
+        say("best candidates on the fixed layout (Fig. 5) and their verification ...")
+        best: dict[str, dict[str, Any]] = {}
+        labels = [REFERENCE, *settings.approaches]
+        for i, label in enumerate(labels):
+            if label == REFERENCE:
+                k, v = 0, MANUAL_VECTOR.copy()
+            else:
+                k, v, _ = min(finals[label], key=lambda kv: means[(label, kv[0])])
+            skipped += _fixed_layout(out, label, v, settings, scenario, executor, i)
+            best[label] = {
+                "vector": [float(x) for x in v],
+                "repetition": k,
+                "reeval_mean": means[(label, k)],
+                "verification": _verification(v, params, horizon_steps),
+            }
+        _gather(out, "fixed", "fixed_layout.csv")
+        _write_json(out / "best.json", best)
+    meta["finished"] = _now()
+    meta["wall_seconds"] = meta.get("wall_seconds", 0.0) + (time.perf_counter() - t0)
+    _write_json(out / "campaign.json", meta)
+    wall = time.perf_counter() - t0
+    return CampaignResult(out, settings, best, wall, skipped,
+                          f"campaign of {len(settings.approaches)} approaches x "
+                          f"{settings.repetitions} repetitions in {wall:.0f} s "
+                          f"({skipped} finished units reused)")
+
+
+assert DEFAULT_SHAPE.n_vars == MANUAL_VECTOR.size  # the campaign works on the paper's shape
