@@ -218,8 +218,6 @@ def run_episode(fsm: Fsm, seed: int | np.random.SeedSequence | None = None, *,
     axle = robot.axle_m
     wn = robot.wheel_noise_rel
     r = robot.body_radius_m
-    W, H = arena.width, arena.height
-    obst = sensors.obstacles
     n_contact = robot.contact_substeps
     n_free = robot.physics_substeps
     dt_contact = dT / n_contact
@@ -239,7 +237,6 @@ def run_episode(fsm: Fsm, seed: int | np.random.SeedSequence | None = None, *,
     min_gap = math.inf
     cos = math.cos
     sin = math.sin
-    hypot = math.hypot
     for k in range(T):
         c = cos(theta)
         s = sin(theta)
@@ -263,13 +260,9 @@ def run_episode(fsm: Fsm, seed: int | np.random.SeedSequence | None = None, *,
             states.append(q)
             irs.append(ir)
             grounds.append(ground)
-        # gap from the rim to the nearest wall or obstacle decides the sub-stepping
-        gap = min(x, W - x, y, H - y)
-        for ox, oy, orad in obst:
-            d = hypot(x - ox, y - oy) - orad
-            if d < gap:
-                gap = d
-        gap -= r
+        # the rim's gap to the nearest wall or obstacle (found by the infrared rays) decides
+        # the sub-stepping
+        gap = sensors.gap
         if gap < min_gap:
             min_gap = gap
         if gap > abs(v) * dT + margin:

@@ -78,6 +78,7 @@ class SensorModel:
         self._near = tuple((ox, oy, orad, (self.r + self.range + orad) ** 2)
                            for ox, oy, orad in self.obstacles)
         self._wall_near = self.r + self.range
+        self.gap = math.inf
         # a ground sensor lies within ``reach`` of the centre
         reach = max(math.hypot(fx, fy) for fx, fy in self.ground_xy) + 1e-9
         self._patch_reach = tuple(
@@ -88,20 +89,30 @@ class SensorModel:
 
     def ir_distances(self, x: float, y: float, c: float, s: float) -> list[float]:
         """Distance (m) along each sensor's axis from the rim to the first obstacle or wall,
-        capped at ``ir_max_range_m``; 0 when the sensor is inside an obstacle."""
+        capped at ``ir_max_range_m``; 0 when the sensor is inside an obstacle.
+
+        Sets :attr:`gap`: the rim's distance to the nearest wall or obstacle (exact whenever
+        it is below ``ir_max_range_m``; otherwise some value at least that large).
+        """
         rng_ = self.range
         r = self.r
         out = [rng_] * 8
         near = []
+        W = self.width
+        H = self.height
+        # rim gap to the nearest wall or obstacle, exact when below the ray range
+        gap = min(x, W - x, y, H - y)
         for ox, oy, orad, lim2 in self._near:
             dx = x - ox
             dy = y - oy
             d2 = dx * dx + dy * dy
             if d2 < lim2:
                 near.append((dx, dy, d2, orad * orad))
+                d = math.sqrt(d2) - orad
+                if d < gap:
+                    gap = d
+        self.gap = gap - r
         wn = self._wall_near
-        W = self.width
-        H = self.height
         walls = x < wn or y < wn or W - x < wn or H - y < wn
         if not near and not walls:
             return out
