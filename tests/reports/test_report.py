@@ -238,7 +238,7 @@ def test_trajectory_picture_colours_by_behaviour_and_stays_small(written_report)
     n = 4000  # longer than a 120 s pymunk episode at 32 ms, switching behaviour every 7 samples
     t = np.arange(n) * 0.032
     traj = pd.DataFrame({"t": t, "x": 1.0 + 0.6 * np.cos(t / 20), "y": 1.0 + 0.6 * np.sin(t / 20),
-                         "theta": 0.0, "behavior": np.where((np.arange(n) // 7) % 2, "LF", 1),
+                         "theta": 0.0, "behavior": np.where((np.arange(n) // 7) % 2, "LF", "1"),
                          "fsm_state": 0})
     svg = trajectory_figure(arena, traj, title="test", salt="t")
     assert BEHAVIOR_COLORS[1] in svg and BEHAVIOR_COLORS[2] in svg
