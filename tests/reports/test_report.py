@@ -244,3 +244,21 @@ def test_trajectory_picture_colours_by_behaviour_and_stays_small(written_report)
     assert BEHAVIOR_COLORS[1] in svg and BEHAVIOR_COLORS[2] in svg
     assert "path while BB runs" in svg and "path while LF runs" in svg
     assert len(svg) < 150_000
+
+
+def test_campaign_interrupted_during_synthesis_still_reports_its_runs(tmp_path):
+    from reports.html import build_report
+
+    root = tmp_path / "c"
+    write_campaign(root, approaches=("A3x", "A3"), repetitions=2, finished=False,
+                   unfinished=("A3", 1), calibration=False,
+                   skip=("reeval.csv", "fixed_layout.csv", "best.json", "fixed_layout_arena.json"))
+    data = load_campaign(root)
+    text = build_report(data)
+    for name in ("reeval.csv", "fixed_layout.csv", "best.json", "fixed_layout_arena.json"):
+        assert f"{name} is missing" in text
+    assert "No re-evaluation of the manual FSM is available" in text
+    for fid in ("fig6", "fig7"):  # the runs' own files still give Figs. 6 and 7
+        assert "<svg" in re.search(rf'<figure id="{fid}">(.*?)</figure>', text, flags=re.S).group(1)
+    assert "Not available: reeval.csv is missing" in text
+    assert ">1 of 2<" in _row(text, "A3") and ">2 of 2<" in _row(text, "A3x")
