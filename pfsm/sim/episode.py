@@ -3,9 +3,9 @@
 The robot is a dynamic circle body; static circles are the obstacles and four thick segments
 the walls.  The wheels are velocity commands: far from everything (no contact can start within
 the control step) the body's velocity is set and pymunk takes one step; otherwise pymunk takes
-``contact_substeps`` steps and a velocity function re-applies the command before each solve, so
-contacts are resolved by the engine (no passing through, penetration at impact at most
-``speed * step / contact_substeps``).
+``max(contact_substeps, speed * step / contact_step_m)`` steps and a velocity function re-applies
+the command before each solve, so contacts are resolved by the engine (no passing through;
+penetration at impact at most ``contact_step_m``, 2 mm, plus pymunk's 0.5 mm slop).
 
 The cost (eq. 1) is computed from ground truth after the run, vectorised over the recorded
 poses with the shared geometry of :class:`pfsm.arena.Arena`:
@@ -221,6 +221,7 @@ def run_episode(fsm: Fsm, seed: int | np.random.SeedSequence | None = None, *,
     n_contact = robot.contact_substeps
     n_free = robot.physics_substeps
     dt_contact = dT / n_contact
+    substeps_per_m_s = dT / robot.contact_step_m
     dt_free = dT / n_free
     margin = 0.005  # metres of extra clearance before we trust a single free step
 
@@ -277,8 +278,15 @@ def run_episode(fsm: Fsm, seed: int | np.random.SeedSequence | None = None, *,
             if not contact_mode:
                 body.velocity_func = velocity_func
                 contact_mode = True
-            for _ in range(n_contact):
-                space.step(dt_contact)
+            # enough sub-steps that the body travels at most contact_step_m per sub-step
+            n = int(abs(v) * substeps_per_m_s) + 1
+            if n <= n_contact:
+                for _ in range(n_contact):
+                    space.step(dt_contact)
+            else:
+                dt_n = dT / n
+                for _ in range(n):
+                    space.step(dt_n)
         x, y = body.position
         theta = body.angle
         xs.append(x)

@@ -54,7 +54,8 @@ class Khepera4:
     # pymunk steps per control step: one in free space, more when a contact may begin within
     # the step (penetration at impact is at most speed * step / substeps; see the docs)
     physics_substeps: int = 1
-    contact_substeps: int = 4
+    contact_substeps: int = 4  # at least this many near a contact ...
+    contact_step_m: float = 0.002  # ... and enough that one sub-step travels at most this
     ir_noise_rel: float = 0.05
     ground_noise: float = 0.03
     light_noise: float = 0.01
@@ -64,7 +65,7 @@ class Khepera4:
 
     def __post_init__(self) -> None:
         positive = ("body_radius_m", "mass_kg", "wheel_radius_m", "axle_m",
-                    "max_wheel_speed_m_s", "ir_max_range_m", "control_step_s")
+                    "max_wheel_speed_m_s", "ir_max_range_m", "control_step_s", "contact_step_m")
         for name in positive:
             v = getattr(self, name)
             if not isinstance(v, (int, float)) or not math.isfinite(v) or v <= 0:
