@@ -29,6 +29,10 @@ __all__ = [
     "parse_property",
     "check",
     "check_all_states",
+    "set_quiet",
+    "precise_environment",
+    "model_names",
+    "check_initial",
 ]
 
 
@@ -173,3 +177,67 @@ def check_all_states(model: Any, prop: str) -> np.ndarray:
     """``(n,)`` values of a quantitative ``prop`` at every state of the model."""
     result = _run(model, prop, False)
     return np.array([float(result.get_value(i)) for i in range(model.nr_states)])
+
+
+# --------------------------------------------------------------------------- additions (verify)
+# Added by the verification work (issue 6): quiet logging, a precise environment for unbounded
+# properties, the label and reward names of a model, and a check that also reads qualitative
+# results and takes an environment.  The functions above are unchanged.
+
+
+def set_quiet(quiet: bool = True) -> None:
+    """Silence Storm's own log (it writes ``ERROR (...)`` lines to **stdout**, which would break
+    ``--json``); the errors still reach Python as exceptions with the same text."""
+    sp = stormpy_module()
+    from stormpy import developer
+
+    del sp
+    developer.set_log_level(developer.LogLevel.OFF if quiet else developer.LogLevel.WARN)
+
+
+def precise_environment(precision: float = 1e-12) -> Any:
+    """A sound environment whose native solver stops at relative ``precision``.
+
+    Storm's default is sound value iteration to a relative 1e-6, too coarse to compare
+    unbounded properties (``P=? [ F "done" ]``, ``T=? [ F "done" ]``) with exact linear solves.
+    Sound iteration brackets the value from both sides, so the result is within ``precision``.
+    """
+    sp = stormpy_module()
+    from fractions import Fraction
+
+    from stormpy import environments
+
+    env = environments.sound()
+    frac = Fraction(precision).limit_denominator(10**18)
+    env.solver().native().precision = sp.Rational(f"{frac.numerator}/{frac.denominator}")
+    return env
+
+
+def model_names(model: Any) -> tuple[frozenset[str], frozenset[str]]:
+    """The state labels and the reward model names of a Storm model."""
+    labels = frozenset(model.labeling.get_labels())
+    rewards = frozenset(model.reward_models)
+    return labels, rewards
+
+
+def check_initial(model: Any, prop: str, *, environment: Any = None) -> float | bool:
+    """The value of ``prop`` at the model's single initial state.
+
+    Quantitative properties give a float, qualitative ones (``P>=0.9 [ ... ]``) a bool.  With
+    ``environment`` (e.g. :func:`precise_environment`) Storm solves with those settings.
+    """
+    sp = stormpy_module()
+    inits = list(model.initial_states)
+    if len(inits) != 1:
+        raise PfsmError(f"the model has {len(inits)} initial states; check_initial needs one")
+    formula = parse_property(prop)
+    kwargs = {"only_initial_states": True}
+    if environment is not None:
+        kwargs["environment"] = environment
+    try:
+        result = sp.model_checking(model, formula, **kwargs)
+    except RuntimeError as exc:
+        raise InvalidProperty(f"Storm cannot check {prop!r} on this model: {exc}") from None
+    if result.is_quantitative():
+        return float(result.get_value(inits[0]))
+    return bool(result[inits[0]])
