@@ -67,6 +67,8 @@ pre { background: #f6f8fa; padding: 8px 12px; overflow-x: auto; white-space: pre
 .sev-info { color: var(--muted); }
 nav a { margin-right: 14px; }
 .note { color: var(--muted); font-size: 13px; }
+.scroll { overflow-x: auto; }
+@media (max-width: 900px) { .controller { grid-template-columns: minmax(0, 1fr); } }
 """
 
 # Counts the figures once the page has loaded; the browser test reads the attributes back.
@@ -179,7 +181,8 @@ def _summary_table(summary: CampaignSummary) -> str:
                  f"<td>95 % interval {_num(m.full_interval.low)}–{_num(m.full_interval.high)}</td>"
                  + "<td>—</td>" * (max(len(levels), 1) + 1) + "<td>—</td><td>—</td><td>—</td><td>—</td>")
         body.append(f'<tr class="manual" data-approach="manual">{cells}</tr>')
-    return (f'<table id="summary-table"><thead>{head}</thead><tbody>{"".join(body)}</tbody></table>')
+    return (f'<div class="scroll"><table id="summary-table"><thead>{head}</thead>'
+            f'<tbody>{"".join(body)}</tbody></table></div>')
 
 
 def _pct(x: float | None) -> str:
@@ -256,6 +259,8 @@ def _controller(data: CampaignData, approach: str, summary: CampaignSummary) -> 
             return "".join(out)
     vector = best.get("vector") or []
     svg, words = _fsm_svg(vector, f"fsm-{approach}", _shape_of(data, approach, best))
+    if svg is None:  # no picture: the FSM in words stands in its place
+        svg = f"<pre>{_e(words)}</pre>"
     facts = [f"<p>Vector: <code>{_e(_vector_text(vector))}</code></p>"]
     if "repetition" in best and approach != MANUAL:
         facts.append(f"<p>From repetition {_e(best['repetition'])}"

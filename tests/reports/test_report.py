@@ -262,3 +262,18 @@ def test_campaign_interrupted_during_synthesis_still_reports_its_runs(tmp_path):
         assert "<svg" in re.search(rf'<figure id="{fid}">(.*?)</figure>', text, flags=re.S).group(1)
     assert "Not available: reeval.csv is missing" in text
     assert ">1 of 2<" in _row(text, "A3") and ">2 of 2<" in _row(text, "A3x")
+
+
+def test_without_graphviz_the_fsms_are_given_in_words(campaign_dir, monkeypatch):
+    import shutil
+
+    from reports import html as report_html
+
+    root, _ = campaign_dir
+    real_which = shutil.which
+    monkeypatch.setattr(report_html.shutil, "which",
+                        lambda name, *a, **k: None if name == "dot" else real_which(name, *a, **k))
+    text = report_html.build_report(load_campaign(root))
+    fsm = re.search(r'<figure id="fsm-manual">(.*?)</figure>', text, flags=re.S).group(1)
+    assert "<svg" not in fsm and "graphviz `dot` is not installed" in fsm
+    assert "state 0 (initial): BB" in fsm  # the manual FSM in words instead
