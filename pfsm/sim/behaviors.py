@@ -16,7 +16,8 @@ the ``max_wheel_speed_m_s`` limit).  Parameters are the vector's values in ``[0,
   ``120 / 1023 = 0.117`` every sensor always reacts;
 - left ``L = s_1 + s_2``, right ``R = s_7 + s_6``, front ``F = s_0 + (s_1 + s_7) / 2``;
   turn rate ``omega = BB_TURN_RATE_MAX * clip(BB_TURN_GAIN * (R - L + dir * F), -1, 1)`` where
-  ``dir`` is chosen when the front first reacts (away from the more active side) and kept until
+  ``dir`` is chosen when the front first reacts (away from the more active side, or from the
+  brighter diagonal when only the front reacts) and kept until
   the front is free again, so the robot does not dither in front of an obstacle; forward speed
   ``v = v_c * max(0, 1 - BB_SLOW_GAIN * F)``.
 
@@ -145,7 +146,10 @@ class Braitenberg:
         g = self.gains
         if front > 0.0:
             if self.turn_dir == 0.0:
-                self.turn_dir = 1.0 if right > left else -1.0
+                if right != left:
+                    self.turn_dir = 1.0 if right > left else -1.0
+                else:  # only the front sensor reacts: away from the brighter diagonal
+                    self.turn_dir = 1.0 if ir[7] > ir[1] else -1.0
         else:
             self.turn_dir = 0.0
         u = g.turn_gain * (right - left + self.turn_dir * front)
