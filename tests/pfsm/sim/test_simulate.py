@@ -47,3 +47,14 @@ def test_manual_fsm_does_the_task_and_beats_each_behaviour_alone():
     assert manual.completed_fraction >= 0.7
     for alone in (BB_ALONE, LF_ALONE, SP_ALONE):
         assert manual.mean < simulate(alone, n, 2026).mean
+
+
+def test_log_and_picture_need_recorded_episodes(tmp_path):
+    from pfsm.sim.log import write_log
+    from pfsm.sim.picture import save_picture
+
+    r = simulate(MANUAL_FSM, 1, 0, horizon_s=1.0)
+    with pytest.raises(SimulationError):
+        write_log(r.episode_results, tmp_path / "l.csv")
+    with pytest.raises(SimulationError):
+        save_picture(r.episode_results, tmp_path / "p.png")
