@@ -8,26 +8,25 @@ report can be mailed and opened anywhere.  :func:`build_report` returns the HTML
 
 from __future__ import annotations
 
-import datetime as _dt
-import html
-import math
 import os
-import platform
 import re
-import shlex
-import shutil
 import tempfile
-from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 
-import numpy as np
-
-from pfsm.errors import PfsmError
 from reports import figures
 from reports.load import CampaignData, load_campaign
-from reports.summary import MANUAL, ApproachSummary, CampaignSummary, summarize
+from reports.sections import (
+    controller_section,
+    escape,
+    figure_block,
+    missing_box,
+    pfsm_section,
+    provenance_section,
+    summary_table,
+    verdict_box,
+)
+from reports.summary import MANUAL, summarize
 
 __all__ = ["FIGURE_IDS", "ReportResult", "build_report", "write_report"]
 
@@ -94,402 +93,10 @@ class ReportResult:
     approaches: tuple[str, ...]
 
 
-def _e(x: Any) -> str:
-    return html.escape(str(x), quote=True)
-
-
-def _num(x: Any, fmt: str = ".3f", unit: str = "") -> str:
-    if x is None or (isinstance(x, float) and not math.isfinite(x)):
-        return "—"
-    return f"{x:{fmt}}{unit}"
-
-
-def _vector_text(v: Sequence[float]) -> str:
-    return "[" + " ".join(f"{float(x):g}" for x in v) + "]"
-
-
-def _figure(fid: str, svg: str | None, caption: str, why_missing: str) -> str:
-    body = svg if svg else f'<div class="unavailable">Not available: {_e(why_missing)}</div>'
-    return (f'<figure id="{_e(fid)}">{body}<figcaption>{caption}</figcaption></figure>')
-
-
-# --------------------------------------------------------------------------- FSM diagrams
-
-
-def _shape_of(data: CampaignData, approach: str, best: Mapping[str, Any]) -> Any:
-    """The FSM shape of a best controller: from its run's final_fsm.json, else the default."""
-    from pfsm.grammar import DEFAULT_SHAPE, FsmShape
-
-    for r in data.runs_of(approach):
-        if r.repetition == best.get("repetition") and r.final_fsm and "shape" in r.final_fsm:
-            s = r.final_fsm["shape"]
-            try:
-                return FsmShape(int(s["N_S"]), int(s["N_C"]), int(s["N_BP"]), int(s["N_CP"]))
-            except (KeyError, TypeError, ValueError, PfsmError):
-                break
-    return DEFAULT_SHAPE
-
-
-def _fsm_svg(vector: Sequence[float], prefix: str, shape: Any = None) -> tuple[str | None, str]:
-    """(inline SVG of the FSM diagram or None, its description in words or an error message)."""
-    from pfsm.grammar import DEFAULT_SHAPE, decode
-
-    shape = shape or DEFAULT_SHAPE
-    try:
-        fsm = decode(np.asarray(vector, dtype=float), shape)
-    except PfsmError as exc:
-        return None, f"the vector does not decode with shape {shape.as_tuple()}: {exc}"
-    words = fsm.describe()
-    if shutil.which("dot") is None:
-        return None, words + "\n(graphviz `dot` is not installed, so no diagram is drawn)"
-    from pfsm.render.fsm import fsm_graph
-
-    svg = fsm_graph(fsm).pipe(format="svg").decode("utf-8")
-    svg = figures.strip_svg_preamble(svg)
-    # Graphviz numbers its elements graph0, node1, ... in every picture: prefix them so the ids
-    # stay unique when several diagrams share one page.
-    svg = re.sub(r'\bid="', f'id="{prefix}-', svg)
-    return svg, words
-
-
-# --------------------------------------------------------------------------- sections
-
-
-def _summary_table(summary: CampaignSummary) -> str:
-    levels: list[str] = []
-    for r in summary.rows:
-        for lv in r.evaluations:
-            if lv not in levels:
-                levels.append(lv)
-    head = ("<tr><th class=name rowspan=2>approach</th><th rowspan=2>runs finished</th>"
-            "<th colspan=3>re-evaluated cost (pymunk)</th><th rowspan=2>reached the manual "
-            "FSM?</th>"
-            f"<th colspan={max(len(levels), 1) + 1}>evaluations per run (median)</th>"
-            "<th rowspan=2>wall time per run (median)</th>"
-            "<th colspan=2>saving against A1</th><th rowspan=2>paper's saving (Fig. 7)</th></tr>"
-            "<tr><th>median (full)</th><th>IQR (full)</th><th>median (discrete only)</th>"
-            + "".join(f"<th>{_e(lv)}</th>" for lv in levels or ["—"])
-            + "<th>submicro-equivalent</th><th>wall time</th><th>submicro evaluations</th></tr>")
-    body = []
-    for r in summary.rows:
-        body.append(_summary_row(r, levels, summary.baseline))
-    if summary.manual is not None:
-        m = summary.manual
-        cells = (f"<td class=name>manual (Fig. 2)</td><td>reference</td>"
-                 f"<td data-key=full_median data-value='{m.full_median:.6g}'>{_num(m.full_median)}</td>"
-                 f"<td>{_num(m.full_iqr)}</td><td>{_num(m.discrete_median)}</td>"
-                 f"<td>95 % interval {_num(m.full_interval.low)}–{_num(m.full_interval.high)}</td>"
-                 + "<td>—</td>" * (max(len(levels), 1) + 1) + "<td>—</td><td>—</td><td>—</td><td>—</td>")
-        body.append(f'<tr class="manual" data-approach="manual">{cells}</tr>')
-    return (f'<div class="scroll"><table id="summary-table"><thead>{head}</thead>'
-            f'<tbody>{"".join(body)}</tbody></table></div>')
-
-
-def _pct(x: float | None) -> str:
-    return "—" if x is None else f"{x:.1f} %"
-
-
-def _summary_row(r: ApproachSummary, levels: list[str], baseline: str | None) -> str:
-    reached = {True: '<span class="yes">yes</span>', False: '<span class="no">no</span>',
-               None: "—"}[r.reached_manual]
-    planned = f" of {r.repetitions_planned}" if r.repetitions_planned else ""
-    ev = "".join(f"<td>{_num(r.evaluations.get(lv), '.0f')}</td>" for lv in levels) or "<td>—</td>"
-    if r.approach == baseline:
-        save_w = save_s = "baseline"
-    elif baseline is None:
-        save_w = save_s = "no A1"
-    else:
-        save_w, save_s = _pct(r.wall_saving_pct), _pct(r.submicro_saving_pct)
-    paper = "—" if r.paper_saving_pct is None else f"≈ {r.paper_saving_pct:.0f} %"
-    if r.approach == "A1":
-        paper = "baseline"
-    wall = r.wall_seconds
-    cells = [
-        f"<td class=name><a href='#controller-{_e(r.approach)}'>{_e(r.approach)}</a></td>",
-        f"<td>{r.repetitions_finished}{planned}</td>",
-        f"<td data-key=full_median data-value='{r.full_median:.6g}'>{_num(r.full_median)}</td>",
-        f"<td>{_num(r.full_iqr)}</td>",
-        f"<td>{_num(r.discrete_median)}</td>",
-        f"<td>{reached}</td>",
-        ev,
-        f"<td>{_num(r.submicro_equiv, '.0f')}</td>",
-        f"<td data-key=wall_seconds data-value='{wall:.6g}'>{_num(wall / 60, '.1f', ' min')}</td>",
-        f"<td data-key=wall_saving_pct data-value='{_raw(r.wall_saving_pct)}'>{save_w}</td>",
-        f"<td data-key=submicro_saving_pct data-value='{_raw(r.submicro_saving_pct)}'>{save_s}</td>",
-        f"<td>{paper}</td>",
-    ]
-    return f'<tr data-approach="{_e(r.approach)}">{"".join(cells)}</tr>'
-
-
-def _raw(x: float | None) -> str:
-    return "" if x is None else f"{x:.6g}"
-
-
-def _verdict(summary: CampaignSummary, finished: bool) -> str:
-    style = "" if finished else " style='border-left-color:#e8710a;background:#fff8ee'"
-    def para(line: str) -> str:
-        if re.match(r"^\d+ of \d+ approaches", line):  # the headline
-            return f"<p style='font-size:17px'><strong>{_e(line)}</strong></p>"
-        return f"<p>{_e(line)}</p>"
-
-    return f'<div class="verdict" id="verdict"{style}>' + "".join(
-        para(line) for line in summary.verdict) + "</div>"
-
-
-def _missing(data: CampaignData) -> str:
-    if not data.missing:
-        return ""
-    items = "".join(f"<li>{_e(m)}</li>" for m in data.missing)
-    return (f'<div class="missing" id="missing"><h2 style="margin-top:0;border:0">What is '
-            f'missing</h2><ul>{items}</ul></div>')
-
-
-def _controller(data: CampaignData, approach: str, summary: CampaignSummary) -> str:
-    best = data.best.get(approach)
-    label = "manual FSM (Fig. 2)" if approach == MANUAL else f"best controller of {approach}"
-    out = [f'<section id="controller-{_e(approach)}"><h3>{_e(label)}</h3>']
-    if best is None:
-        if approach == MANUAL:
-            from pfsm.grammar import MANUAL_VECTOR
-
-            best = {"vector": MANUAL_VECTOR.tolist()}
-        else:
-            out.append("<p class=unavailable>best.json has no entry for this approach: no "
-                       "controller to show.</p></section>")
-            return "".join(out)
-    vector = best.get("vector") or []
-    svg, words = _fsm_svg(vector, f"fsm-{approach}", _shape_of(data, approach, best))
-    if svg is None:  # no picture: the FSM in words stands in its place
-        svg = f"<pre>{_e(words)}</pre>"
-    facts = [f"<p>Vector: <code>{_e(_vector_text(vector))}</code></p>"]
-    if "repetition" in best and approach != MANUAL:
-        facts.append(f"<p>From repetition {_e(best['repetition'])}"
-                     + (f"; mean re-evaluated cost {_num(best.get('reeval_mean'))}"
-                        if best.get("reeval_mean") is not None else "") + ".</p>")
-    ver = best.get("verification")
-    if ver:
-        facts.append(
-            "<p>Verification on the microscopic model: completion probability "
-            f"<b>{_num(ver.get('completion_probability'), '.3f')}</b> (black floor seen, then "
-            f"white zone reached within the horizon); expected cost "
-            f"{_num(ver.get('expected_cost_micro'))}.</p>")
-        findings = ver.get("findings") or []
-        if findings:
-            rows = "".join(
-                f"<tr><td class='name sev-{_e(f.get('severity', 'info'))}'>{_e(f.get('severity', ''))}"
-                f"</td><td class=name>{_e(f.get('kind', ''))}</td>"
-                f"<td class=name>{_e(f.get('message', ''))}</td></tr>" for f in findings)
-            facts.append(f"<table><tr><th>severity</th><th>finding</th><th class=name>message</th>"
-                         f"</tr>{rows}</table>")
-        else:
-            facts.append("<p>No structural findings.</p>")
-    else:
-        facts.append("<p>No verification summary in best.json.</p>")
-    facts.append(f"<details><summary>The FSM in words</summary><pre>{_e(words)}</pre></details>")
-    traj = data.trajectories.get(approach)
-    traj_svg = None
-    why = "trajectories/" + approach + ".csv is missing"
-    if traj is not None and data.fixed_arena is not None:
-        traj_svg = figures.trajectory_figure(data.fixed_arena, traj, title=f"{approach}: one "
-                                             "episode on the fixed layout", salt=f"traj-{approach}")
-    elif data.fixed_arena is None:
-        why = "fixed_layout_arena.json is missing"
-    out.append("".join(facts))
-    out.append('<div class="controller"><div>'
-               + _figure(f"fsm-{approach}", svg,
-                         f"FSM diagram of the {_e(label)}: double circle = initial state; arrows "
-                         "are transitions with their conditions (thresholds in brackets); state "
-                         "colour = behaviour.", words)
-               + "</div><div>"
-               + _figure(f"traj-{approach}", traj_svg,
-                         f"One trajectory of the {_e(label)} on the fixed layout of Fig. 5, "
-                         "coloured by the active behaviour.", why)
-               + "</div></div></section>")
-    return "".join(out)
-
-
-def _scenario_of(data: CampaignData):
-    from dataclasses import fields
-
-    from pfsm.scenario import DEFAULT_SCENARIO, Scenario
-
-    base = data.campaign.get("scenario")
-    if not isinstance(base, Mapping):
-        return DEFAULT_SCENARIO, "the built-in default scenario (campaign.json records none)"
-    names = {f.name for f in fields(Scenario)}
-    try:
-        return Scenario(**{k: v for k, v in base.items() if k in names}), "campaign.json's scenario"
-    except (PfsmError, TypeError, ValueError) as exc:
-        return DEFAULT_SCENARIO, f"the default scenario (campaign.json's scenario is unusable: {exc})"
-
-
-def _micro_params(data: CampaignData) -> tuple[Any | None, str]:
-    """The microscopic parameter set the campaign used, and a sentence on where it came from."""
-    try:
-        from pfsm.params import params_from_dict, params_from_scenario
-    except Exception as exc:  # the parameter module may be absent in an older checkout
-        return None, f"pfsm.params is not available ({type(exc).__name__}: {exc})"
-    scenario, where = _scenario_of(data)
-    if data.calibration is not None:
-        try:
-            return (params_from_dict(data.calibration, scenario=scenario,
-                                     source="calibration.json", log_name="calibration.json"),
-                    f"calibration.json (the parameter file the campaign used) over {where}")
-        except (PfsmError, TypeError, ValueError, KeyError) as exc:
-            prior = params_from_scenario(scenario)
-            return prior, (f"calibration.json could not be read ({exc}); shown instead: the "
-                           f"analytic prior from {where}")
-    return params_from_scenario(scenario), f"the analytic prior (eq. 4, Table IV) from {where}"
-
-
-def _pfsm_section(data: CampaignData) -> str:
-    out = ['<h2 id="pfsms">Microscopic model: perceptual PFSMs and their probabilities</h2>']
-    params, where = _micro_params(data)
-    out.append(f"<p>Probabilities per microscopic step, from {_e(where)}. The source of each "
-               "number: <code>geometry</code> (eq. 4 from the arena's geometry), <code>paper</code> "
-               "(a figure or rule the paper states), <code>calibrated:&lt;log&gt;</code> "
-               "(estimated from logs).</p>")
-    if params is not None:
-        d = params.to_dict()
-        shorts = sorted({p["behavior"] for p in d["probabilities"]},
-                        key=lambda b: ["BB", "LF", "SP"].index(b) if b in ("BB", "LF", "SP") else 9)
-        # One row per transition of Table IV; a collision probability that differs per floor
-        # ("X-Y@F") is shown inside its transition's cell, one line per floor.
-        base_keys = list(dict.fromkeys(p["key"].split("@")[0] for p in d["probabilities"]))
-        cell: dict[tuple[str, str], list[dict[str, Any]]] = {}
-        for p in d["probabilities"]:
-            cell.setdefault((p["behavior"], p["key"].split("@")[0]), []).append(p)
-        floor_keys = [k for k in base_keys if k in ("WF-GF", "GF-WF", "GF-BF", "BF-GF")]
-        coll_keys = [k for k in base_keys if k not in floor_keys]
-        for title, ks in (("Floor-colour PFSM", floor_keys), ("Collision PFSM", coll_keys)):
-            rows = []
-            for k in ks:
-                tds = []
-                for b in shorts:
-                    entries = cell.get((b, k), [])
-                    if not entries:
-                        tds.append("<td>0</td>")
-                        continue
-                    lines = []
-                    for p in sorted(entries, key=lambda p: p["key"]):
-                        floor = p["key"].partition("@")[2]
-                        tip = _e(p.get("rule") or "")
-                        lines.append(f"<span title='{tip}'>{'on ' + _e(floor) + ': ' if floor else ''}"
-                                     f"{p['value']:.4g} <span class=note>{_e(p['source'])}"
-                                     "</span></span>")
-                    tds.append(f"<td>{'<br>'.join(lines)}</td>")
-                rows.append(f"<tr><td class=name>P<sub>{_e(k)}</sub></td>{''.join(tds)}</tr>")
-            head = "".join(f"<th>{_e(b)}</th>" for b in shorts)
-            out.append(f"<h3>{title}</h3><table class=params><tr><th class=name>probability</th>"
-                       f"{head}</tr>{''.join(rows)}</table>")
-        speeds = ", ".join(f"{_e(k)} {v:g} m/s" for k, v in d["speeds"].items())
-        p_i = ", ".join(f"{_e(k)} {v:.4g}" for k, v in d["P_i"].items())
-        out.append(f"<p>Mean speeds: {speeds}. Initial floor probabilities: {p_i}. Step "
-                   f"{d['dt_s']:g} s; horizon {d['horizon_steps']} steps. Sources of these: "
-                   + _e(", ".join(f"{k}: {v}" for k, v in d["sources"].items()) or "—") + ".</p>")
-        out.append(_pfsm_diagrams(params))
-    else:
-        out.append(f"<p class=unavailable>No parameter table: {_e(where)}.</p>")
-    cfg = data.first_config
-    sources = (cfg or {}).get("params_sources")
-    if sources:
-        rows = "".join(f"<tr><td class=name>{_e(k)}</td><td class=name>{_e(v)}</td></tr>"
-                       for k, v in sources.items())
-        out.append("<h3>Sources recorded by the synthesis runs (config.json)</h3>"
-                   f"<table><tr><th class=name>probability</th><th class=name>source</th></tr>"
-                   f"{rows}</table>")
-    scatter = figures.calibration_scatter(data)
-    if scatter is not None or data.calibration is not None:
-        out.append(_figure("fig-calibration", scatter,
-                           "Calibration validation: for each FSM of the validation panel, the "
-                           "calibrated microscopic model's expected cost against the "
-                           "submicroscopic mean cost with its 95 % interval; points on the "
-                           "dashed line are predicted exactly.",
-                           "calibration_validation.csv is missing (no validation was run)"))
-    return "".join(out)
-
-
-def _pfsm_diagrams(params: Any) -> str:
-    """Perceptual PFSM pictures when pfsm.render.chain can draw them (a table is shown anyway)."""
-    if shutil.which("dot") is None:
-        return ""
-    try:
-        from pfsm.render import chain
-    except Exception:
-        return "<p class=note>PFSM diagrams are not available in this version (pfsm.render.chain).</p>"
-    graph_fn = getattr(chain, "pfsm_graph", None)
-    if graph_fn is None:
-        return "<p class=note>PFSM diagrams are not available in this version.</p>"
-    parts = []
-    for kind in ("floor", "collision"):
-        pair = []
-        for b in ("BB", "LF"):
-            try:
-                g = graph_fn(kind, b, params=params)
-                svg = figures.strip_svg_preamble(g.pipe(format="svg").decode("utf-8"))
-            except Exception as exc:  # drawing is a nicety; the table above holds the numbers
-                return f"<p class=note>PFSM diagrams could not be drawn: {_e(exc)}</p>"
-            svg = re.sub(r'\bid="', f'id="pfsm-{kind}-{b}-', svg)
-            pair.append(_figure(f"pfsm-{kind}-{b}", svg,
-                                f"The {kind} PFSM under {b}: per-step probabilities and their "
-                                "sources; dashed edges have probability 0.", ""))
-        # The floor PFSMs are small enough to stand side by side; the collision ones are not.
-        if kind == "floor":
-            parts.append('<div class="controller"><div>' + "</div><div>".join(pair) + "</div></div>")
-        else:
-            parts.extend(pair)
-    return ("<h3>The perceptual PFSMs (Fig. 3) with these probabilities</h3>"
-            "<p class=note>Stop (SP) does not move, so no perceptual state changes under it "
-            "(Table IV, note i); its PFSMs are not drawn.</p>" + "".join(parts))
-
-
-def _provenance(data: CampaignData) -> str:
-    c = data.campaign
-    rows = []
-
-    def row(k: str, v: Any) -> None:
-        rows.append(f"<tr><td class=name>{_e(k)}</td><td class=name>{v}</td></tr>")
-
-    cmd = c.get("command")
-    if isinstance(cmd, list):
-        cmd = shlex.join(str(x) for x in cmd)
-    row("command", f"<code>{_e(cmd or '—')}</code>")
-    row("campaign directory", f"<code>{_e(data.root.resolve())}</code>")
-    row("preset", _e(c.get("preset", "—")))
-    row("repetitions", _e(c.get("repetitions", "—")))
-    row("re-evaluation episodes (Fig. 4)", _e(c.get("reeval_episodes", "—")))
-    row("fixed-layout episodes (Fig. 5)", _e(c.get("fixed_layout_episodes", "—")))
-    row("root seed", _e(c.get("seed", "—")))
-    seeds = c.get("seeds") or {}
-    if seeds:
-        row("seeds per repetition", "<br>".join(
-            f"{_e(a)}: {_e(', '.join(str(s) for s in v))}" for a, v in seeds.items()))
-    pfile = c.get("params_file")
-    if pfile:
-        pfile = f"{pfile}" + (" (copy in calibration.json)" if data.calibration is not None else "")
-    elif data.calibration is not None:
-        pfile = "calibration.json (campaign.json names no path)"
-    row("parameter file", _e(pfile or "none (analytic prior)"))
-    scen = c.get("scenario")
-    if isinstance(scen, Mapping) and scen:
-        row("scenario", "<br>".join(f"{_e(k)} = {_e(v)}" for k, v in scen.items()))
-    else:
-        row("scenario", "not recorded")
-    versions = dict(c.get("versions") or {})
-    row("package versions (campaign)", _e(", ".join(f"{k} {v}" for k, v in versions.items()) or "—"))
-    row("started", _e(c.get("started", "—")))
-    row("finished", _e(c.get("finished") or "not finished"))
-    import matplotlib
-
-    import pfsm
-
-    now = _dt.datetime.now(_dt.UTC).strftime("%Y-%m-%dT%H:%M:%SZ")
-    row("report written", _e(f"{now} by pfsm {pfsm.__version__} (Python {platform.python_version()}, "
-                            f"numpy {np.__version__}, matplotlib {matplotlib.__version__})"))
-    return f'<h2 id="provenance">Provenance</h2><table id="provenance-table">{"".join(rows)}</table>'
-
-
 # --------------------------------------------------------------------------- page
+
+
+_e = escape
 
 
 def build_report(data: CampaignData) -> str:
@@ -512,10 +119,10 @@ def build_report(data: CampaignData) -> str:
         "<a href='#fig6'>Fig. 6</a><a href='#fig7'>Fig. 7</a><a href='#controllers'>Controllers</a>"
         "<a href='#pfsms'>Microscopic model</a><a href='#provenance'>Provenance</a></nav>",
         "<h2 id='verdict-heading'>Verdict</h2>",
-        _verdict(summary, data.finished),
-        _missing(data),
+        verdict_box(summary, data.finished),
+        missing_box(data),
         "<h2 id='summary'>Summary per approach</h2>",
-        _summary_table(summary),
+        summary_table(summary),
         "<p class=note>Re-evaluated cost: every episode of every repetition's final candidate in "
         "pymunk, pooled (median and interquartile range, IQR). “Reached the manual FSM”: the "
         "median full cost is at or below the upper end of the 95 % interval of the manual FSM's "
@@ -523,24 +130,24 @@ def build_report(data: CampaignData) -> str:
         "finished runs. Saving against A1: 100 × (1 − value / A1's value) of the medians; the "
         "paper reports about 25 % for A2 and 75 % for A3 (Sec. IV-B).</p>",
         "<h2 id='figures'>Figures</h2>",
-        _figure("fig4", figures.fig4_reeval(data, approaches),
+        figure_block("fig4", figures.fig4_reeval(data, approaches),
                 "<b>Fig. 4</b> — re-evaluated costs of the final candidates: the discrete part alone "
                 "with the continuous part at its default (blue) and the full vector (orange); every "
                 "episode of every repetition is one sample; the dashed line is the manual FSM's "
                 "median. Boxes: quartiles and median; whiskers: 1.5 IQR.",
                 "reeval.csv is missing"),
-        _figure("fig5", figures.fig5_fixed_layout(data, approaches),
+        figure_block("fig5", figures.fig5_fixed_layout(data, approaches),
                 "<b>Fig. 5</b> — the best candidate of each approach, and the manual FSM, "
                 "re-evaluated many times on one fixed layout and start position (the arena of the "
                 "trajectory pictures below).", "fixed_layout.csv is missing"),
-        _figure("fig6", figures.fig6_learning_curves(data, approaches),
+        figure_block("fig6", figures.fig6_learning_curves(data, approaches),
                 "<b>Fig. 6</b> — learning curves: the optimiser's best cost against evaluations, "
                 "microscopic evaluations converted to submicroscopic-equivalent ones by the "
                 "measured wall-time ratio; line: median over repetitions, band: interquartile "
                 "range; dotted lines: change from the first to the second stage. The first stage "
                 "of A3/A3x reports microscopic costs, which need not match pymunk's scale.",
                 "no run has a history.csv"),
-        _figure("fig7", figures.fig7_wall_time(data, approaches),
+        figure_block("fig7", figures.fig7_wall_time(data, approaches),
                 "<b>Fig. 7</b> — wall-clock time per synthesis stage (median over finished runs, "
                 "minutes), without parallel speed-ups.", "no run has finished (no result.json)"),
         "<h2 id='controllers'>Controllers</h2>",
@@ -548,9 +155,9 @@ def build_report(data: CampaignData) -> str:
         "verification summary and one trajectory on the fixed layout.</p>",
     ]
     for a in [*approaches, MANUAL]:
-        parts.append(_controller(data, a, summary))
-    parts.append(_pfsm_section(data))
-    parts.append(_provenance(data))
+        parts.append(controller_section(data, a))
+    parts.append(pfsm_section(data))
+    parts.append(provenance_section(data))
     parts.append(f"<script>{_SCRIPT}</script></body></html>")
     return "\n".join(parts)
 

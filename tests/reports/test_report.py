@@ -268,10 +268,11 @@ def test_without_graphviz_the_fsms_are_given_in_words(campaign_dir, monkeypatch)
     import shutil
 
     from reports import html as report_html
+    from reports import sections as report_sections
 
     root, _ = campaign_dir
     real_which = shutil.which
-    monkeypatch.setattr(report_html.shutil, "which",
+    monkeypatch.setattr(report_sections.shutil, "which",
                         lambda name, *a, **k: None if name == "dot" else real_which(name, *a, **k))
     text = report_html.build_report(load_campaign(root))
     fsm = re.search(r'<figure id="fsm-manual">(.*?)</figure>', text, flags=re.S).group(1)
