@@ -14,6 +14,7 @@ import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
+from pfsm.errors import PfsmError
 from reports import figures
 from reports.load import CampaignData, load_campaign
 from reports.sections import (
@@ -170,15 +171,21 @@ def write_report(campaign_dir: str | Path, output: str | Path) -> ReportResult:
     PfsmError
         When the directory is missing or holds no campaign (see :func:`reports.load.load_campaign`).
     """
+    out = Path(output)
+    if out.is_dir():
+        raise PfsmError(f"output {str(out)!r} is a directory; give a file name such as "
+                        f"{str(out / 'report.html')!r}")
     data = load_campaign(campaign_dir)
     text = build_report(data)
-    out = Path(output)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=out.parent, prefix=f".{out.name}.", suffix=".tmp")
+    try:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=out.parent, prefix=f".{out.name}.", suffix=".tmp")
+    except OSError as exc:
+        raise PfsmError(f"cannot write the report to {str(out)!r}: {exc.strerror or exc}") from None
     try:
         with os.fdopen(fd, "w", encoding="utf-8") as fh:
             fh.write(text)
-        os.replace(tmp, out)
+        os.replace(tmp, out)  # atomic: a reader never sees half a report
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise

@@ -175,6 +175,9 @@ def test_cli_report_json_and_errors(campaign_dir, tmp_path, capsys):
     assert main(["report", str(tmp_path / "missing"), "-o", str(out)]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "does not exist" in err
+    assert main(["report", str(root), "-o", str(tmp_path)]) == 2  # a directory as output
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "is a directory" in err
 
 
 def test_pfsm_tables_show_the_calibrated_probabilities_and_their_sources(written_report):
