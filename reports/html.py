@@ -135,7 +135,8 @@ def build_report(data: CampaignData) -> str:
                 "<b>Fig. 4</b> — re-evaluated costs of the final candidates: the discrete part alone "
                 "with the continuous part at its default (blue) and the full vector (orange); every "
                 "episode of every repetition is one sample; the dashed line is the manual FSM's "
-                "median. Boxes: quartiles and median; whiskers: 1.5 IQR.",
+                "median. Boxes: quartiles and median; whiskers: 1.5 IQR. The paper's green boxes (real "
+                "robot) have no counterpart here.",
                 "reeval.csv is missing"),
         figure_block("fig5", figures.fig5_fixed_layout(data, approaches),
                 "<b>Fig. 5</b> — the best candidate of each approach, and the manual FSM, "
