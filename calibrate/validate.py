@@ -57,7 +57,9 @@ class ValidationResult:
     """Microscopic predictions against pymunk on a panel of FSMs.
 
     ``spearman`` / ``mae`` compare the calibrated chain with pymunk, ``spearman_prior`` /
-    ``mae_prior`` the chain with the paper's Table V values.
+    ``mae_prior`` the chain with the paper's Table V values.  ``mae_noise_floor`` is the mean
+    absolute error a perfect model would still show against means of ``episodes`` episodes:
+    ``mean(sqrt(2 / pi) * std / sqrt(episodes))`` over the panel (the mean of ``|N(0, SE^2)|``).
     """
 
     entries: tuple[PanelEntry, ...]
@@ -65,6 +67,7 @@ class ValidationResult:
     mae: float
     spearman_prior: float
     mae_prior: float
+    mae_noise_floor: float
     params_name: str
     continuous: str
     episodes: int
@@ -81,6 +84,7 @@ class ValidationResult:
             "spearman": self.spearman,
             "mae": self.mae,
             "table_v": {"spearman": self.spearman_prior, "mae": self.mae_prior},
+            "mae_noise_floor": self.mae_noise_floor,
             "params": self.params_name,
             "continuous": self.continuous,
             "fsms": len(self.entries),
@@ -185,7 +189,9 @@ def validate(params: MicroParams | str | Path, *, panel: int = 30, episodes: int
     rho_p = float(stats.spearmanr(micro_p, sim_mean).statistic)
     mae = float(np.mean(np.abs(micro - sim_mean)))
     mae_p = float(np.mean(np.abs(micro_p - sim_mean)))
-    return ValidationResult(tuple(entries), rho, mae, rho_p, mae_p, params.name, continuous,
+    floor = float(np.mean([math.sqrt(2 / math.pi) * e.sim_std / math.sqrt(e.episodes)
+                           for e in entries]))
+    return ValidationResult(tuple(entries), rho, mae, rho_p, mae_p, floor, params.name, continuous,
                             episodes, seed,
                             time.perf_counter() - start,
                             f"{len(entries)} FSMs, {episodes} pymunk episodes each")

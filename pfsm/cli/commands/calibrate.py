@@ -164,6 +164,8 @@ def run_validate(args: argparse.Namespace) -> int:
                      f"{e.sim_mean:7.4f}  [{e.sim_interval[0]:.4f}, {e.sim_interval[1]:.4f}]")
     lines.append(f"calibrated: Spearman {result.spearman:.3f}, MAE {result.mae:.4f}")
     lines.append(f"Table V:    Spearman {result.spearman_prior:.3f}, MAE {result.mae_prior:.4f}")
+    lines.append(f"MAE a perfect model would show against {result.episodes}-episode means: "
+                 f"{result.mae_noise_floor:.4f}")
     if args.picture:
         lines.append(f"wrote {args.picture}")
     emit(args, payload, "\n".join(lines))
