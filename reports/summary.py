@@ -267,4 +267,11 @@ def _verdict(rows: list[ApproachSummary], manual: ApproachSummary | None,
     if base is None and rows:
         lines.append("A1 is not in this campaign (or none of its runs finished), so savings "
                      "against A1 cannot be computed; the table gives absolute wall times.")
+        timed_all = [r for r in rows if np.isfinite(r.wall_seconds) and r.wall_seconds > 0]
+        if len(timed_all) > 1:
+            slow = max(timed_all, key=lambda r: r.wall_seconds)
+            others = [f"{r.approach} {_saving(r.wall_seconds, slow.wall_seconds):.0f} % less"
+                      for r in timed_all if r is not slow]
+            lines.append(f"Against the slowest approach here, {slow.approach} "
+                         f"({_minutes(slow.wall_seconds)} per run): " + ", ".join(others) + ".")
     return lines

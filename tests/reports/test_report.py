@@ -222,6 +222,10 @@ def test_campaign_without_a1_says_savings_need_it(tmp_path):
     s = summarize(load_campaign(root))
     assert s.baseline is None and all(r.wall_saving_pct is None for r in s.rows)
     assert any("A1 is not in this campaign" in line for line in s.verdict)
+    slow, fast = sorted((s.row("A3"), s.row("A3x")), key=lambda r: -r.wall_seconds)
+    line = next(line for line in s.verdict if line.startswith("Against the slowest"))
+    assert line.startswith(f"Against the slowest approach here, {slow.approach}")
+    assert f"{fast.approach} {100 * (1 - fast.wall_seconds / slow.wall_seconds):.0f} % less" in line
 
 
 def test_a_single_synthesis_run_is_not_a_campaign(campaign_dir):
