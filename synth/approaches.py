@@ -1,0 +1,789 @@
+"""The synthesis approaches A1, A2, A3 (the paper's, Sec. III-B) and A3x (this project's).
+
+- **A1** — the whole vector (16 values for the default shape) with PSO-OCBA in the
+  submicroscopic model (pymunk), one stage ``full``.
+- **A2** — stage ``discrete``: the discrete part ``B D C`` in the submicroscopic model with the
+  manual FSM's continuous values; stage ``continuous``: the continuous part ``A_B A_C`` in the
+  submicroscopic model with that discrete part frozen.
+- **A3** — stage ``discrete``: the discrete part with PSO-OCBA on the Monte-Carlo microscopic
+  model, one run per evaluation (level ``micro-mc``); stage ``continuous`` as in A2.
+- **A3x** — stage ``discrete``: every discrete vector ranked exactly on the microscopic model
+  (:func:`pfsm.rank.rank_all`, level ``micro-exact``; for shapes too large to enumerate, MDPSO
+  without replications on the exact evaluator); stage ``screen``: OCBA over the ``top_k`` best
+  distinct structures in pymunk with the default continuous part (the exact ranking is exact for
+  the *model*, and the model may order close structures differently from pymunk); stage
+  ``continuous`` on the winner, as in A2.
+
+Every continuous stage starts one particle at the manual FSM's continuous values (``x0``), so
+the tuned parameters compete against the defaults. Each stage has its own seed, derived from the
+run seed with :class:`numpy.random.SeedSequence`, and evaluation seeds follow
+:mod:`synth.evaluation`: a run's result depends on its seed, preset and overrides only, not on
+where the evaluations ran, nor on interruptions (:func:`run_approach` with ``resume=True``).
+
+Presets (:data:`PRESETS`): ``paper`` is Table III (particles by the paper's rule, which gives
+Table III's 32 / 16, 8 / 16, 8 for the default shape); ``quick`` is scaled down so a whole A3x
+run takes about a minute on two cores and A1 uses more than ten times as many submicroscopic
+evaluations as A3x.
+"""
+
+from __future__ import annotations
+
+__all__ = [
+    "APPROACHES",
+    "PRESETS",
+    "STAGE_KINDS",
+    "StageSpec",
+    "ApproachResult",
+    "resolve_stages",
+    "run_approach",
+]
+
+import dataclasses
+import hashlib
+import json
+import math
+import sys
+import time
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from pfsm.errors import InvalidCheckpoint, SynthesisError
+from pfsm.grammar import (
+    DEFAULT_SHAPE,
+    FsmShape,
+    canonical_discrete,
+    decode,
+    default_continuous,
+    discrete_bounds,
+    vector_bounds,
+)
+from pfsm.params import MicroParams, load_params, params_from_scenario
+from pfsm.scenario import DEFAULT_SCENARIO, Scenario
+from synth.accounting import EVALUATION_COLUMNS, HISTORY_COLUMNS, AccountedObjective, Ledger
+from synth.checkpoint import canonical_json, read_checkpoint, write_checkpoint
+from synth.evaluation import evaluation_seeds, run_seed
+from synth.executors import open_executor
+from synth.mdpso import SearchSpace, default_n_particles
+from synth.objectives import MicroExactObjective, MicroMcObjective, SubmicroObjective, VectorMap
+from synth.ocba import OcbaSettings, ocba_increment
+from synth.progress import StageProgress
+from synth.pso_ocba import PsoOcba, PsoOcbaSettings
+from synth.rundir import RunDir, package_versions, utc_now
+
+APPROACHES = ("A1", "A2", "A3", "A3x")
+STAGE_KINDS = ("pso", "rank", "mdpso-exact", "screen")
+#: Shapes with at most this many discrete vectors are ranked exhaustively in A3x.
+RANK_LIMIT = 1_000_000
+_STAGE_STREAM = 7  # spawn_key of stage seeds (the optimisers use 0 and 1 below a stage seed)
+
+
+@dataclass(frozen=True)
+class StageSpec:
+    """One stage of an approach.
+
+    Attributes
+    ----------
+    name : str
+        ``full``, ``discrete``, ``screen`` or ``continuous``.
+    level : str
+        ``submicro``, ``micro-mc`` or ``micro-exact``.
+    kind : str
+        ``pso`` (PSO-OCBA), ``rank`` (exhaustive exact ranking), ``mdpso-exact`` (MDPSO without
+        replications on the exact evaluator) or ``screen`` (OCBA over the best structures).
+    part : str
+        What the stage optimises: ``full``, ``discrete`` or ``continuous``.
+    budget : int or None
+        Evaluations (None for ``rank``, whose work is fixed).
+    particles : int or None
+        Swarm size (None: the paper's rule, one per dimension, doubled with discrete ones).
+    top_k : int or None
+        ``rank``/``mdpso-exact``: structures handed to the screen; ``screen``: candidates.
+    """
+
+    name: str
+    level: str
+    kind: str
+    part: str
+    budget: int | None = None
+    particles: int | None = None
+    top_k: int | None = None
+
+    def to_dict(self) -> dict:
+        return dataclasses.asdict(self)
+
+
+def _pso(name, level, part, budget, particles=None) -> StageSpec:
+    return StageSpec(name, level, "pso", part, budget, particles)
+
+
+#: Table III (``paper``) and the scaled-down ``quick`` preset. Particles None: the paper's rule.
+PRESETS: dict[str, dict[str, tuple[StageSpec, ...]]] = {
+    "paper": {
+        "A1": (_pso("full", "submicro", "full", 4000),),
+        "A2": (_pso("discrete", "submicro", "discrete", 2000),
+               _pso("continuous", "submicro", "continuous", 1000)),
+        "A3": (_pso("discrete", "micro-mc", "discrete", 40000),
+               _pso("continuous", "submicro", "continuous", 1000)),
+        "A3x": (StageSpec("discrete", "micro-exact", "rank", "discrete", 40000, None, 8),
+                StageSpec("screen", "submicro", "screen", "discrete", 160, None, 8),
+                _pso("continuous", "submicro", "continuous", 1000)),
+    },
+    "quick": {
+        "A1": (_pso("full", "submicro", "full", 2000),),
+        "A2": (_pso("discrete", "submicro", "discrete", 640),
+               _pso("continuous", "submicro", "continuous", 320)),
+        "A3": (_pso("discrete", "micro-mc", "discrete", 8000),
+               _pso("continuous", "submicro", "continuous", 144)),
+        "A3x": (StageSpec("discrete", "micro-exact", "rank", "discrete", 2000, None, 6),
+                StageSpec("screen", "submicro", "screen", "discrete", 40, None, 6),
+                _pso("continuous", "submicro", "continuous", 144)),
+    },
+}
+
+
+def _positive(name: str, v) -> int:
+    if isinstance(v, bool) or not isinstance(v, int | np.integer) or v < 1:
+        raise SynthesisError(f"{name} = {v!r}; allowed: an integer >= 1")
+    return int(v)
+
+
+def _n_dims(part: str, shape: FsmShape) -> int:
+    return {"full": shape.n_vars, "discrete": shape.n_discrete,
+            "continuous": shape.n_continuous}[part]
+
+
+def _space(part: str, shape: FsmShape) -> SearchSpace:
+    if part == "full":
+        lower, upper, integrality = vector_bounds(shape)
+    elif part == "discrete":
+        lower, upper = discrete_bounds(shape)
+        integrality = np.ones(lower.size, dtype=bool)
+    else:
+        lower, upper = np.zeros(shape.n_continuous), np.ones(shape.n_continuous)
+        integrality = np.zeros(lower.size, dtype=bool)
+    return SearchSpace.from_bounds((lower, upper), integrality)
+
+
+def resolve_stages(approach: str, preset: str = "quick", *,
+                   budget: int | Mapping[str, int] | None = None,
+                   particles: int | Mapping[str, int] | None = None,
+                   shape: FsmShape = DEFAULT_SHAPE) -> tuple[StageSpec, ...]:
+    """The stages of an approach under a preset and overrides, checked.
+
+    Parameters
+    ----------
+    approach : one of :data:`APPROACHES`
+    preset : one of :data:`PRESETS`
+    budget : int or mapping, optional
+        An int sets the budget of the approach's **last** stage (its submicroscopic
+        optimisation); a mapping ``{stage name: N}`` sets stages by name.
+    particles : int or mapping, optional
+        An int sets the swarm size of every PSO stage; a mapping sets stages by name.
+    shape : FsmShape
+        A3x ranks shapes of at most :data:`RANK_LIMIT` discrete vectors, and runs MDPSO on the
+        exact evaluator (with the rank stage's budget) for larger ones.
+
+    Raises
+    ------
+    SynthesisError
+        Unknown approach, preset or stage name; a budget too small for one iteration.
+    """
+    if approach not in APPROACHES:
+        raise SynthesisError(f"approach {approach!r} is unknown; allowed: {', '.join(APPROACHES)}")
+    if preset not in PRESETS:
+        raise SynthesisError(f"preset {preset!r} is unknown; allowed: {', '.join(PRESETS)}")
+    stages = list(PRESETS[preset][approach])
+    names = [s.name for s in stages]
+    if approach == "A3x":
+        from pfsm.rank import discrete_key_count
+
+        if discrete_key_count(shape) > RANK_LIMIT:
+            stages[0] = dataclasses.replace(stages[0], kind="mdpso-exact")
+        else:
+            stages[0] = dataclasses.replace(stages[0], budget=None)
+
+    def overrides(value, what):
+        if value is None:
+            return {}
+        if isinstance(value, Mapping):
+            unknown = sorted(set(value) - set(names))
+            if unknown:
+                raise SynthesisError(
+                    f"{what} for unknown stage(s) {', '.join(map(str, unknown))} of {approach}; "
+                    f"its stages are {', '.join(names)}"
+                )
+            return {k: _positive(f"{what} of stage {k}", v) for k, v in value.items()}
+        v = _positive(what, value)
+        if what == "budget":
+            return {names[-1]: v}
+        return {s.name: v for s in stages if s.kind in ("pso", "mdpso-exact")}
+
+    for k, v in overrides(budget, "budget").items():
+        i = names.index(k)
+        if stages[i].kind == "rank":
+            raise SynthesisError(
+                f"stage {k} of {approach} ranks every discrete vector exactly; it has no budget"
+            )
+        stages[i] = dataclasses.replace(stages[i], budget=v)
+    for k, v in overrides(particles, "particles").items():
+        i = names.index(k)
+        if stages[i].kind not in ("pso", "mdpso-exact"):
+            raise SynthesisError(f"stage {k} of {approach} has no swarm; particles do not apply")
+        stages[i] = dataclasses.replace(stages[i], particles=v)
+    # Resolve swarm sizes and check that every budget pays for at least one iteration.
+    n0 = OcbaSettings().n0
+    for i, s in enumerate(stages):
+        if s.kind in ("pso", "mdpso-exact"):
+            n_p = s.particles or default_n_particles(_space(s.part, shape))
+            stages[i] = s = dataclasses.replace(s, particles=int(n_p))
+            first = n_p * (n0 if s.kind == "pso" else 1)
+            if s.budget < first:
+                raise SynthesisError(
+                    f"budget {s.budget} of stage {s.name} of {approach} allows no iteration; "
+                    f"allowed: >= {first} ({'n0 = 2 evaluations of ' if s.kind == 'pso' else ''}"
+                    f"{n_p} particles)"
+                )
+        elif s.kind == "screen":
+            if s.budget < n0 * s.top_k:
+                raise SynthesisError(
+                    f"budget {s.budget} of stage screen of {approach} is too small; allowed: "
+                    f">= {n0 * s.top_k} (n0 = 2 evaluations of {s.top_k} structures)"
+                )
+    return tuple(stages)
+
+
+@dataclass(frozen=True, eq=False)
+class ApproachResult:
+    """Outcome of one synthesis run.
+
+    Attributes
+    ----------
+    approach : str
+    vector : numpy.ndarray, shape (n_vars,)
+        The final FSM vector.
+    cost : float
+        Mean submicroscopic cost of the final candidate as the optimiser saw it.
+    evaluations : dict
+        ``{level: N}`` for ``micro-exact``, ``micro-mc``, ``submicro``.
+    wall_seconds : float
+        Sum of the stages' wall times (over resumed sessions).
+    seed : int
+    stages : tuple of dict
+        ``{name, level, evaluations, wall_seconds}`` per stage, plus what the stage found.
+    time_ratio : float
+        Wall seconds of one microscopic evaluation over one submicroscopic one, measured in the
+        run (NaN when the run has only one kind).
+    run_dir : pathlib.Path or None
+    history : tuple of dict
+        The best-so-far table (the rows of ``history.csv``).
+    preset : str
+    shape : FsmShape
+    """
+
+    approach: str
+    vector: np.ndarray
+    cost: float
+    evaluations: dict
+    wall_seconds: float
+    seed: int
+    stages: tuple
+    time_ratio: float
+    run_dir: Path | None
+    history: tuple = field(repr=False)
+    preset: str = "quick"
+    shape: FsmShape = DEFAULT_SHAPE
+
+    def to_dict(self) -> dict:
+        """``result.json`` of ``docs/results-format.md`` (and the ``pfsm synth --json`` keys)."""
+        return {
+            "approach": self.approach,
+            "preset": self.preset,
+            "vector": [float(v) for v in self.vector],
+            "cost": float(self.cost),
+            "evaluations": dict(self.evaluations),
+            "wall_seconds": float(self.wall_seconds),
+            "seed": int(self.seed),
+            "stages": [dict(s) for s in self.stages],
+            "time_ratio": None if not math.isfinite(self.time_ratio) else float(self.time_ratio),
+            "shape": list(self.shape.as_tuple()),
+            "run_dir": None if self.run_dir is None else str(self.run_dir),
+        }
+
+
+def _stage_seed(seed: int, approach: str, index: int) -> int:
+    # The approach enters the key, so A1 and A2 with the same run seed do not share streams.
+    ss = np.random.SeedSequence(seed, spawn_key=(_STAGE_STREAM, APPROACHES.index(approach), index))
+    return int(ss.generate_state(1, np.uint64)[0] >> np.uint64(1))
+
+
+def _params_digest(params: MicroParams) -> str:
+    return hashlib.sha256(canonical_json(_plain(params.to_dict())).encode()).hexdigest()[:16]
+
+
+def _plain(obj):
+    return json.loads(json.dumps(obj, default=float))
+
+
+class _Screen:
+    """Sequential OCBA over a fixed set of structures: ``n0`` each, then ``delta`` at a time."""
+
+    def __init__(self, candidates: np.ndarray, fun, budget: int, seed: int,
+                 ocba: OcbaSettings | None = None) -> None:
+        self.candidates = np.asarray(candidates, dtype=float)
+        self.fun, self.budget, self.seed = fun, int(budget), int(seed)
+        self.ocba = OcbaSettings() if ocba is None else ocba
+        self.samples: list[list[float]] = [[] for _ in range(len(self.candidates))]
+        self.nfev = 0
+        self.iteration = 0
+        self.finished = False
+
+    def means(self) -> np.ndarray:
+        return np.array([np.mean(s) if s else np.inf for s in self.samples])
+
+    def step(self) -> None:
+        m = len(self.candidates)
+        counts = np.array([len(s) for s in self.samples], dtype=np.int64)
+        if self.iteration == 0:
+            add = np.full(m, self.ocba.n0, dtype=np.int64)
+        else:
+            stds = np.array([np.std(s, ddof=1) if len(s) > 1 else 0.0 for s in self.samples])
+            add = ocba_increment(self.means(), stds, counts,
+                                 min(self.ocba.delta, self.budget - self.nfev))
+        idx = np.repeat(np.arange(m), add)
+        seeds = evaluation_seeds(self.seed, self.nfev, idx.size)
+        costs = self.fun(self.candidates[idx], seeds)
+        for k, c in zip(idx.tolist(), np.asarray(costs).tolist()):
+            self.samples[k].append(float(c))
+        self.nfev += int(idx.size)
+        self.iteration += 1
+        self.finished = self.nfev >= self.budget or m == 1
+
+    @property
+    def best(self) -> int:
+        return int(np.argmin(self.means()))
+
+    def state_dict(self) -> dict:
+        return {"kind": "screen", "candidates": self.candidates.tolist(), "budget": self.budget,
+                "seed": self.seed, "samples": self.samples, "nfev": self.nfev,
+                "iteration": self.iteration, "finished": self.finished}
+
+    def load_state(self, state) -> None:
+        try:
+            if np.asarray(state["candidates"], dtype=float).shape != self.candidates.shape or \
+                    int(state["budget"]) != self.budget or int(state["seed"]) != self.seed:
+                raise InvalidCheckpoint("screen state belongs to other candidates or settings")
+            self.samples = [[float(v) for v in s] for s in state["samples"]]
+            self.nfev, self.iteration = int(state["nfev"]), int(state["iteration"])
+            self.finished = bool(state["finished"])
+        except (KeyError, TypeError, ValueError) as exc:
+            raise InvalidCheckpoint(f"screen state is incomplete or malformed: {exc!r}") from None
+        if len(self.samples) != len(self.candidates):
+            raise InvalidCheckpoint("screen state has the wrong number of candidates")
+
+
+class _Run:
+    """One synthesis run: stages in order, a checkpoint after every iteration."""
+
+    def __init__(self, approach, preset, stages, seed, shape, scenario, params, params_file,
+                 horizon_s, episodes, rundir, progress, workers, scheduler) -> None:
+        self.approach, self.preset, self.stages, self.seed = approach, preset, stages, seed
+        self.shape, self.scenario, self.params, self.params_file = shape, scenario, params, \
+            params_file
+        self.horizon_s, self.episodes, self.rundir = horizon_s, episodes, rundir
+        self.progress, self.workers, self.scheduler = progress, workers, scheduler
+        self.micro_T = (None if horizon_s is None
+                        else max(1, int(round(horizon_s / params.dt_s))))
+        self.config = {
+            "kind": "pfsm.synth.run",
+            "approach": approach,
+            "preset": preset,
+            "seed": seed,
+            "shape": list(shape.as_tuple()),
+            "stages": [s.to_dict() for s in stages],
+            "scenario": _plain(scenario.base()),
+            "params_digest": _params_digest(params),
+            "horizon_s": horizon_s,
+            "episodes": episodes,
+        }
+        self.ledger = Ledger(approach)
+        self.stage_index = 0
+        self.done: list[dict] = []  # finished stages: summary plus what they found
+        self.current = None  # optimiser state of the stage in progress
+        self.stage_wall_before = 0.0  # wall seconds of the current stage in earlier sessions
+        self.final: dict | None = None
+        self._stage_t0: float | None = None  # start of the current stage in this session
+        self._handle = None
+        self._last_eval_write = -math.inf
+
+    # ------------------------------------------------------------------ executor
+
+    def executor(self):
+        if self._handle is None:
+            self._handle = open_executor(self.workers, self.scheduler)
+        return self._handle
+
+    def close(self) -> None:
+        if self._handle is not None:
+            self._handle.close()
+            self._handle = None
+
+    # ------------------------------------------------------------------ state
+
+    def _state(self) -> dict:
+        stage_wall = self.stage_wall_before
+        if self._stage_t0 is not None:
+            stage_wall += time.perf_counter() - self._stage_t0
+        return {"stage_index": self.stage_index, "done": self.done, "current": self.current,
+                "stage_wall_before": stage_wall, "ledger": self.ledger.state_dict(),
+                "finished": self.final is not None, "result": self.final}
+
+    def load(self, path: Path) -> None:
+        _, state = read_checkpoint(path, self.config)
+        try:
+            self.stage_index = int(state["stage_index"])
+            self.done = list(state["done"])
+            self.current = state["current"]
+            self.stage_wall_before = float(state["stage_wall_before"])
+            self.ledger = Ledger.from_state(self.approach, state["ledger"])
+            self.final = state["result"] if state["finished"] else None
+        except (KeyError, TypeError, ValueError) as exc:
+            raise InvalidCheckpoint(f"checkpoint {path} has a malformed run state: {exc!r}") \
+                from None
+        if not 0 <= self.stage_index <= len(self.stages) or len(self.done) != self.stage_index:
+            raise InvalidCheckpoint(
+                f"checkpoint {path} is at stage {self.stage_index} with {len(self.done)} "
+                f"finished stages; this approach has {len(self.stages)}"
+            )
+
+    def save(self, *, force_tables: bool = True) -> None:
+        if self.rundir is None:
+            return
+        now = time.perf_counter()
+        level = self.stages[min(self.stage_index, len(self.stages) - 1)].level
+        # Microscopic Monte-Carlo stages make thousands of cheap evaluations: their table is
+        # rewritten every few seconds (and at every stage end); the checkpoint, which holds
+        # every row, still follows each iteration.
+        if force_tables or level == "submicro" or now - self._last_eval_write > 5.0:
+            self.rundir.write_csv(RunDir.EVALUATIONS, EVALUATION_COLUMNS, self.ledger.rows)
+            self._last_eval_write = now
+        self.rundir.write_csv(RunDir.HISTORY, HISTORY_COLUMNS, self.ledger.history_rows())
+        write_checkpoint(self.rundir.checkpoint, self.config, self._state())
+
+    # ------------------------------------------------------------------ stages
+
+    def _objective(self, spec: StageSpec, vmap: VectorMap):
+        if spec.level == "submicro":
+            obj = SubmicroObjective(vmap, self.scenario, self.horizon_s, self.episodes)
+            h = self.executor()
+            return AccountedObjective(obj, self.ledger, spec.name, executor=h.executor,
+                                      n_workers=h.n_workers)
+        if spec.level == "micro-mc":
+            obj = MicroMcObjective(vmap, self.params, self.micro_T)
+            return AccountedObjective(obj, self.ledger, spec.name)
+        obj = MicroExactObjective(vmap, self.params, self.micro_T)
+        return AccountedObjective(obj, self.ledger, spec.name, noise_free=True)
+
+    def _vmap(self, spec: StageSpec) -> VectorMap:
+        if spec.part == "continuous":
+            prev = self.done[-1]
+            return VectorMap("continuous", self.shape, np.asarray(prev["discrete"], dtype=float))
+        return VectorMap(spec.part, self.shape)
+
+    def _iteration_done(self, spec, iteration, evaluations, best_cost, best_full, bar, t0):
+        wall = self.stage_wall_before + time.perf_counter() - t0
+        self.ledger.add_iteration(spec.name, spec.level, iteration, best_cost, best_full,
+                                  self._wall_before_stage() + wall)
+        bar.update(evaluations, iteration, best_cost)
+        return wall
+
+    def _wall_before_stage(self) -> float:
+        return float(sum(d["wall_seconds"] for d in self.done))
+
+    def _run_pso(self, spec: StageSpec, index: int, t0: float, bar) -> dict:
+        vmap = self._vmap(spec)
+        fun = self._objective(spec, vmap)
+        if self.current is not None:
+            opt = PsoOcba.from_state(self.current, fun)
+        else:
+            settings = PsoOcbaSettings(
+                max_evaluations=spec.budget, n_particles=spec.particles,
+                resampling="ocba" if spec.kind == "pso" else "none")
+            x0 = default_continuous(self.shape) if spec.part == "continuous" else None
+            opt = PsoOcba(fun, _space(spec.part, self.shape), settings=settings,
+                          rng=_stage_seed(self.seed, self.approach, index), x0=x0,
+                          problem_id=f"{self.approach}:{spec.name}:{self.config['params_digest']}")
+        bar.update(opt.nfev, opt.iteration, math.nan)
+        while not opt.finished:
+            fun.iteration = opt.iteration + 1
+            if not opt.step():
+                break
+            r = opt.result()
+            self._iteration_done(spec, opt.iteration, opt.nfev, r.fun, vmap.full(r.x), bar, t0)
+            self.current = opt.state_dict()
+            self.save(force_tables=False)
+        r = opt.result()
+        full = vmap.full(r.x)
+        out = {"vector": full.tolist(), "discrete": full[: self.shape.n_discrete].tolist(),
+               "cost": r.fun, "samples": len(r.samples), "iterations": r.nit,
+               "message": r.message}
+        if spec.kind == "mdpso-exact":
+            memo = self.current["state"]["memo"] if self.current else []
+            out["top"] = _top_distinct([m[0] for m in memo], [m[1] for m in memo],
+                                       spec.top_k, self.shape)
+        return out
+
+    def _run_rank(self, spec: StageSpec, t0: float, bar) -> dict:
+        from pfsm.rank import rank_all
+
+        res = rank_all(self.params, shape=self.shape, horizon_steps=self.micro_T)
+        top = res.top(res.n_distinct)  # one representative per distinct chain, best first
+        share = res.wall_seconds / max(1, len(top))
+        self.ledger.record(spec.name, spec.level, 1, [t["vector"] for t in top], None,
+                           [t["cost"] for t in top], [share] * len(top))
+        self._iteration_done(spec, 1, len(top), top[0]["cost"], top[0]["vector"], bar, t0)
+        k = spec.top_k or 1
+        return {"vector": np.asarray(top[0]["vector"]).tolist(),
+                "discrete": np.asarray(top[0]["vector"][: self.shape.n_discrete]).tolist(),
+                "cost": top[0]["cost"], "vectors_ranked": res.n_vectors,
+                "distinct_chains": res.n_distinct, "rank_seconds": res.wall_seconds,
+                "top": [[float(v) for v in t["vector"][: self.shape.n_discrete]]
+                        for t in top[:k]],
+                "top_costs": [t["cost"] for t in top[:k]]}
+
+    def _run_screen(self, spec: StageSpec, index: int, t0: float, bar) -> dict:
+        prev = self.done[-1]
+        cands = np.asarray(prev["top"][: spec.top_k], dtype=float)
+        vmap = VectorMap("discrete", self.shape)
+        fun = self._objective(spec, vmap)
+        scr = _Screen(cands, fun, spec.budget, _stage_seed(self.seed, self.approach, index))
+        if self.current is not None:
+            scr.load_state(self.current)
+        bar.update(scr.nfev, scr.iteration, math.nan)
+        while not scr.finished:
+            fun.iteration = scr.iteration + 1
+            scr.step()
+            b = scr.best
+            self._iteration_done(spec, scr.iteration, scr.nfev, scr.means()[b],
+                                 vmap.full(cands[b]), bar, t0)
+            self.current = scr.state_dict()
+            self.save(force_tables=False)
+        b = scr.best
+        full = vmap.full(cands[b])
+        return {"vector": full.tolist(), "discrete": cands[b].tolist(),
+                "cost": float(scr.means()[b]), "samples": [len(s) for s in scr.samples],
+                "means": scr.means().tolist(), "candidates": cands.tolist()}
+
+    # ------------------------------------------------------------------ driver
+
+    def run(self) -> dict:
+        while self.stage_index < len(self.stages):
+            i = self.stage_index
+            spec = self.stages[i]
+            t0 = self._stage_t0 = time.perf_counter()
+            bar = StageProgress(f"{self.approach} {spec.name} ({spec.level})", spec.budget,
+                                enabled=self.progress)
+            try:
+                if spec.kind in ("pso", "mdpso-exact"):
+                    found = self._run_pso(spec, i, t0, bar)
+                elif spec.kind == "rank":
+                    found = self._run_rank(spec, t0, bar)
+                else:
+                    found = self._run_screen(spec, i, t0, bar)
+            finally:
+                bar.close()
+            wall = self.stage_wall_before + time.perf_counter() - t0
+            counts = self.ledger.counts(spec.name)
+            self.done.append({"name": spec.name, "level": spec.level,
+                              "evaluations": counts[spec.level], "wall_seconds": wall, **found})
+            self.stage_index += 1
+            self.current, self.stage_wall_before, self._stage_t0 = None, 0.0, None
+            self.save()
+        last = self.done[-1]
+        self.final = {
+            "approach": self.approach,
+            "preset": self.preset,
+            "vector": last["vector"],
+            "cost": last["cost"],
+            "evaluations": self.ledger.counts(),
+            "wall_seconds": self._wall_before_stage(),
+            "seed": self.seed,
+            "stages": [{k: v for k, v in d.items()} for d in self.done],
+            "time_ratio": _finite_or_none(self.ledger.time_ratio()),
+            "shape": list(self.shape.as_tuple()),
+        }
+        return self.final
+
+
+def _finite_or_none(x: float) -> float | None:
+    return float(x) if math.isfinite(x) else None
+
+
+def _top_distinct(vectors, costs, k, shape: FsmShape) -> list[list[float]]:
+    """The ``k`` cheapest distinct (canonical) discrete parts among evaluated vectors."""
+    order = np.argsort(np.asarray(costs, dtype=float), kind="stable")
+    seen, out = set(), []
+    for i in order:
+        d = np.asarray(vectors[i], dtype=float)[: shape.n_discrete]
+        key = tuple(canonical_discrete(d, shape).tolist())
+        if key not in seen:
+            seen.add(key)
+            out.append(d.tolist())
+        if len(out) >= (k or 1):
+            break
+    return out
+
+
+def _result_from(final: dict, ledger: Ledger, run_dir: Path | None,
+                 shape: FsmShape) -> ApproachResult:
+    ratio = final["time_ratio"]
+    return ApproachResult(
+        approach=final["approach"],
+        vector=np.asarray(final["vector"], dtype=float),
+        cost=float(final["cost"]),
+        evaluations=dict(final["evaluations"]),
+        wall_seconds=float(final["wall_seconds"]),
+        seed=int(final["seed"]),
+        stages=tuple({k: s[k] for k in ("name", "level", "evaluations", "wall_seconds")}
+                     for s in final["stages"]),
+        time_ratio=math.nan if ratio is None else float(ratio),
+        run_dir=run_dir,
+        history=tuple(dict(zip(HISTORY_COLUMNS, h)) for h in ledger.history_rows()),
+        preset=final["preset"],
+        shape=shape,
+    )
+
+
+def _params_sources(params: MicroParams) -> dict[str, str]:
+    out = {f"{p.behavior} {p.key}": p.source for p in params.probabilities}
+    out.update({k: str(v) for k, v in params.sources.items()})
+    return out
+
+
+def run_approach(approach: str, *, preset: str = "quick", seed: int = 0,
+                 out: str | Path | None = None, params: MicroParams | None = None,
+                 params_file: str | None = None,
+                 budget: int | Mapping[str, int] | None = None,
+                 particles: int | Mapping[str, int] | None = None,
+                 workers: int | object | None = None, scheduler: str | None = None,
+                 resume: bool = False, progress: bool = True,
+                 scenario: Scenario = DEFAULT_SCENARIO, shape: FsmShape = DEFAULT_SHAPE,
+                 horizon_s: float | None = None, episodes: int = 1,
+                 command: list[str] | None = None) -> ApproachResult:
+    """Run one synthesis approach.
+
+    Parameters
+    ----------
+    approach : {"A1", "A2", "A3", "A3x"}
+    preset : {"quick", "paper"}
+    seed : int
+        Run seed; with the same preset and overrides the run is reproduced exactly.
+    out : path-like, optional
+        Run directory (``docs/results-format.md``); written when given.
+    params : MicroParams, optional
+        Microscopic parameters for A3/A3x (default: ``load_params(params_file)``, the prior
+        without a file).
+    params_file : str, optional
+        Calibration file (``pfsm calibrate -o P.json``), recorded in ``config.json``.
+    budget, particles : int or mapping, optional
+        Overrides, see :func:`resolve_stages`.
+    workers : None, int or executor with ``.map``
+        Where submicroscopic evaluations run (:func:`synth.executors.open_executor`; default
+        one local process per core).
+    scheduler : str, optional
+        Dask scheduler ``tcp://HOST:PORT``.
+    resume : bool
+        Continue the run whose checkpoint is in ``out``.
+    progress : bool
+        Progress bars on stderr.
+    scenario : Scenario
+    shape : FsmShape
+        The grammar's sizes (default (2, 2, 2, 1)).
+    horizon_s : float, optional
+        Episode length for pymunk and, in steps of ``params.dt_s``, the microscopic horizon
+        (default: the scenario's and the parameters' own; tests use short ones).
+    episodes : int
+        pymunk episodes per submicroscopic evaluation (1, as in the paper).
+    command : list of str, optional
+        The command line to record (default ``sys.argv``).
+
+    Returns
+    -------
+    ApproachResult
+
+    Raises
+    ------
+    SynthesisError
+        Unknown approach or preset, impossible budgets, unreachable scheduler, a run directory
+        that already holds a run (without ``resume``).
+    InvalidCheckpoint
+        Resuming from a corrupted checkpoint or one of another run.
+    """
+    stages = resolve_stages(approach, preset, budget=budget, particles=particles, shape=shape)
+    seed = run_seed(seed)
+    _positive("episodes", episodes)
+    if horizon_s is not None and (not isinstance(horizon_s, int | float) or
+                                  not math.isfinite(horizon_s) or horizon_s <= 0):
+        raise SynthesisError(f"horizon_s = {horizon_s!r}; allowed: a number of seconds > 0")
+    if params is None:
+        params = load_params(params_file, scenario=scenario) if params_file else \
+            params_from_scenario(scenario)
+    if scheduler is not None:
+        from synth.executors import parse_scheduler_address
+
+        parse_scheduler_address(scheduler)
+    rundir = RunDir(out) if out is not None else None
+    if resume and rundir is None:
+        raise SynthesisError("resume needs the run directory (out / --out) of the run")
+    run = _Run(approach, preset, stages, seed, shape, scenario, params, params_file, horizon_s,
+               episodes, rundir, progress, workers, scheduler)
+    if rundir is not None:
+        if resume and rundir.checkpoint.exists():
+            run.load(rundir.checkpoint)
+        elif resume and rundir.has_run() and (rundir / RunDir.RESULT).exists():
+            raise InvalidCheckpoint(
+                f"{rundir.path} holds a finished run but no checkpoint.json to check it against"
+            )
+        elif not resume and rundir.has_run():
+            raise SynthesisError(
+                f"run directory {str(rundir.path)!r} already holds a run; pass --resume to "
+                "continue it, or choose another --out"
+            )
+        if run.final is None and not (resume and rundir.checkpoint.exists()):
+            budgets: dict[str, int | None] = {}
+            for s in stages:  # the rank stage has no budget: its level maps to None
+                if s.budget is None:
+                    budgets.setdefault(s.level, None)
+                else:
+                    budgets[s.level] = (budgets.get(s.level) or 0) + s.budget
+            rundir.write_json(RunDir.CONFIG, {
+                "approach": approach, "preset": preset, "seed": seed, "budgets": budgets,
+                "particles": {s.name: s.particles for s in stages if s.particles},
+                "stages": [s.to_dict() for s in stages],
+                "shape": list(shape.as_tuple()),
+                "scenario": _plain(scenario.base()),
+                "params_file": None if params_file is None else str(Path(params_file).resolve()),
+                "params_name": params.name,
+                "params_sources": _params_sources(params),
+                "horizon_s": horizon_s if horizon_s is not None else scenario.horizon_s,
+                "episodes": episodes,
+                "workers": workers if workers is None or isinstance(workers, int)
+                else type(workers).__name__,
+                "scheduler": scheduler,
+                "command": list(sys.argv if command is None else command),
+                "versions": package_versions(),
+                "started": utc_now(),
+            })
+    try:
+        final = run.final if run.final is not None else run.run()
+    finally:
+        run.close()
+    if rundir is not None:
+        run.save()
+        rundir.write_json(RunDir.FINAL_FSM, decode(np.asarray(final["vector"]), shape).to_dict())
+        res = _result_from(final, run.ledger, rundir.path, shape)
+        rundir.write_json(RunDir.RESULT, res.to_dict())
+        return res
+    return _result_from(final, run.ledger, None, shape)

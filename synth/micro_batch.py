@@ -1,0 +1,124 @@
+"""One Monte-Carlo run of the microscopic model for each of many different FSMs, vectorised.
+
+The paper's A3 evaluates a candidate by **one** noisy run of the microscopic model, and its
+swarm asks for dozens of different candidates per iteration. :func:`pfsm.montecarlo.simulate`
+is vectorised over the runs of *one* FSM; this module is vectorised over the rows of a batch of
+*different* FSMs, one run each, so a whole iteration costs about what one run costs.
+
+How a run goes (the model of ``shared/design/README.md``, on the percept kernels of
+:func:`pfsm.chain.percept_kernels`): the state is ``(q, p)`` with ``p`` the percept index of
+``(f, c, m)``; the initial floor is drawn from ``P_i`` with ``c = NO``, ``m = [f == BF]``, and the
+FSM reads that first percept (``q_0 = nq[0, p_0]``); each step adds the state reward
+(:func:`pfsm.chain.state_reward`), draws the next percept from ``K[b(q), p, :]`` by inverse CDF,
+and lets the FSM decide ``q' = nq[q, p']`` (:func:`pfsm.chain.next_state_table`). The run's cost is
+``(1/T) sum_{k<T} r(X_k)``, whose expectation is :func:`pfsm.evaluate.expected_cost`.
+
+Seeding: row ``i`` draws its ``T + 1`` uniforms from ``numpy.random.default_rng(seeds[i])``
+alone, so its cost depends on its FSM and its seed only, not on the other rows of the batch
+(the contract of :mod:`synth.evaluation`), and batches can be split anyhow.
+
+This path shares the percept kernels with the product chain but not the chain's matrix or the
+Monte-Carlo code of :mod:`pfsm.montecarlo` (one uniform per step here, two there), so the
+tests compare all three.
+"""
+
+from __future__ import annotations
+
+__all__ = ["BatchRuns", "mc_runs_batch"]
+
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from pfsm.chain import N_PERCEPTS, P_COLL, P_FLOOR, P_SEEN, next_state_table, percept_kernels, state_reward
+from pfsm.errors import InvalidParams
+from pfsm.evaluate import check_horizon
+from pfsm.grammar import Fsm
+from pfsm.params import MicroParams, params_from_scenario
+from pfsm.percepts import BF, NO
+
+
+@dataclass(frozen=True)
+class BatchRuns:
+    """Costs of one microscopic run per FSM of a batch.
+
+    Attributes
+    ----------
+    costs : numpy.ndarray, shape (k,)
+        Run ``i``'s mean step cost ``(1/T) sum_{k<T} r(X_k)``.
+    seeds : numpy.ndarray of int64, shape (k,)
+    horizon_steps : int
+    wall_seconds : float
+    """
+
+    costs: np.ndarray = field(repr=False)
+    seeds: np.ndarray = field(repr=False)
+    horizon_steps: int
+    wall_seconds: float
+
+
+def mc_runs_batch(fsms: Sequence[Fsm], seeds: Sequence[int] | np.ndarray,
+                  params: MicroParams | None = None, *,
+                  horizon_steps: int | None = None) -> BatchRuns:
+    """One seeded Monte-Carlo run of the microscopic model for each FSM.
+
+    Parameters
+    ----------
+    fsms : sequence of Fsm, length k
+        All of the same number of states.
+    seeds : array_like of int, shape (k,)
+        Seed of each row's run (``numpy.random.default_rng(seeds[i])``).
+    params : MicroParams, optional
+        The prior by default.
+    horizon_steps : int, optional
+        ``T``; the parameters' horizon by default.
+
+    Returns
+    -------
+    BatchRuns
+    """
+    t0 = time.perf_counter()
+    if params is None:
+        params = params_from_scenario()
+    T = check_horizon(params.horizon_steps if horizon_steps is None else horizon_steps)
+    seeds = np.asarray(seeds, dtype=np.int64).reshape(-1)
+    k = len(fsms)
+    if seeds.shape != (k,):
+        raise InvalidParams(f"{seeds.size} seeds for {k} FSMs; allowed: one seed per FSM")
+    if k == 0:
+        return BatchRuns(np.empty(0), seeds, T, time.perf_counter() - t0)
+    n_s = {f.shape.n_states for f in fsms}
+    if len(n_s) != 1:
+        raise InvalidParams(f"FSMs of {sorted(n_s)} states in one batch; allowed: one size")
+    n_s = n_s.pop()
+    K = percept_kernels(params)  # (3, 30, 30)
+    # Inverse-CDF thresholds; the last one is forced above every uniform (rows sum to 1 up
+    # to rounding, and a draw must never fall off the end).
+    Kcum = np.cumsum(K, axis=2)
+    Kcum[:, :, -1] = 2.0
+    B = np.array([f.behaviors for f in fsms], dtype=np.intp) - 1  # (k, n_s) behaviour index
+    NQ = np.stack([next_state_table(f) for f in fsms])  # (k, n_s, 30)
+    p_all = np.arange(N_PERCEPTS)
+    # Reward of every (row, slot, percept): (k, n_s, 30).
+    R = state_reward(B[:, :, None] + 1, P_FLOOR[p_all], P_COLL[p_all], P_SEEN[p_all], params)
+    U = np.empty((k, T + 1))
+    for i, s in enumerate(seeds.tolist()):
+        U[i] = np.random.default_rng(s).random(T + 1)
+    rows = np.arange(k)
+    # Initial percept: floor from P_i, no obstacle, m = [f == BF]; the FSM reads it once.
+    f0 = np.searchsorted(np.cumsum(params.P_i)[:-1], U[:, 0], side="right")
+    p = (f0 * 5 + NO) * 2 + (f0 == BF)
+    q = NQ[rows, 0, p]
+    total = np.zeros(k)
+    flatR = R.reshape(-1)
+    flatNQ = NQ.reshape(-1)
+    base = rows * n_s
+    for t in range(T):
+        qi = base + q
+        total += flatR[qi * N_PERCEPTS + p]
+        cum = Kcum[B[rows, q], p]  # (k, 30)
+        p = (U[:, t + 1, None] >= cum).sum(axis=1)
+        q = flatNQ[qi * N_PERCEPTS + p]
+    return BatchRuns(total / T, seeds, T, time.perf_counter() - t0)
