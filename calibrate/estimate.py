@@ -110,6 +110,8 @@ class Estimates:
     sigma_oa: dict[str, dict[str, Estimate]]
     unmodelled: dict[str, dict[str, int]]
     sigma_oa_pooled: Estimate | None
+    initial_floor: dict[str, Estimate]
+    initial_collision: dict[str, Estimate]
     steps: int
     runs: int
     dt_s: float
@@ -380,6 +382,21 @@ def estimate(grid: pd.DataFrame, dt_s: float = 0.1, *, rng: np.random.Generator 
                           int(pts.sum()), _n_runs(s, pts), None,
                           "mean proximity sigma_oa in OS and WS, all behaviours, bootstrap")
 
+    # Where runs start: the floor and collision state of each run's first valid grid point.
+    # (Meaningful for randomly placed starts, as in the simulator; a real campaign with a fixed
+    # start pose gives that pose's state.)
+    first = np.flatnonzero(s["valid"] & np.concatenate(([True], s["run"][1:] != s["run"][:-1])))
+    n_first = int(first.size)
+    initial_floor = {}
+    initial_collision = {}
+    for fam, names, out in (("f", FLOORS, initial_floor), ("c", COLLISIONS, initial_collision)):
+        counts = np.bincount(s[fam][first], minlength=len(names))
+        for code, sname in enumerate(names):
+            k = int(counts[code])
+            out[sname] = Estimate(k / n_first if n_first else math.nan,
+                                  clopper_pearson(k, n_first), n_first, n_first, k,
+                                  f"share of runs starting in {sname}, Clopper-Pearson")
+
     delays: dict[str, Estimate] = {}
     for key, (bname, fam, code) in _DELAYS.items():
         names = FLOORS if fam == "f" else COLLISIONS
@@ -400,6 +417,7 @@ def estimate(grid: pd.DataFrame, dt_s: float = 0.1, *, rng: np.random.Generator 
 
     return Estimates(speeds=speeds, delays=delays, probabilities=probabilities,
                      probabilities_by_floor=by_floor, rates=rates, dwell=dwell, dwell_km=dwell_km,
-                     sigma_oa=sigma_oa, unmodelled=unmodelled, sigma_oa_pooled=pooled, steps=int(step.sum()),
+                     sigma_oa=sigma_oa, unmodelled=unmodelled, sigma_oa_pooled=pooled,
+                     initial_floor=initial_floor, initial_collision=initial_collision, steps=int(step.sum()),
                      runs=int(s["run"].max()) + 1, dt_s=dt_s,
                      seed=int(seed) if seed is not None else None)

@@ -168,6 +168,15 @@ class CalibrationResult:
                                         "runs": e.runs}},
             "dt_s": self.dt_s,
             "sources": src,
+            "initial": {
+                "P_i": {k: v.value for k, v in e.initial_floor.items()},
+                "collision": {k: v.value for k, v in e.initial_collision.items()},
+                "intervals": {"P_i": {k: _interval(v) for k, v in e.initial_floor.items()},
+                              "collision": {k: _interval(v)
+                                            for k, v in e.initial_collision.items()}},
+                "runs": e.runs,
+                "source": tag,
+            },
             "rates": nested(e.rates),
             "sigma_oa": nested(e.sigma_oa),
             **({"sigma_oa_sensing": pooled.value} if pooled is not None else {}),

@@ -35,7 +35,32 @@ from pfsm.scenario import DEFAULT_SCENARIO, Scenario
 
 from .controllers import matched_vector
 
-__all__ = ["PanelEntry", "ValidationResult", "panel_vectors", "validate", "save_scatter"]
+__all__ = ["PanelEntry", "ValidationResult", "load_calibrated", "panel_vectors", "validate",
+           "save_scatter"]
+
+
+def load_calibrated(path: str | Path, scenario: Scenario = DEFAULT_SCENARIO) -> MicroParams:
+    """:func:`pfsm.params.load_params`, plus the calibrated initial floor distribution.
+
+    The calibration file's ``initial.P_i`` (share of runs starting on each floor) replaces the
+    geometric ``P_i`` unless the model's loader already took it from the file.  Randomly placed
+    starts avoid walls and obstacles, so they land on black more often than the area ratio.
+    """
+    import json
+
+    params = load_params(path, scenario=scenario)
+    try:
+        initial = json.loads(Path(path).read_text()).get("initial", {}).get("P_i")
+    except (OSError, ValueError, AttributeError):
+        initial = None
+    if initial and params.sources.get("P_i", "geometry") == "geometry":
+        p_i = tuple(float(initial.get(k, 0.0)) for k in ("GF", "BF", "WF"))
+        total = sum(p_i)
+        if total > 0:
+            p_i = tuple(x / total for x in p_i)
+            params = params.with_(P_i=p_i, sources={**params.sources,
+                                                     "P_i": params.name + " (initial)"})
+    return params
 
 
 @dataclass(frozen=True)
@@ -160,7 +185,7 @@ def validate(params: MicroParams | str | Path, *, panel: int = 30, episodes: int
 
     start = time.perf_counter()
     if not isinstance(params, MicroParams):
-        params = load_params(params, scenario=scenario)
+        params = load_calibrated(params, scenario=scenario)
     prior = params_from_scenario(scenario)
     vectors = panel_vectors(panel, np.random.default_rng(seed), continuous=continuous)
     children = np.random.SeedSequence(seed).spawn(len(vectors))

@@ -235,3 +235,19 @@ def test_behaviour_held_until_next_sample():
     grid = resample(samples, 0.1)
     assert grid["behavior"].tolist() == [1, 1, 1, 2, 2, 3]
     assert grid["x"].to_numpy() == pytest.approx([1.0, 1.04, 1.08, 1.12, 1.16, 1.2])
+
+
+def test_initial_state_shares(passes, tmp_path):
+    e = passes.estimates
+    assert e.initial_floor["GF"].value == 1.0 and e.initial_floor["GF"].events == 60
+    assert e.initial_collision["NO"].value == 1.0
+    assert e.initial_floor["BF"].interval == (0.0, pytest.approx(1 - 0.025 ** (1 / 60)))
+    frame = syn.markov_runs(10, 20, {"OS-NO": 0.1}, np.random.default_rng(0), start="OS")
+    e2 = estimate(_grid(frame), 0.1, rng=0, replicates=10)
+    assert e2.initial_collision["OS"].value == 1.0
+    # validate's loader lays the calibrated start distribution over the geometric one
+    from calibrate.validate import load_calibrated
+
+    path = tmp_path / "P.json"
+    passes.to_json(path)
+    assert load_calibrated(path).P_i == (1.0, 0.0, 0.0)
