@@ -7,6 +7,8 @@ import math
 import numpy as np
 import pandas as pd
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from calibrate.classify import classify
 from calibrate.estimate import estimate
@@ -251,3 +253,25 @@ def test_initial_state_shares(passes, tmp_path):
     path = tmp_path / "P.json"
     passes.to_json(path)
     assert load_calibrated(path).P_i == (1.0, 0.0, 0.0)
+
+
+@settings(max_examples=10, deadline=None)
+@given(st.floats(0.0, 0.3), st.floats(0.0, 0.4), st.floats(0.0, 0.4), st.floats(0.0, 1.0),
+       st.integers(0, 2**31 - 1))
+def test_estimates_are_consistent_whatever_the_chain(p_in, p_oc, p_out, p_unstick, seed):
+    """Invariants: outflows <= 1, every value inside its interval, dwell = dt / exit probability."""
+    p_oc, p_out = min(p_oc, 1 - p_out), p_out
+    frame = syn.markov_runs(4, 60, {"NO-OS": p_in, "OS-OC": p_oc, "OS-NO": p_out,
+                                    "OC-NO": p_unstick}, np.random.default_rng(seed))
+    e = estimate(_grid(frame), 0.1, rng=seed, replicates=10)
+    probs = e.probabilities["LF"]
+    for state in ("NO", "OS", "OC"):
+        out = [est for lab, est in probs.items() if lab.startswith(state + "-")]
+        if out:
+            assert sum(est.value for est in out) <= 1.0 + 1e-12
+            exits = sum(est.events for est in out)
+            dwell = e.dwell["LF"][state]
+            if exits:
+                assert dwell.value == pytest.approx(0.1 * out[0].samples / exits)
+    for est in probs.values():
+        assert est.interval[0] <= est.value <= est.interval[1]
