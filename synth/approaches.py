@@ -739,6 +739,20 @@ def run_approach(approach: str, *, preset: str = "quick", seed: int = 0,
         raise SynthesisError("resume needs the run directory (out / --out) of the run")
     run = _Run(approach, preset, stages, seed, shape, scenario, params, params_file, horizon_s,
                episodes, rundir, progress, workers, scheduler)
+    try:
+        return _run_in(run, rundir, resume, command)
+    finally:
+        run.close()
+
+
+def _run_in(run: _Run, rundir: RunDir | None, resume: bool, command) -> ApproachResult:
+    approach, preset, seed, stages = run.approach, run.preset, run.seed, run.stages
+    shape, scenario, params, params_file = run.shape, run.scenario, run.params, run.params_file
+    horizon_s, episodes, workers, scheduler = run.horizon_s, run.episodes, run.workers, \
+        run.scheduler
+    if any(s.level == "submicro" for s in stages):
+        # Connect before anything is written: an unreachable scheduler fails the run cleanly.
+        run.executor()
     if rundir is not None:
         if resume and rundir.checkpoint.exists():
             run.load(rundir.checkpoint)
@@ -776,10 +790,7 @@ def run_approach(approach: str, *, preset: str = "quick", seed: int = 0,
                 "versions": package_versions(),
                 "started": utc_now(),
             })
-    try:
-        final = run.final if run.final is not None else run.run()
-    finally:
-        run.close()
+    final = run.final if run.final is not None else run.run()
     if rundir is not None:
         run.save()
         rundir.write_json(RunDir.FINAL_FSM, decode(np.asarray(final["vector"]), shape).to_dict())

@@ -38,7 +38,8 @@ class StageProgress:
             return
         self._bar.update(max(0, evaluations - self._n))
         self._n = evaluations
-        self._bar.set_postfix_str(f"it {iteration}, best {best_cost:.4f}, evals {evaluations}")
+        best = "-" if best_cost != best_cost else f"{best_cost:.4f}"  # NaN before the first
+        self._bar.set_postfix_str(f"it {iteration}, best {best}, evals {evaluations}")
 
     def close(self) -> None:
         if self._bar is not None:
