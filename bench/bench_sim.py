@@ -59,18 +59,25 @@ def _bare_pymunk_episode(seed: int) -> float:
 @pytest.mark.bench
 def test_episode_speed_against_bare_pymunk():
     run_episode(MANUAL_FSM, episode_seed(0, 0), horizon_s=HORIZON_S)  # warm up imports
-    walls, bare = [], []
+    walls, cpus, bare = [], [], []
     for i in range(REPEATS):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         run_episode(MANUAL_FSM, episode_seed(i, 0), horizon_s=HORIZON_S)
         walls.append(time.perf_counter() - t0)
+        cpus.append(time.process_time() - c0)
         bare.append(_bare_pymunk_episode(i))
     w = statistics.median(walls)
+    cpu = statistics.median(cpus)
     b = statistics.median(bare)
     print(
         f"\n[bench_sim] Fig. 2 FSM, {HORIZON_S:g} s episode ({horizon_steps(HORIZON_S)} control "
         f"steps), median of {REPEATS}: {w * 1000:.1f} ms wall = {HORIZON_S / w:.0f}x real time "
         f"({w / horizon_steps(HORIZON_S) * 1e6:.1f} us per control step); best {min(walls) * 1000:.1f} ms"
+    )
+    print(
+        f"[bench_sim] CPU time of this process per episode (insensitive to other load): "
+        f"median {cpu * 1000:.1f} ms = {HORIZON_S / cpu:.0f}x real time; "
+        f"1-min load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} CPUs"
     )
     print(
         f"[bench_sim] bare pymunk (same bodies, 1 step + 8 segment queries per control step): "
