@@ -228,7 +228,7 @@ def _km_estimate(durations, completed, runs, rng, replicates, label) -> Estimate
 
 def estimate(grid: pd.DataFrame, dt_s: float = 0.1, *, rng: np.random.Generator | int | None = None,
              replicates: int = 1000, block_s: float = 10.0, min_units: int = 5,
-             level: float = 0.95) -> Estimates:
+             level: float = 0.95, first_black: bool = False) -> Estimates:
     """Estimate every calibrated quantity from a classified grid (see the module docstring).
 
     Parameters
@@ -243,6 +243,11 @@ def estimate(grid: pd.DataFrame, dt_s: float = 0.1, *, rng: np.random.Generator 
         Bootstrap replicates.
     block_s, min_units : float, int
         With fewer than ``min_units`` runs the bootstrap resamples blocks of ``block_s`` seconds.
+    first_black : bool
+        Estimate ``GF-BF`` on the steps before black was first seen in the run only (``m = 0``
+        in the chain's state).  The first arrival on black is the one transition that changes
+        the chain's cost (it sets ``m`` and ``sigma_F``); the pooled estimate also counts the
+        returns after it, whose rate can differ (a robot leaving a patch heads away from it).
     """
     if level != 0.95:
         raise InvalidLog("only 95 % intervals are implemented")
@@ -253,6 +258,8 @@ def estimate(grid: pd.DataFrame, dt_s: float = 0.1, *, rng: np.random.Generator 
         raise InvalidLog("no step of the microscopic grid is usable (every run is shorter than "
                          f"{dt_s:g} s or broken by gaps)")
     units = _units(s, block_s, min_units)
+    # m: black seen at or before this grid point, within its run (the chain's m).
+    seen = pd.Series((s["f"] == BF).astype(np.int8)).groupby(s["run"]).cummax().to_numpy(bool)
     n_units = int(units.max()) + 1
     step = s["step"]
     behaviours = [b for b in BEHAVIORS.ids if (step & (s["b"] == b)).any()]
@@ -293,10 +300,14 @@ def estimate(grid: pd.DataFrame, dt_s: float = 0.1, *, rng: np.random.Generator 
             fam = "f" if lab in FLOOR_TRANSITIONS else "c"
             code = (FLOORS if fam == "f" else COLLISIONS).index(src)
             risk = under & (s[fam] == code)
+            note = lab
+            if first_black and lab == "GF-BF":
+                risk = risk & ~seen
+                note = "GF-BF before black was first seen (m = 0)"
             if not risk.any():
                 continue
             labels = floor_label if fam == "f" else coll_label
-            probs[lab] = _probability(labels == lab, risk, s, lab)
+            probs[lab] = _probability(labels == lab, risk, s, note)
         probabilities[name] = probs
 
         per_floor: dict[str, dict[str, Estimate]] = {}

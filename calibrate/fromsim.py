@@ -129,7 +129,7 @@ def calibrate_from_sim(*, episodes: int = 20, seed: int = 0,
                        scenario: Scenario = DEFAULT_SCENARIO, workers: int = 1,
                        log_dir: str | Path | None = None,
                        progress: Callable[[int, int], None] | None = None,
-                       replicates: int = 1000) -> CalibrationResult:
+                       replicates: int = 1000, first_black: bool = False) -> CalibrationResult:
     """Simulate, log and calibrate (``pfsm calibrate --from-sim``).
 
     Parameters
@@ -151,7 +151,8 @@ def calibrate_from_sim(*, episodes: int = 20, seed: int = 0,
     try:
         log, provenance = simulated_log(folder, episodes=episodes, seed=seed, scenario=scenario,
                                         workers=workers, progress=progress)
-        result = calibrate_logs(log, None, scenario=scenario, rng=seed, replicates=replicates)
+        result = calibrate_logs(log, None, scenario=scenario, rng=seed, replicates=replicates,
+                                first_black=first_black)
     finally:
         if tmp is not None:
             tmp.cleanup()

@@ -25,12 +25,13 @@ def calibrate_logset(logset: LogSet, *, scenario: Scenario = DEFAULT_SCENARIO,
                      dt_s: float | None = None, rng: np.random.Generator | int | None = None,
                      replicates: int = 1000, max_gap_s: float = 1.0,
                      logs: tuple[str, ...] | None = None,
-                     extra: Mapping[str, Any] | None = None) -> CalibrationResult:
+                     extra: Mapping[str, Any] | None = None,
+                     first_black: bool = False) -> CalibrationResult:
     """Calibrate from already validated samples (see :func:`calibrate_logs`)."""
     start = time.perf_counter()
     dt = scenario.dt_micro_s if dt_s is None else float(dt_s)
     grid = classify(resample(logset.samples, dt, max_gap_s=max_gap_s), logset.arenas, scenario)
-    est = estimate(grid, dt, rng=rng, replicates=replicates)
+    est = estimate(grid, dt, rng=rng, replicates=replicates, first_black=first_black)
     v_bb = est.speeds["BB"].value if "BB" in est.speeds else scenario.v_BB_m_s
     v_bb = v_bb if np.isfinite(v_bb) and v_bb > 0 else scenario.v_BB_m_s
     fallback = {"T_OS_NO_BB": scenario.T_OS_NO_BB_s, "T_OC_NO_LF": scenario.T_OC_NO_LF_s,
@@ -50,7 +51,8 @@ def calibrate_logset(logset: LogSet, *, scenario: Scenario = DEFAULT_SCENARIO,
 def calibrate_logs(paths: str | Path | Iterable[str | Path], arena: Arena | str | Path | None = None,
                    *, policy: str = "stop", scenario: Scenario = DEFAULT_SCENARIO,
                    dt_s: float | None = None, rng: np.random.Generator | int | None = 0,
-                   replicates: int = 1000, max_gap_s: float = 1.0) -> CalibrationResult:
+                   replicates: int = 1000, max_gap_s: float = 1.0,
+                   first_black: bool = False) -> CalibrationResult:
     """Calibrate the microscopic model from logs in the schema of ``cli.md``.
 
     Parameters
@@ -71,6 +73,8 @@ def calibrate_logs(paths: str | Path | Iterable[str | Path], arena: Arena | str 
         Bootstrap replicates.
     max_gap_s : float
         Longest gap in a log that resampling interpolates across.
+    first_black : bool
+        Estimate ``GF-BF`` before the first black only (see :func:`calibrate.estimate.estimate`).
 
     Returns
     -------
@@ -80,5 +84,6 @@ def calibrate_logs(paths: str | Path | Iterable[str | Path], arena: Arena | str 
     dt = scenario.dt_micro_s if dt_s is None else float(dt_s)
     logset = read_logs(paths, arena, policy=policy, min_duration_s=dt)
     result = calibrate_logset(logset, scenario=scenario, dt_s=dt, rng=rng,
-                              replicates=replicates, max_gap_s=max_gap_s)
+                              replicates=replicates, max_gap_s=max_gap_s,
+                              first_black=first_black)
     return CalibrationResult(**{**result.__dict__, "wall_seconds": time.perf_counter() - start})

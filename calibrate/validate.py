@@ -36,7 +36,7 @@ from pfsm.scenario import DEFAULT_SCENARIO, Scenario
 from .controllers import matched_vector
 
 __all__ = ["PanelEntry", "ValidationResult", "load_calibrated", "panel_vectors", "validate",
-           "save_scatter"]
+           "rescore", "save_scatter"]
 
 
 def load_calibrated(path: str | Path, scenario: Scenario = DEFAULT_SCENARIO) -> MicroParams:
@@ -151,6 +151,13 @@ def panel_vectors(n_random: int, rng: np.random.Generator | int | None = 0, *,
     return out
 
 
+def _spearman(a: np.ndarray, b: np.ndarray) -> float:
+    """Spearman's rank correlation; NaN when either side is constant (it is undefined then)."""
+    if np.ptp(a) == 0 or np.ptp(b) == 0:
+        return math.nan
+    return float(stats.spearmanr(a, b).statistic)
+
+
 def _t_interval(costs: np.ndarray) -> tuple[float, float]:
     n = costs.size
     if n < 2:
@@ -210,8 +217,8 @@ def validate(params: MicroParams | str | Path, *, panel: int = 30, episodes: int
     micro = np.array([e.micro_cost for e in entries])
     micro_p = np.array([e.micro_cost_prior for e in entries])
     sim_mean = np.array([e.sim_mean for e in entries])
-    rho = float(stats.spearmanr(micro, sim_mean).statistic)
-    rho_p = float(stats.spearmanr(micro_p, sim_mean).statistic)
+    rho = _spearman(micro, sim_mean)
+    rho_p = _spearman(micro_p, sim_mean)
     mae = float(np.mean(np.abs(micro - sim_mean)))
     mae_p = float(np.mean(np.abs(micro_p - sim_mean)))
     floor = float(np.mean([math.sqrt(2 / math.pi) * e.sim_std / math.sqrt(e.episodes)
@@ -220,6 +227,32 @@ def validate(params: MicroParams | str | Path, *, panel: int = 30, episodes: int
                             episodes, seed,
                             time.perf_counter() - start,
                             f"{len(entries)} FSMs, {episodes} pymunk episodes each")
+
+
+def rescore(result: ValidationResult, params: MicroParams | str | Path, *,
+            scenario: Scenario = DEFAULT_SCENARIO) -> ValidationResult:
+    """The same panel and pymunk means, with the microscopic costs under other ``params``.
+
+    Compares parameter sets against one (expensive) pymunk panel; the Table V column and the
+    noise floor are unchanged.
+    """
+    from dataclasses import replace
+
+    from pfsm.chain import build_chain
+    from pfsm.evaluate import expected_cost
+
+    if not isinstance(params, MicroParams):
+        params = load_calibrated(params, scenario=scenario)
+    entries = tuple(
+        replace(e, micro_cost=expected_cost(build_chain(decode(np.asarray(e.vector)),
+                                                        params)).expected_cost)
+        for e in result.entries
+    )
+    micro = np.array([e.micro_cost for e in entries])
+    sim_mean = np.array([e.sim_mean for e in entries])
+    return replace(result, entries=entries, params_name=params.name,
+                   spearman=_spearman(micro, sim_mean),
+                   mae=float(np.mean(np.abs(micro - sim_mean))))
 
 
 def save_scatter(result: ValidationResult, path: str | Path) -> Path:

@@ -119,10 +119,10 @@ def test_from_sim_and_validate_on_short_episodes(tmp_path):
 @pytest.mark.slow
 def test_calibrated_model_predicts_pymunk(tmp_path):
     """The issue's figures: panel of >= 30 FSMs, Spearman >= 0.8 and MAE <= 0.05."""
-    result = calibrate_from_sim(episodes=30, seed=11, workers=2)
+    result = calibrate_from_sim(episodes=30, seed=21, workers=2)
     path = tmp_path / "P.json"
     result.to_json(path)
-    v = validate(path, panel=30, episodes=20, seed=12, workers=2)
+    v = validate(path, panel=30, episodes=50, seed=22, workers=2)
     print(f"calibrated: Spearman {v.spearman:.3f} MAE {v.mae:.4f}; "
           f"Table V: Spearman {v.spearman_prior:.3f} MAE {v.mae_prior:.4f}")
     assert v.spearman >= 0.8

@@ -275,3 +275,32 @@ def test_estimates_are_consistent_whatever_the_chain(p_in, p_oc, p_out, p_unstic
                 assert dwell.value == pytest.approx(0.1 * out[0].samples / exits)
     for est in probs.values():
         assert est.interval[0] <= est.value <= est.interval[1]
+
+
+def test_first_black_counts_only_the_approach():
+    frame = syn.straight_passes(30, 0.08, 0.1, np.random.default_rng(8))
+    grid = _grid(frame)
+    pooled = estimate(grid, 0.1, rng=0, replicates=10).probabilities["BB"]["GF-BF"]
+    first = estimate(grid, 0.1, rng=0, replicates=10, first_black=True).probabilities["BB"]["GF-BF"]
+    assert pooled.events == first.events == 30
+    entry = syn.PATCH.x - math.sqrt(syn.PATCH.r**2 - (syn.PASS_Y - syn.PATCH.y) ** 2)
+    approach_steps = (entry - 0.35) / 0.08 / 0.1  # mean start x is 0.35
+    assert first.value == pytest.approx(1 / approach_steps, rel=0.05)
+    assert pooled.value < 0.5 * first.value  # the steps after the patch dilute the pooled rate
+
+
+def test_rescore_with_the_same_parameters_changes_nothing(tmp_path):
+    from calibrate.validate import PanelEntry, ValidationResult, rescore
+    from pfsm.chain import build_chain
+    from pfsm.evaluate import expected_cost
+    from pfsm.grammar import MANUAL_FSM, MANUAL_VECTOR
+    from pfsm.params import params_from_scenario
+
+    prior = params_from_scenario()
+    c = expected_cost(build_chain(MANUAL_FSM, prior)).expected_cost
+    entry = PanelEntry("manual", tuple(MANUAL_VECTOR), c, c, 0.4, (0.3, 0.5), 0.1, 10)
+    other = PanelEntry("manual", tuple(MANUAL_VECTOR), c, c, 0.6, (0.5, 0.7), 0.1, 10)
+    v = ValidationResult((entry, other), 1.0, 0.1, 1.0, 0.1, 0.0, "prior", "matched", 10, 0, 0.0)
+    r = rescore(v, prior)
+    assert [e.micro_cost for e in r.entries] == [c, c]
+    assert r.mae == pytest.approx(abs(c - 0.4) / 2 + abs(c - 0.6) / 2)

@@ -43,6 +43,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--workers", type=int, default=1, metavar="W",
                    help="--from-sim: local processes (default 1)")
     p.add_argument("--log-dir", metavar="DIR", help="--from-sim: keep the simulated log here")
+    p.add_argument("--first-black", action="store_true",
+                   help="estimate GF-BF on the steps before black was first seen only (the "
+                        "arrival that sets the chain's m and sigma_F)")
     p.add_argument("--bootstrap", type=int, default=1000, metavar="B",
                    help="bootstrap replicates for the intervals (default 1000)")
     add_json_option(p)
@@ -69,6 +72,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     v.add_argument("--seed", type=int, default=0, metavar="S")
     v.add_argument("--workers", type=int, default=1, metavar="W")
     v.add_argument("--picture", metavar="F.png", help="scatter plot (png, svg or pdf)")
+    v.add_argument("--compare", action="append", default=[], metavar="P2.json",
+                   help="also score these parameter files on the same pymunk panel")
     v.add_argument("--continuous", choices=("matched", "default"), default="matched",
                    help="continuous part of the panel's FSMs: each behaviour with its calibrated "
                         "parameters and conditions at the sensor range (matched, default), or "
@@ -110,13 +115,15 @@ def run(args: argparse.Namespace) -> int:
         try:
             result = calibrate_from_sim(episodes=args.episodes, seed=args.seed,
                                         workers=max(1, args.workers), log_dir=args.log_dir,
-                                        progress=bar, replicates=args.bootstrap)
+                                        progress=bar, replicates=args.bootstrap,
+                                        first_black=args.first_black)
         finally:
             bar.close()
     elif args.log:
         result = calibrate_logs(args.log, args.arena,
                                 policy="drop" if args.drop_bad_rows else "stop",
-                                rng=args.seed, replicates=args.bootstrap)
+                                rng=args.seed, replicates=args.bootstrap,
+                                first_black=args.first_black)
     else:
         raise InvalidLog("nothing to calibrate from: give --log FILE (repeatable) or --from-sim")
     if args.output:
@@ -142,7 +149,7 @@ def run_convert(args: argparse.Namespace) -> int:
 
 
 def run_validate(args: argparse.Namespace) -> int:
-    from calibrate.validate import save_scatter, validate
+    from calibrate.validate import rescore, save_scatter, validate
 
     if args.panel < 0:
         raise InvalidLog(f"--panel {args.panel}; allowed: an integer >= 0")
@@ -156,6 +163,12 @@ def run_validate(args: argparse.Namespace) -> int:
     finally:
         bar.close()
     payload = result.to_dict()
+    compared = []
+    for other in args.compare:
+        r = rescore(result, other)
+        compared.append({"params": other, "spearman": r.spearman, "mae": r.mae,
+                         "micro_costs": [e.micro_cost for e in r.entries]})
+    payload["compared"] = compared
     if args.picture:
         payload["picture"] = str(save_scatter(result, args.picture))
     lines = [f"{'FSM':10s} {'micro':>7s} {'TableV':>7s} {'pymunk':>7s}  95 % interval"]
@@ -166,6 +179,9 @@ def run_validate(args: argparse.Namespace) -> int:
     lines.append(f"Table V:    Spearman {result.spearman_prior:.3f}, MAE {result.mae_prior:.4f}")
     lines.append(f"MAE a perfect model would show against {result.episodes}-episode means: "
                  f"{result.mae_noise_floor:.4f}")
+    for c in compared:
+        lines.append(f"{c['params']}: Spearman {c['spearman']:.3f}, MAE {c['mae']:.4f} "
+                     "(same pymunk panel)")
     if args.picture:
         lines.append(f"wrote {args.picture}")
     emit(args, payload, "\n".join(lines))
