@@ -32,6 +32,7 @@ __all__ = [
     "set_quiet",
     "precise_environment",
     "model_names",
+    "ensure_labels",
     "check_initial",
 ]
 
@@ -195,17 +196,26 @@ def set_quiet(quiet: bool = True) -> None:
     developer.set_log_level(developer.LogLevel.OFF if quiet else developer.LogLevel.WARN)
 
 
-def precise_environment(precision: float = 1e-12) -> Any:
-    """A sound environment whose native solver stops at relative ``precision``.
+def precise_environment(precision: float = 1e-12, *, sound: bool = False) -> Any:
+    """An environment precise enough to compare unbounded properties with exact linear solves.
 
-    Storm's default is sound value iteration to a relative 1e-6, too coarse to compare
-    unbounded properties (``P=? [ F "done" ]``, ``T=? [ F "done" ]``) with exact linear solves.
-    Sound iteration brackets the value from both sides, so the result is within ``precision``.
+    Storm's default (:func:`stormpy.environments.default`) is sound value iteration to a
+    relative 1e-6, too coarse for ``P=? [ F "done" ]`` or ``T=? [ F "done" ]`` against a linear
+    solve.  By default this returns a **direct** solver, Storm's state elimination, exact up to
+    rounding (on random product chains within 1e-13 of numpy's solve, where Eigen's and gmm's
+    default iterative solvers were off by 1e-7).  With ``sound=True`` it is sound value
+    iteration to a relative ``precision`` instead (guaranteed bounds, but on slowly mixing
+    chains it can take very long: a 3-slot FSM with an expected completion time of 3,000 steps
+    did not finish in minutes).
     """
     sp = stormpy_module()
-    from fractions import Fraction
-
     from stormpy import environments
+
+    if not sound:
+        env = sp.Environment()
+        env.solver().set_linear_equation_solver_type(environments.EquationSolverType.ELIMINATION)
+        return env
+    from fractions import Fraction
 
     env = environments.sound()
     frac = Fraction(precision).limit_denominator(10**18)
@@ -218,6 +228,18 @@ def model_names(model: Any) -> tuple[frozenset[str], frozenset[str]]:
     labels = frozenset(model.labeling.get_labels())
     rewards = frozenset(model.reward_models)
     return labels, rewards
+
+
+def ensure_labels(model: Any, names: Sequence[str]) -> None:
+    """Declare every label of ``names`` on ``model``, empty where it is missing.
+
+    A DRN file names a label only on the states that carry it, so a label no state has (no
+    reachable collision, say) is unknown to a model read back from the file.
+    """
+    have = set(model.labeling.get_labels())
+    for name in names:
+        if name not in have:
+            model.labeling.add_label(name)
 
 
 def check_initial(model: Any, prop: str, *, environment: Any = None) -> float | bool:
