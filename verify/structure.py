@@ -555,12 +555,21 @@ def chain_findings(fsm: Fsm, states: np.ndarray, matrix: Any, initial: np.ndarra
         if q in fsm_reach and q not in q_reach:
             entering = [tr.index for tr in fsm.transitions
                         if tr.destination == q and tr.source != q and table.fires[tr.index].any()]
+            if q == fsm.initial_state:
+                first = sorted({int(table.firing[q, table.index(tuple(int(x) for x in s[1:]))])
+                                for s in states[init]} - {-1})
+                why = (f"the FSM leaves it at its first evaluation on every starting percept "
+                       f"(transition{'s' if len(first) != 1 else ''} "
+                       f"{', '.join(map(str, first))}) and never comes back, so its behaviour "
+                       "never runs")
+                entering = sorted(set(entering) | set(first))
+            else:
+                why = (f"its entering transition{'s' if len(entering) != 1 else ''} "
+                       f"{', '.join(map(str, entering))} can fire on no percept the robot "
+                       "reaches in the states they leave")
             out.append(Finding(
                 "unreachable_state", "warning",
-                f"{_state_text(fsm, q)} is unreachable in the product chain: its entering "
-                f"transition{'s' if len(entering) != 1 else ''} "
-                f"{', '.join(map(str, entering)) or '(none)'} can fire on no percept the robot "
-                "reaches in the states they leave",
+                f"{_state_text(fsm, q)} is unreachable in the product chain: {why}",
                 states=(q,), transitions=tuple(entering),
                 conditions=tuple(sorted({g.id for t in entering
                                          for g in fsm.transitions[t].conditions})),

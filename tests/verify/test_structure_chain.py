@@ -143,3 +143,11 @@ def test_chain_findings_agree_with_linear_algebra_and_brute_force(seed):
                     for x in of_kind(found, "unsatisfiable_transition")
                     + of_kind(found, "shadowed_transition"))
                 assert never == (tr.index in dead or flagged_elsewhere), tr.index
+
+
+def test_initial_state_left_at_the_first_evaluation():
+    # BB hands over to stop whenever nothing is in range, which every start is
+    found = findings(fsm("1 3 1 0 4 4 1 2"))
+    (u,) = of_kind(found, "unreachable_state", "chain")
+    assert u.states == (0,) and "first evaluation" in u.message and u.transitions == (0,)
+    assert of_kind(found, "task_impossible")
