@@ -240,7 +240,7 @@ def _reevaluate(out: Path, approach: str, rep: int, vector: np.ndarray, settings
             # difference of Fig. 4 is then the continuous part's doing, not the layouts'.
             seed = campaign_seed(settings.seed, _REEVAL, *key)
             res = simulate(decode(v), settings.reeval_episodes, seed, scenario=scenario,
-                           horizon_s=settings.horizon_s, executor=executor)
+                           executor=executor)
             costs = list(res.costs)
             _write_csv(part, ["approach", "repetition", "variant", "episode", "seed", "cost"],
                        [[approach, rep, variant, i, seed, c] for i, c in enumerate(costs)])
@@ -282,11 +282,10 @@ def _fixed_layout(out: Path, label: str, vector: np.ndarray, settings: CampaignS
     seed = campaign_seed(settings.seed, _FIXED, index)
     fsm = decode(vector)
     res = simulate(fsm, settings.fixed_layout_episodes, seed, scenario=scenario,
-                   fixed_layout=True, horizon_s=settings.horizon_s, executor=executor)
+                   fixed_layout=True, executor=executor)
     _write_csv(part, ["approach", "episode", "seed", "cost"],
                [[label, i, seed, c] for i, c in enumerate(res.costs)])
-    one = simulate(fsm, 1, seed, scenario=scenario, fixed_layout=True,
-                   horizon_s=settings.horizon_s, record=True)
+    one = simulate(fsm, 1, seed, scenario=scenario, fixed_layout=True, record=True)
     tr = one.episode_results[0].trajectory
     n = len(tr.behavior)
     from pfsm.grammar import BEHAVIORS
@@ -343,15 +342,19 @@ def run_campaign(out: str | Path, settings: CampaignSettings = CampaignSettings(
     t0 = time.perf_counter()
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
+    if settings.horizon_s is not None:
+        # One horizon for every level: synthesis, re-evaluation and the microscopic model.
+        scenario = scenario.with_(horizon_s=float(settings.horizon_s))
     meta = _open_campaign(out, settings, scenario, command)
-    params = load_params(settings.params_file) if settings.params_file else None
+    params = load_params(settings.params_file, scenario=scenario) if settings.params_file else None
     if settings.params_file and not (out / "calibration.json").exists():
         shutil.copyfile(settings.params_file, out / "calibration.json")
-    horizon_steps = (None if settings.horizon_s is None
-                     else int(round(settings.horizon_s / scenario.dt_micro_s)))
+    horizon_steps = scenario.horizon_steps
     skipped = 0
     finals: dict[str, list[tuple[int, np.ndarray, float]]] = {}
-    with open_executor(workers=workers, scheduler=scheduler) as executor:
+    with open_executor(workers=workers, scheduler=scheduler) as handle:
+        executor = handle.executor  # None: serial, in this process
+        say(f"episodes run on {handle.description}")
         # 1. synthesis runs
         total = len(settings.approaches) * settings.repetitions
         done_count = 0
@@ -370,8 +373,10 @@ def run_campaign(out: str | Path, settings: CampaignSettings = CampaignSettings(
                     say(f"[{done_count}/{total}] {a} repetition {k} (seed {seed}) ...")
                     r = run_approach(a, preset=settings.preset, seed=seed, out=run_dir,
                                      params=params, params_file=settings.params_file,
-                                     workers=executor, resume=(run_dir / "checkpoint.json").exists(),
-                                     progress=progress, scenario=scenario)
+                                     workers=executor if executor is not None else 1,
+                                     resume=(run_dir / "checkpoint.json").exists(),
+                                     progress=progress, scenario=scenario,
+                                     horizon_s=settings.horizon_s)
                     vector = np.asarray(r.vector, float)
                     say(f"    {a} repetition {k}: cost {r.cost:.4f}, evaluations {r.evaluations}, "
                         f"{r.wall_seconds:.1f} s")

@@ -1,41 +1,42 @@
-"""``pfsm run``: the main job on the built-in default scenario.
+"""``pfsm run``: the main job — a quick campaign on the built-in default scenario, and its report.
 
-Until the campaign and report land, it does the part of the pipeline that exists: decode the
-manual FSM of Fig. 2, draw it, and show the scenario it runs in.
+A3x, A3 and the manual reference, two repetitions each, re-evaluated in pymunk; the report is
+written beside the campaign directory. Running it again resumes (and reuses) finished work.
 """
 
 from __future__ import annotations
 
 import argparse
-import json
+import sys
+import time
 from pathlib import Path
 
+from pfsm.cli.commands.campaign import add_campaign_options, settings_from_args
 from pfsm.cli.common import add_json_option, emit
-from pfsm.grammar import MANUAL_FSM
-from pfsm.render import render_fsm
-from pfsm.scenario import DEFAULT_SCENARIO
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("run", help="the main job on the built-in default scenario")
-    p.add_argument("--out", default="out", help="output folder (default ./out)")
+    p = sub.add_parser("run", help="the main job: a quick campaign and its HTML report")
+    add_campaign_options(p, default_out="out/campaign")
+    p.add_argument("-o", "--report", default=None, metavar="F.html",
+                   help="report file (default: report.html beside the campaign directory)")
     add_json_option(p)
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
+    from reports.html import write_report
+    from synth.campaign import run_campaign
+
+    t0 = time.perf_counter()
     out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    fsm_json = out / "manual_fsm.json"
-    fsm_json.write_text(json.dumps(MANUAL_FSM.to_dict(), indent=2) + "\n")
-    picture = render_fsm(MANUAL_FSM, out / "manual_fsm.svg", title="manual FSM (Fig. 2)")
-    derived = DEFAULT_SCENARIO.derived()
-    text = "\n".join([
-        MANUAL_FSM.describe(),
-        f"scenario: {DEFAULT_SCENARIO.arena_width_m} x {DEFAULT_SCENARIO.arena_height_m} m, "
-        f"P_i_BF = {derived['P_i_BF']:.3f}, P_i_WF = {derived['P_i_WF']:.3f}, "
-        f"horizon {DEFAULT_SCENARIO.horizon_steps} steps",
-        f"wrote {fsm_json} and {picture}",
-    ])
-    emit(args, {"report": None, "outputs": [str(fsm_json), str(picture)]}, text)
+    report = Path(args.report) if args.report else out.parent / "report.html"
+    print(f"pfsm run: quick campaign into {out} (resumes finished work) ...", file=sys.stderr)
+    result = run_campaign(out, settings_from_args(args), workers=args.workers,
+                          scheduler=args.scheduler, progress=not args.quiet,
+                          command=["pfsm", "run", *sys.argv[2:]])
+    path = write_report(out, report).path
+    wall = time.perf_counter() - t0
+    emit(args, {"report": str(path), "results_dir": str(out), "wall_seconds": wall},
+         f"{result.message}\nreport written to {path} ({wall:.0f} s in all)")
     return 0
