@@ -328,7 +328,8 @@ def _plain(obj):
 
 
 class _Screen:
-    """Sequential OCBA over a fixed set of structures: ``n0`` each, then ``delta`` at a time."""
+    """Sequential OCBA over a fixed set of structures: ``n0`` each, then ``delta`` at a time,
+    with common random numbers (sample ``j`` of every structure has the same seed)."""
 
     def __init__(self, candidates: np.ndarray, fun, budget: int, seed: int,
                  ocba: OcbaSettings | None = None) -> None:
@@ -353,7 +354,13 @@ class _Screen:
             add = ocba_increment(self.means(), stds, counts,
                                  min(self.ocba.delta, self.budget - self.nfev))
         idx = np.repeat(np.arange(m), add)
-        seeds = evaluation_seeds(self.seed, self.nfev, idx.size)
+        # Common random numbers: sample j of every structure is the same episode (arena,
+        # start, noise), so structures are compared on the same draws. Without it, a structure
+        # whose two first episodes happen to start on a black patch (about 2 % of pairs) looks
+        # unbeatable, and OCBA, seeing its small spread, never samples it again.
+        j = np.concatenate([np.arange(counts[k], counts[k] + add[k]) for k in range(m)])
+        seeds = np.array([evaluation_seeds(self.seed, int(i), 1)[0] for i in j],
+                         dtype=np.int64)
         costs = self.fun(self.candidates[idx], seeds)
         for k, c in zip(idx.tolist(), np.asarray(costs).tolist()):
             self.samples[k].append(float(c))

@@ -252,3 +252,18 @@ def test_params_enter_the_micro_stages():
     a = run_approach("A3x", seed=3, params=fast_bb, **tiny("A3x"))
     b = run_approach("A3x", seed=3, **tiny("A3x"))
     assert a.history[0]["best_cost"] != b.history[0]["best_cost"]
+
+
+def test_a3x_screen_compares_structures_on_common_episodes(tmp_path):
+    import pandas as pd
+
+    run_approach("A3x", seed=8, out=tmp_path, **tiny("A3x", budget={"screen": 20,
+                                                                     "continuous": 16}))
+    ev = pd.read_csv(tmp_path / "evaluations.csv")
+    screen = ev[ev["stage"] == "screen"]
+    assert len(screen) == 20 and screen["candidate"].nunique() == 6
+    # every structure's seeds, in order, are a prefix of one common sequence of episodes
+    per = [list(g["seed"]) for _, g in screen.groupby("candidate", sort=False)]
+    longest = max(per, key=len)
+    assert all(p == longest[: len(p)] for p in per)
+    assert min(len(p) for p in per) >= 2
