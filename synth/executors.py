@@ -121,7 +121,10 @@ def open_executor(workers: int | object | None = None, scheduler: str | None = N
         return ExecutorHandle(client.get_executor(), "dask", None,
                               f"Dask scheduler {address} ({n} workers)", client)
     if workers is not None and not isinstance(workers, int) and hasattr(workers, "map"):
-        return ExecutorHandle(workers, "given", None, f"given executor {type(workers).__name__}")
+        # A concurrent.futures pool knows its size: batches are then cut into that many chunks.
+        n = getattr(workers, "_max_workers", None)
+        return ExecutorHandle(workers, "given", n if isinstance(n, int) and n > 0 else None,
+                              f"given executor {type(workers).__name__}")
     if workers is None:
         workers = os.cpu_count() or 1
     if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:

@@ -138,8 +138,12 @@ class RunDir:
         return self.path / self.CHECKPOINT
 
     def has_run(self) -> bool:
-        """True when the directory already holds (part of) a run."""
-        return any((self.path / n).exists() for n in (self.CONFIG, self.CHECKPOINT, self.RESULT))
+        """True when the directory holds a run's progress (a checkpoint or a result).
+
+        A directory with only ``config.json`` (a run killed before its first iteration ended)
+        holds nothing to lose, and a new run may start there.
+        """
+        return any((self.path / n).exists() for n in (self.CHECKPOINT, self.RESULT))
 
     def write_json(self, name: str, obj) -> Path:
         return atomic_write_text(self.path / name,

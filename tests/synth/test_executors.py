@@ -57,3 +57,16 @@ def test_malformed_scheduler_addresses(bad):
         parse_scheduler_address(bad)
     with pytest.raises(SynthesisError, match="malformed"):
         run_approach("A1", scheduler=bad, **tiny("A1"))
+
+
+def test_a_given_pool_is_used_and_left_open():
+    from concurrent.futures import ProcessPoolExecutor
+
+    serial = run_approach("A1", seed=22, **tiny("A1"))
+    with ProcessPoolExecutor(2) as pool:
+        h = open_executor(pool)
+        assert h.kind == "given" and h.n_workers == 2
+        h.close()
+        assert list(pool.map(abs, [-3])) == [3]  # still open: the caller owns it
+        given = run_approach("A1", seed=22, **tiny("A1", workers=pool))
+    _same(serial, given)

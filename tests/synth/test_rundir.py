@@ -97,3 +97,11 @@ def test_atomic_write_and_csv(tmp_path):
 
     with pytest.raises(SynthesisError, match="is a file"):
         RunDir(f)
+
+
+def test_a_directory_with_only_a_config_may_start_again(tmp_path):
+    # a run killed before its first checkpoint leaves config.json alone: nothing to resume
+    (tmp_path / "config.json").write_text("{}")
+    res = run_approach("A1", seed=2, out=tmp_path, **tiny("A1"))
+    assert json.loads((tmp_path / "config.json").read_text())["seed"] == 2
+    assert (tmp_path / "result.json").exists() and res.evaluations["submicro"] == 32
