@@ -39,8 +39,9 @@ __all__ = ["PanelEntry", "ValidationResult", "load_calibrated", "panel_vectors",
            "rescore", "save_scatter"]
 
 
-def load_calibrated(path: str | Path, scenario: Scenario = DEFAULT_SCENARIO) -> MicroParams:
-    """:func:`pfsm.params.load_params`, plus the calibrated initial floor distribution.
+def load_calibrated(path: str | Path, scenario: Scenario = DEFAULT_SCENARIO, *,
+                    initial: bool = True) -> MicroParams:
+    """:func:`pfsm.params.load_params`, plus (``initial``) the calibrated start distribution.
 
     The calibration file's ``initial.P_i`` (share of runs starting on each floor) replaces the
     geometric ``P_i`` unless the model's loader already took it from the file.  Randomly placed
@@ -49,6 +50,8 @@ def load_calibrated(path: str | Path, scenario: Scenario = DEFAULT_SCENARIO) -> 
     import json
 
     params = load_params(path, scenario=scenario)
+    if not initial:
+        return params
     try:
         initial = json.loads(Path(path).read_text()).get("initial", {}).get("P_i")
     except (OSError, ValueError, AttributeError):
@@ -168,7 +171,7 @@ def _t_interval(costs: np.ndarray) -> tuple[float, float]:
 
 def validate(params: MicroParams | str | Path, *, panel: int = 30, episodes: int = 20,
              seed: int = 0, workers: int = 1, scenario: Scenario = DEFAULT_SCENARIO,
-             continuous: str = "matched",
+             continuous: str = "matched", initial: bool = False,
              progress: Callable[[int, int], None] | None = None) -> ValidationResult:
     """Compare the microscopic model under ``params`` with pymunk on a panel of FSMs.
 
@@ -185,6 +188,10 @@ def validate(params: MicroParams | str | Path, *, panel: int = 30, episodes: int
         Local processes for the episodes.
     continuous : {"matched", "default"}
         Continuous part of the panel's FSMs (see :func:`panel_vectors`).
+    initial : bool
+        Lay the file's calibrated start distribution over the geometric ``P_i``
+        (:func:`load_calibrated`); off by default, so the chain is exactly the one
+        ``pfsm cost --params`` evaluates.
     """
     from pfsm.chain import build_chain
     from pfsm.evaluate import expected_cost
@@ -192,7 +199,7 @@ def validate(params: MicroParams | str | Path, *, panel: int = 30, episodes: int
 
     start = time.perf_counter()
     if not isinstance(params, MicroParams):
-        params = load_calibrated(params, scenario=scenario)
+        params = load_calibrated(params, scenario=scenario, initial=initial)
     prior = params_from_scenario(scenario)
     vectors = panel_vectors(panel, np.random.default_rng(seed), continuous=continuous)
     children = np.random.SeedSequence(seed).spawn(len(vectors))
@@ -230,7 +237,7 @@ def validate(params: MicroParams | str | Path, *, panel: int = 30, episodes: int
 
 
 def rescore(result: ValidationResult, params: MicroParams | str | Path, *,
-            scenario: Scenario = DEFAULT_SCENARIO) -> ValidationResult:
+            scenario: Scenario = DEFAULT_SCENARIO, initial: bool = False) -> ValidationResult:
     """The same panel and pymunk means, with the microscopic costs under other ``params``.
 
     Compares parameter sets against one (expensive) pymunk panel; the Table V column and the
@@ -242,7 +249,7 @@ def rescore(result: ValidationResult, params: MicroParams | str | Path, *,
     from pfsm.evaluate import expected_cost
 
     if not isinstance(params, MicroParams):
-        params = load_calibrated(params, scenario=scenario)
+        params = load_calibrated(params, scenario=scenario, initial=initial)
     entries = tuple(
         replace(e, micro_cost=expected_cost(build_chain(decode(np.asarray(e.vector)),
                                                         params)).expected_cost)

@@ -72,6 +72,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     v.add_argument("--seed", type=int, default=0, metavar="S")
     v.add_argument("--workers", type=int, default=1, metavar="W")
     v.add_argument("--picture", metavar="F.png", help="scatter plot (png, svg or pdf)")
+    v.add_argument("--initial", action="store_true",
+                   help="lay the file's calibrated start distribution (initial.P_i) over the "
+                        "geometric one (pfsm cost --params does not read it)")
     v.add_argument("--compare", action="append", default=[], metavar="P2.json",
                    help="also score these parameter files on the same pymunk panel")
     v.add_argument("--continuous", choices=("matched", "default"), default="matched",
@@ -159,13 +162,13 @@ def run_validate(args: argparse.Namespace) -> int:
     try:
         result = validate(args.params, panel=args.panel, episodes=args.episodes, seed=args.seed,
                           workers=max(1, args.workers), continuous=args.continuous,
-                          progress=bar)
+                          initial=args.initial, progress=bar)
     finally:
         bar.close()
     payload = result.to_dict()
     compared = []
     for other in args.compare:
-        r = rescore(result, other)
+        r = rescore(result, other, initial=args.initial)
         compared.append({"params": other, "spearman": r.spearman, "mae": r.mae,
                          "micro_costs": [e.micro_cost for e in r.entries]})
     payload["compared"] = compared
