@@ -166,12 +166,7 @@ def check(model: Any, prop: str) -> float:
 
     Quantitative properties give their number; qualitative ones 1.0 (holds) or 0.0.
     """
-    inits = list(model.initial_states)
-    if len(inits) != 1:
-        raise PfsmError(f"the model has {len(inits)} initial states; check() needs exactly one")
-    result = _run(model, prop, True)
-    value = result.get_value(inits[0]) if hasattr(result, "get_value") else result.at(inits[0])
-    return float(value)
+    return float(check_initial(model, prop))
 
 
 def check_all_states(model: Any, prop: str) -> np.ndarray:

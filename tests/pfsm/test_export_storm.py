@@ -103,3 +103,15 @@ def test_storm_errors(tmp_path):
 def test_unknown_export_format(tmp_path):
     with pytest.raises(PfsmError, match="format"):
         export_chain(build_chain(MANUAL_FSM, PARAMS), tmp_path / "x", "json")
+
+
+def test_check_reads_qualitative_properties():
+    from pfsm.chain import build_chain
+    from pfsm.grammar import MANUAL_FSM
+    from verify.storm import build_from_chain, check
+
+    model = build_from_chain(build_chain(MANUAL_FSM))
+    p = check(model, 'P=? [ F<=1201 "done" ]')
+    assert 0.8 < p < 0.9  # 0.856 (docs/verification.md)
+    assert check(model, 'P>=0.8 [ F<=1201 "done" ]') == 1.0
+    assert check(model, 'P>=0.9 [ F<=1201 "done" ]') == 0.0
