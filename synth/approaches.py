@@ -64,14 +64,15 @@ from pfsm.params import MicroParams, load_params, params_from_scenario
 from pfsm.scenario import DEFAULT_SCENARIO, Scenario
 from synth.accounting import EVALUATION_COLUMNS, HISTORY_COLUMNS, AccountedObjective, Ledger
 from synth.checkpoint import canonical_json, read_checkpoint, write_checkpoint
-from synth.evaluation import evaluation_seeds, run_seed
+from synth.evaluation import run_seed
 from synth.executors import open_executor
 from synth.mdpso import SearchSpace, default_n_particles
 from synth.objectives import MicroExactObjective, MicroMcObjective, SubmicroObjective, VectorMap
-from synth.ocba import OcbaSettings, ocba_increment
+from synth.ocba import OcbaSettings
 from synth.progress import StageProgress
 from synth.pso_ocba import PsoOcba, PsoOcbaSettings
 from synth.rundir import RunDir, package_versions, utc_now
+from synth.screen import Screen
 
 APPROACHES = ("A1", "A2", "A3", "A3x")
 STAGE_KINDS = ("pso", "rank", "mdpso-exact", "screen")
@@ -327,70 +328,6 @@ def _plain(obj):
     return json.loads(json.dumps(obj, default=float))
 
 
-class _Screen:
-    """Sequential OCBA over a fixed set of structures: ``n0`` each, then ``delta`` at a time,
-    with common random numbers (sample ``j`` of every structure has the same seed)."""
-
-    def __init__(self, candidates: np.ndarray, fun, budget: int, seed: int,
-                 ocba: OcbaSettings | None = None) -> None:
-        self.candidates = np.asarray(candidates, dtype=float)
-        self.fun, self.budget, self.seed = fun, int(budget), int(seed)
-        self.ocba = OcbaSettings() if ocba is None else ocba
-        self.samples: list[list[float]] = [[] for _ in range(len(self.candidates))]
-        self.nfev = 0
-        self.iteration = 0
-        self.finished = False
-
-    def means(self) -> np.ndarray:
-        return np.array([np.mean(s) if s else np.inf for s in self.samples])
-
-    def step(self) -> None:
-        m = len(self.candidates)
-        counts = np.array([len(s) for s in self.samples], dtype=np.int64)
-        if self.iteration == 0:
-            add = np.full(m, self.ocba.n0, dtype=np.int64)
-        else:
-            stds = np.array([np.std(s, ddof=1) if len(s) > 1 else 0.0 for s in self.samples])
-            add = ocba_increment(self.means(), stds, counts,
-                                 min(self.ocba.delta, self.budget - self.nfev))
-        idx = np.repeat(np.arange(m), add)
-        # Common random numbers: sample j of every structure is the same episode (arena,
-        # start, noise), so structures are compared on the same draws. Without it, a structure
-        # whose two first episodes happen to start on a black patch (about 2 % of pairs) looks
-        # unbeatable, and OCBA, seeing its small spread, never samples it again.
-        j = np.concatenate([np.arange(counts[k], counts[k] + add[k]) for k in range(m)])
-        seeds = np.array([evaluation_seeds(self.seed, int(i), 1)[0] for i in j],
-                         dtype=np.int64)
-        costs = self.fun(self.candidates[idx], seeds)
-        for k, c in zip(idx.tolist(), np.asarray(costs).tolist()):
-            self.samples[k].append(float(c))
-        self.nfev += int(idx.size)
-        self.iteration += 1
-        self.finished = self.nfev >= self.budget or m == 1
-
-    @property
-    def best(self) -> int:
-        return int(np.argmin(self.means()))
-
-    def state_dict(self) -> dict:
-        return {"kind": "screen", "candidates": self.candidates.tolist(), "budget": self.budget,
-                "seed": self.seed, "samples": self.samples, "nfev": self.nfev,
-                "iteration": self.iteration, "finished": self.finished}
-
-    def load_state(self, state) -> None:
-        try:
-            if np.asarray(state["candidates"], dtype=float).shape != self.candidates.shape or \
-                    int(state["budget"]) != self.budget or int(state["seed"]) != self.seed:
-                raise InvalidCheckpoint("screen state belongs to other candidates or settings")
-            self.samples = [[float(v) for v in s] for s in state["samples"]]
-            self.nfev, self.iteration = int(state["nfev"]), int(state["iteration"])
-            self.finished = bool(state["finished"])
-        except (KeyError, TypeError, ValueError) as exc:
-            raise InvalidCheckpoint(f"screen state is incomplete or malformed: {exc!r}") from None
-        if len(self.samples) != len(self.candidates):
-            raise InvalidCheckpoint("screen state has the wrong number of candidates")
-
-
 class _Run:
     """One synthesis run: stages in order, a checkpoint after every iteration."""
 
@@ -565,7 +502,7 @@ class _Run:
         cands = np.asarray(prev["top"][: spec.top_k], dtype=float)
         vmap = VectorMap("discrete", self.shape)
         fun = self._objective(spec, vmap)
-        scr = _Screen(cands, fun, spec.budget, _stage_seed(self.seed, self.approach, index))
+        scr = Screen(cands, fun, spec.budget, _stage_seed(self.seed, self.approach, index))
         if self.current is not None:
             scr.load_state(self.current)
         bar.update(scr.nfev, scr.iteration, math.nan)
