@@ -49,3 +49,11 @@ def test_bad_budget_text_is_an_argparse_error(capsys):
         main(["synth", "--approach", "A1", "--budget", "lots"])
     assert e.value.code == 2
     assert "STAGE=N" in capsys.readouterr().err
+
+
+def test_progress_bar_on_stderr_and_json_alone_on_stdout(capsys):
+    argv = [a for a in TINY if a != "--no-progress"]
+    assert main(["synth", "--approach", "A1", "--json", *argv]) == 0
+    cap = capsys.readouterr()
+    json.loads(cap.out)  # stdout holds exactly one JSON object
+    assert "A1 full (submicro)" in cap.err and "it 2, best" in cap.err and "evals 32" in cap.err
