@@ -14,13 +14,11 @@ from __future__ import annotations
 
 import csv
 import json
-import os
 import shutil
 import sys
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
@@ -29,6 +27,7 @@ import numpy as np
 from pfsm.errors import SynthesisError
 from pfsm.grammar import DEFAULT_SHAPE, MANUAL_VECTOR, complete, decode, split
 from pfsm.scenario import DEFAULT_SCENARIO, Scenario
+from synth.rundir import atomic_write_text, csv_text, package_versions, utc_now
 
 __all__ = [
     "CampaignSettings",
@@ -121,56 +120,20 @@ def campaign_seed(root: int, *key: int) -> int:
 # --------------------------------------------------------------------------- files
 
 
-def _atomic_write_text(path: Path, text: str) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    with open(tmp, "w") as fh:
-        fh.write(text)
-        fh.flush()
-        os.fsync(fh.fileno())
-    os.replace(tmp, path)
-
-
 def _write_json(path: Path, data: Any) -> None:
     from pfsm.cli.common import to_jsonable
 
-    _atomic_write_text(path, json.dumps(to_jsonable(data), indent=2) + "\n")
+    atomic_write_text(path, json.dumps(to_jsonable(data), indent=2) + "\n")
 
 
 def _write_csv(path: Path, header: Sequence[str], rows: Sequence[Sequence[Any]]) -> None:
-    import io
-
-    buf = io.StringIO()
-    w = csv.writer(buf, lineterminator="\n")
-    w.writerow(header)
-    w.writerows(rows)
-    _atomic_write_text(path, buf.getvalue())
+    path.parent.mkdir(parents=True, exist_ok=True)
+    atomic_write_text(path, csv_text(header, rows))
 
 
 def _read_csv_rows(path: Path) -> list[dict[str, str]]:
     with open(path, newline="") as fh:
         return list(csv.DictReader(fh))
-
-
-def _vector_text(v: Sequence[float]) -> str:
-    return "[" + " ".join(f"{float(x):g}" for x in v) + "]"
-
-
-def _versions() -> dict[str, str]:
-    from importlib import metadata
-
-    out = {"python": sys.version.split()[0]}
-    for pkg in ("pfsm", "numpy", "scipy", "networkx", "sympy", "pymunk", "pandas", "stormpy",
-                "graphviz", "matplotlib"):
-        try:
-            out[pkg] = metadata.version(pkg)
-        except metadata.PackageNotFoundError:
-            pass
-    return out
-
-
-def _now() -> str:
-    return datetime.now(UTC).isoformat(timespec="seconds")
 
 
 # --------------------------------------------------------------------------- campaign
@@ -202,15 +165,15 @@ def _open_campaign(out: Path, settings: CampaignSettings, scenario: Scenario,
                 "or choose another --out"
             )
         meta.pop("finished", None)
-        meta["resumed"] = meta.get("resumed", []) + [_now()]
+        meta["resumed"] = meta.get("resumed", []) + [utc_now()]
     else:
         meta = {
             **settings.to_dict(),
             "settings": settings.to_dict(),
             "seeds": seeds,
             "command": list(command),
-            "versions": _versions(),
-            "started": _now(),
+            "versions": package_versions(),
+            "started": utc_now(),
             "scenario": scenario.base(),
         }
     _write_json(path, meta)
@@ -411,7 +374,7 @@ def run_campaign(out: str | Path, settings: CampaignSettings = CampaignSettings(
             }
         _gather(out, "fixed", "fixed_layout.csv")
         _write_json(out / "best.json", best)
-    meta["finished"] = _now()
+    meta["finished"] = utc_now()
     meta["wall_seconds"] = meta.get("wall_seconds", 0.0) + (time.perf_counter() - t0)
     _write_json(out / "campaign.json", meta)
     wall = time.perf_counter() - t0

@@ -32,11 +32,11 @@ __all__ = [
 import hashlib
 import json
 import os
-import tempfile
 from collections.abc import Mapping
 from pathlib import Path
 
 from pfsm.errors import InvalidCheckpoint
+from synth.rundir import atomic_write_text
 
 CHECKPOINT_FORMAT = "pfsm.synth.checkpoint"
 CHECKPOINT_VERSION = 1
@@ -82,19 +82,7 @@ def write_checkpoint(path: str | os.PathLike, config: Mapping, state: Mapping) -
         "config": config,
         "state": state,
     }
-    text = canonical_json(doc)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            fh.write(text)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-    return path
+    return atomic_write_text(path, canonical_json(doc))
 
 
 def _differences(expected: Mapping, found: Mapping, prefix: str = "") -> list[str]:

@@ -14,6 +14,8 @@ from pfsm.errors import InvalidVector
 from pfsm.grammar import DEFAULT_SHAPE, MANUAL_VECTOR, FsmShape, complete, decode
 
 __all__ = [
+    "int_arg",
+    "float_arg",
     "add_shape_options",
     "add_vector_argument",
     "add_json_option",
@@ -24,6 +26,22 @@ __all__ = [
     "to_jsonable",
     "progress",
 ]
+
+
+def int_arg(text: str) -> int:
+    """argparse type: an integer, with a message that quotes what was given."""
+    try:
+        return int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+
+
+def float_arg(text: str) -> float:
+    """argparse type: a number, with a message that quotes what was given."""
+    try:
+        return float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
 
 
 def add_shape_options(p: argparse.ArgumentParser) -> None:

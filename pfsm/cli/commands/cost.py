@@ -5,23 +5,9 @@ from __future__ import annotations
 import argparse
 import math
 
-from pfsm.cli.common import add_json_option, add_vector_argument, emit, fsm_from_args
+from pfsm.cli.common import add_json_option, add_vector_argument, emit, float_arg, fsm_from_args, int_arg
 
 __all__ = ["register", "run", "add_model_options", "params_from_args", "horizon_steps_from_args"]
-
-
-def _int(text: str) -> int:
-    try:
-        return int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
-
-
-def _float(text: str) -> float:
-    try:
-        return float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
 
 
 def add_model_options(p: argparse.ArgumentParser, *, horizon: bool = True) -> None:
@@ -30,7 +16,7 @@ def add_model_options(p: argparse.ArgumentParser, *, horizon: bool = True) -> No
                    help="calibrated parameters (cli.md); default: the scenario's analytic prior")
     p.add_argument("--scenario", metavar="F", help="scenario file (TOML or JSON)")
     if horizon:
-        p.add_argument("--horizon", type=_float, default=None, metavar="SECONDS",
+        p.add_argument("--horizon", type=float_arg, default=None, metavar="SECONDS",
                        help="horizon T_E in seconds (default: the scenario's, 120 s)")
 
 
@@ -61,9 +47,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     add_vector_argument(p)
     p.add_argument("--method", choices=("exact", "mc"), default="exact",
                    help="exact linear algebra (default) or Monte-Carlo")
-    p.add_argument("--runs", type=_int, default=10_000, metavar="N",
+    p.add_argument("--runs", type=int_arg, default=10_000, metavar="N",
                    help="Monte-Carlo runs (default 10000)")
-    p.add_argument("--seed", type=_int, default=None, metavar="S",
+    p.add_argument("--seed", type=int_arg, default=None, metavar="S",
                    help="Monte-Carlo seed (default: fresh entropy, printed)")
     add_model_options(p)
     add_json_option(p)

@@ -4,36 +4,22 @@ from __future__ import annotations
 
 import argparse
 
-from pfsm.cli.common import add_json_option, add_vector_argument, emit, fsm_from_args
+from pfsm.cli.common import add_json_option, add_vector_argument, emit, float_arg, fsm_from_args, int_arg
 from pfsm.errors import SimulationError
-
-
-def _int(text: str) -> int:
-    try:
-        return int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
-
-
-def _float(text: str) -> float:
-    try:
-        return float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
 
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("simulate", help="pymunk episodes of an FSM (submicroscopic model)")
     add_vector_argument(p)
-    p.add_argument("--episodes", type=_int, default=10, metavar="N", help="episodes (default 10)")
-    p.add_argument("--seed", type=_int, default=None, metavar="S",
+    p.add_argument("--episodes", type=int_arg, default=10, metavar="N", help="episodes (default 10)")
+    p.add_argument("--seed", type=int_arg, default=None, metavar="S",
                    help="seed (default: fresh entropy, printed)")
-    p.add_argument("--workers", type=_int, default=1, metavar="W",
+    p.add_argument("--workers", type=int_arg, default=1, metavar="W",
                    help="local processes (default 1; 0: one per CPU)")
     p.add_argument("--log", metavar="L.csv", help="write the log schema of cli.md (+ arena files)")
     p.add_argument("--picture", metavar="P.png",
                    help="draw the first episodes (up to 9): arena and trajectory by behaviour")
-    p.add_argument("--horizon", type=_float, default=None, metavar="SECONDS",
+    p.add_argument("--horizon", type=float_arg, default=None, metavar="SECONDS",
                    help="episode length (default: the scenario's, 120 s)")
     p.add_argument("--scenario", metavar="F", help="scenario file (TOML or JSON)")
     p.add_argument("--fixed-layout", action="store_true",
