@@ -2,7 +2,9 @@
 
 Per evaluation the paper (Sec. III-D.1) places five to seven non-overlapping obstacles at
 random and the robot at a random pose.  Here obstacles stay clear of the walls and of each
-other, and the robot starts clear of both by :data:`START_CLEARANCE_M`.
+other, and the robot starts clear of both by :data:`START_CLEARANCE_M`: out of sensing range,
+so that every episode starts in the collision state NO, as the microscopic model assumes
+(paper, Sec. III-D.2: "The robot is initialized in No Obstacle (NO) state").
 """
 
 from __future__ import annotations
@@ -29,8 +31,12 @@ __all__ = [
     "FIXED_START_POSE",
 ]
 
-#: The robot's rim starts at least this far from every obstacle and wall ("not touching anything").
-START_CLEARANCE_M = 0.02
+#: The robot's rim starts at least this far from every obstacle and wall: Table V's sensor range
+#: (0.09 m) plus 5 mm, so the start is classified NO by :meth:`pfsm.arena.Arena.collision_at`.
+#: With a smaller clearance 31 % of the starts were within sensing range, a start the chain
+#: never has; aligning the two levels took the calibrated model's error on the validation
+#: panel from 0.051 to 0.045 (docs/calibration.md).
+START_CLEARANCE_M = 0.095
 
 #: The fixed layout (the paper's real arena of Fig. 1 has five obstacles; these positions are
 #: this project's choice, clear of the floor patches' centres and of the white corner).

@@ -134,9 +134,6 @@ def test_calibrated_model_ranks_pymunk_costs(panel_validation):
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="measured MAE 0.0508 against the issue's 0.05 (issue 5 note): "
-                   "the chain's well-mixed floor rates and NO start miss the manual FSM and LF-only "
-                   "FSMs; strict, so a fix shows as XPASS and this mark must go")
 def test_calibrated_model_predicts_pymunk_costs(panel_validation):
     assert panel_validation.mae <= 0.05
 

@@ -58,3 +58,13 @@ def test_fixed_world_and_black_patches():
     xy = [(d.x, d.y) for d in w.arena.black_patches]
     assert xy == list(DEFAULT_SCENARIO.black_patches_xy_m)
     assert np.isfinite(w.start.theta_rad)
+
+
+@given(st.integers(0, 2**32))
+def test_random_starts_are_out_of_sensing_range_as_the_chain_assumes(seed):
+    from pfsm.percepts import NO
+
+    w = random_world(DEFAULT_SCENARIO, seed)
+    c = w.arena.collision_at(w.start.x_m, w.start.y_m, robot_radius_m=DEFAULT_SCENARIO.robot_radius_m,
+                             sensor_range_m=DEFAULT_SCENARIO.sensor_range_m)
+    assert int(c) == NO
