@@ -75,6 +75,12 @@ from synth.rundir import RunDir, package_versions, utc_now
 from synth.screen import Screen
 
 APPROACHES = ("A1", "A2", "A3", "A3x")
+#: OCBA's pooled prior on variances in the PSO-OCBA stages (PsoOcbaSettings.std_prior_weight).
+#: The paper's scheme is 0; with it, episode costs that are bimodal (a start next to a black
+#: patch costs ~0.02, a stuck run ~1) let two lucky samples win, and A1, A2 and A3 ended at
+#: 0.68-0.72 in pymunk against the manual FSM's 0.36 (quick preset, seed 0); with 2 they end
+#: at 0.11-0.22 (docs/synthesis.md).
+STD_PRIOR_WEIGHT = 2.0
 STAGE_KINDS = ("pso", "rank", "mdpso-exact", "screen")
 #: Shapes with at most this many discrete vectors are ranked exhaustively in A3x.
 RANK_LIMIT = 1_000_000
@@ -454,7 +460,8 @@ class _Run:
         else:
             settings = PsoOcbaSettings(
                 max_evaluations=spec.budget, n_particles=spec.particles,
-                resampling="ocba" if spec.kind == "pso" else "none")
+                resampling="ocba" if spec.kind == "pso" else "none",
+                std_prior_weight=STD_PRIOR_WEIGHT if spec.kind == "pso" else 0.0)
             x0 = default_continuous(self.shape) if spec.part == "continuous" else None
             opt = PsoOcba(fun, _space(spec.part, self.shape), settings=settings,
                           rng=_stage_seed(self.seed, self.approach, index), x0=x0,

@@ -110,6 +110,15 @@ class PsoOcbaSettings:
         mode.
     mdpso : MdpsoSettings
         Swarm coefficients.
+    std_prior_weight : float
+        Pseudo-degrees of freedom of a pooled prior on every design's variance, for OCBA's
+        standard deviations (0, the paper's scheme: each design's own sample std). With ``w >
+        0`` a design with ``n`` samples and sample variance ``s^2`` is given
+        ``((n - 1) s^2 + w s_pool^2) / (n - 1 + w)``, ``s_pool^2`` the pooled within-design
+        variance of the iteration (the posterior mean under a scaled inverse-chi-square prior).
+        Why: with ``n0 = 2`` on costs that are bimodal per episode, two lucky samples give a
+        design a near-zero spread, OCBA then trusts it and never samples it again, and it wins
+        on luck (a winner's curse); the prior keeps such a design uncertain until it is sampled.
     """
 
     max_evaluations: int | None = None
@@ -122,6 +131,7 @@ class PsoOcbaSettings:
     replications: int = 1
     pbest_reevaluations: int = 0
     mdpso: MdpsoSettings = field(default_factory=MdpsoSettings)
+    std_prior_weight: float = 0.0
 
     def __post_init__(self) -> None:
         _opt_int("max_evaluations", self.max_evaluations, 1)
@@ -135,6 +145,9 @@ class PsoOcbaSettings:
             raise SynthesisError(
                 "neither max_evaluations nor max_iterations is set; allowed: at least one"
             )
+        w = self.std_prior_weight
+        if isinstance(w, bool) or not isinstance(w, int | float) or not np.isfinite(w) or w < 0:
+            raise SynthesisError(f"std_prior_weight = {w!r}; allowed: a finite number >= 0")
         if self.resampling not in RESAMPLING_MODES:
             raise SynthesisError(
                 f"resampling = {self.resampling!r}; allowed: {', '.join(RESAMPLING_MODES)}"
@@ -192,8 +205,15 @@ class _Pools:
     def means(self) -> np.ndarray:
         return np.array([np.mean(s) if s else np.inf for s in self.samples])
 
-    def stds(self) -> np.ndarray:
-        return np.array([np.std(s, ddof=1) if len(s) > 1 else 0.0 for s in self.samples])
+    def stds(self, prior_weight: float = 0.0) -> np.ndarray:
+        """Sample standard deviations, shrunk towards the pooled one with ``prior_weight``."""
+        n = self.counts()
+        var = np.array([np.var(s, ddof=1) if len(s) > 1 else 0.0 for s in self.samples])
+        if prior_weight <= 0:
+            return np.sqrt(var)
+        dof = np.maximum(n - 1, 0)
+        pooled = float(np.sum(dof * var) / dof.sum()) if dof.sum() > 0 else 0.0
+        return np.sqrt((dof * var + prior_weight * pooled) / (dof + prior_weight))
 
 
 class PsoOcba:
@@ -415,7 +435,8 @@ class PsoOcba:
         while rest > 0:
             # OCBA over every candidate of the iteration, new positions and personal bests.
             add = min(s.ocba.delta, rest)
-            self._draw(pools, ocba_increment(pools.means(), pools.stds(), pools.counts(), add))
+            stds = pools.stds(s.std_prior_weight)
+            self._draw(pools, ocba_increment(pools.means(), stds, pools.counts(), add))
             rest -= add
 
         means = pools.means()
