@@ -28,8 +28,10 @@ class StageProgress:
         if enabled:
             from tqdm.auto import tqdm
 
+            # Into a log file rather than a terminal, a line every 15 s instead of every tick.
             self._bar = tqdm(total=total, initial=initial, desc=label, unit="eval",
-                             file=sys.stderr, dynamic_ncols=True, leave=True)
+                             file=sys.stderr, dynamic_ncols=True, leave=True,
+                             mininterval=0.1 if sys.stderr.isatty() else 15.0)
         self._n = initial
 
     def update(self, evaluations: int, iteration: int, best_cost: float) -> None:

@@ -128,8 +128,10 @@ def emit(args: argparse.Namespace, payload: dict[str, Any], text: str) -> None:
 
 def progress(iterable: Any = None, *, total: int | None = None, desc: str = "",
              disable: bool = False, **kwargs: Any) -> Any:
-    """A progress bar on stderr (tqdm), quiet when stderr is not a terminal unless forced."""
+    """A progress bar on stderr (tqdm); into a log file rather than a terminal, it writes a line
+    every 15 s instead of every tick."""
     from tqdm.auto import tqdm
 
+    kwargs.setdefault("mininterval", 0.1 if sys.stderr.isatty() else 15.0)
     return tqdm(iterable, total=total, desc=desc, disable=disable, file=sys.stderr,
                 dynamic_ncols=True, **kwargs)
