@@ -49,7 +49,7 @@ class CampaignSettings:
 
     preset: str = "quick"
     repetitions: int = 2
-    approaches: tuple[str, ...] = ("A3x", "A3")
+    approaches: tuple[str, ...] = ("A1", "A2", "A3", "A3x")
     seed: int = 0
     reeval_episodes: int = 20
     fixed_layout_episodes: int = 20

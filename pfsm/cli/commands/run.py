@@ -1,7 +1,8 @@
 """``pfsm run``: the main job — a quick campaign on the built-in default scenario, and its report.
 
-A3x, A3 and the manual reference, two repetitions each, re-evaluated in pymunk; the report is
-written beside the campaign directory. Running it again resumes (and reuses) finished work.
+A3x, A3 and A1 (the baseline the savings are measured against) with the manual FSM as the
+reference, two repetitions each, re-evaluated in pymunk; the report is written beside the
+campaign directory. About six minutes on two cores; running it again reuses finished work.
 """
 
 from __future__ import annotations
@@ -17,7 +18,7 @@ from pfsm.cli.common import add_json_option, emit
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("run", help="the main job: a quick campaign and its HTML report")
-    add_campaign_options(p, default_out="out/campaign")
+    add_campaign_options(p, default_out="out/campaign", default_approaches=("A3x", "A3", "A1"))
     p.add_argument("-o", "--report", default=None, metavar="F.html",
                    help="report file (default: report.html beside the campaign directory)")
     add_json_option(p)
