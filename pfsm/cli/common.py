@@ -16,6 +16,9 @@ from pfsm.grammar import DEFAULT_SHAPE, MANUAL_VECTOR, FsmShape, complete, decod
 __all__ = [
     "int_arg",
     "float_arg",
+    "nonnegative_int_arg",
+    "positive_int_arg",
+    "positive_float_arg",
     "add_shape_options",
     "add_vector_argument",
     "add_json_option",
@@ -42,6 +45,30 @@ def float_arg(text: str) -> float:
         return float(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+
+
+def nonnegative_int_arg(text: str) -> int:
+    """argparse type: an integer >= 0."""
+    v = int_arg(text)
+    if v < 0:
+        raise argparse.ArgumentTypeError(f"{v} is negative; allowed: an integer >= 0")
+    return v
+
+
+def positive_int_arg(text: str) -> int:
+    """argparse type: an integer >= 1."""
+    v = int_arg(text)
+    if v < 1:
+        raise argparse.ArgumentTypeError(f"{v} < 1; allowed: an integer >= 1")
+    return v
+
+
+def positive_float_arg(text: str) -> float:
+    """argparse type: a finite number > 0."""
+    v = float_arg(text)
+    if not (v > 0 and math.isfinite(v)):
+        raise argparse.ArgumentTypeError(f"{v} is not > 0; allowed: a finite number > 0")
+    return v
 
 
 def add_shape_options(p: argparse.ArgumentParser) -> None:

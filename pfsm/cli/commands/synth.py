@@ -5,7 +5,15 @@ from __future__ import annotations
 import argparse
 import sys
 
-from pfsm.cli.common import add_json_option, add_shape_options, emit, shape_from_args
+from pfsm.cli.common import (
+    add_json_option,
+    add_shape_options,
+    emit,
+    nonnegative_int_arg,
+    positive_float_arg,
+    positive_int_arg,
+    shape_from_args,
+)
 
 
 def _stage_number(text: str) -> tuple[str | None, int]:
@@ -36,36 +44,6 @@ def _collect(values):
     return named
 
 
-def _seed(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
-    if v < 0:
-        raise argparse.ArgumentTypeError(f"{v} is negative; allowed: an integer >= 0")
-    return v
-
-
-def _positive(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
-    if v < 1:
-        raise argparse.ArgumentTypeError(f"{v} < 1; allowed: an integer >= 1")
-    return v
-
-
-def _seconds(text: str) -> float:
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a number of seconds") from None
-    if not v > 0:
-        raise argparse.ArgumentTypeError(f"{v} is not > 0")
-    return v
-
-
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "synth", help="one synthesis run: A1, A2, A3 (the paper's) or A3x (exact discrete part)",
@@ -80,16 +58,16 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="evaluation budget override")
     p.add_argument("--particles", type=_stage_number, action="append", metavar="[STAGE=]N",
                    help="swarm size override")
-    p.add_argument("--seed", type=_seed, default=0, help="run seed (default 0)")
+    p.add_argument("--seed", type=nonnegative_int_arg, default=0, help="run seed (default 0)")
     p.add_argument("--params", metavar="P.json",
                    help="microscopic parameter file (pfsm calibrate -o P.json) for A3/A3x")
     p.add_argument("--out", metavar="DIR", help="run directory (docs/results-format.md)")
     p.add_argument("--resume", action="store_true", help="continue the run in --out")
-    p.add_argument("--workers", type=_positive, metavar="W",
+    p.add_argument("--workers", type=positive_int_arg, metavar="W",
                    help="local processes for pymunk evaluations (default: one per core)")
     p.add_argument("--scheduler", metavar="tcp://HOST:PORT",
                    help="run evaluations on a Dask distributed cluster")
-    p.add_argument("--horizon", type=_seconds, metavar="SECONDS",
+    p.add_argument("--horizon", type=positive_float_arg, metavar="SECONDS",
                    help="episode length (default: the scenario's 120 s)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
     add_shape_options(p)
