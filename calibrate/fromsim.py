@@ -26,6 +26,7 @@ import pandas as pd
 from pfsm.errors import InvalidLog
 from pfsm.grammar import BEHAVIORS, MANUAL_VECTOR, decode
 from pfsm.scenario import DEFAULT_SCENARIO, Scenario
+from pfsm.seeding import child_seed
 
 from .controllers import matched_vector
 from .pipeline import calibrate_logs
@@ -91,16 +92,15 @@ def simulated_log(folder: str | Path, *, episodes: int = 20, seed: int = 0,
         raise InvalidLog(f"--episodes {episodes}; allowed: an integer >= 1")
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
-    children = np.random.SeedSequence(seed).spawn(len(controllers))
     provenance: dict = {"simulator": "pfsm.sim (pymunk)", "seed": seed, "controllers": {}}
     tasks, owners = [], []
-    for (name, vector), child in zip(controllers.items(), children):
+    for i, (name, vector) in enumerate(controllers.items()):
         n = max(1, round(episodes * _SHARE.get(name, 1.0)))
-        child_seed = int(child.generate_state(1, np.uint64)[0] >> np.uint64(1))
+        seed_i = child_seed(seed, i)
         fsm = decode(controller_vector(vector))
-        provenance["controllers"][name] = {"vector": vector, "episodes": n, "seed": child_seed}
+        provenance["controllers"][name] = {"vector": vector, "episodes": n, "seed": seed_i}
         for j in range(n):
-            tasks.append((fsm, child_seed, j, scenario))
+            tasks.append((fsm, seed_i, j, scenario))
             owners.append((name, j))
     frames = []
     costs: dict[str, list[float]] = {name: [] for name in controllers}

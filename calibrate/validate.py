@@ -32,6 +32,7 @@ from pfsm.grammar import (
 )
 from pfsm.params import MicroParams, load_params, params_from_scenario
 from pfsm.scenario import DEFAULT_SCENARIO, Scenario
+from pfsm.seeding import child_seed
 
 from .controllers import matched_vector
 
@@ -202,16 +203,14 @@ def validate(params: MicroParams | str | Path, *, panel: int = 30, episodes: int
         params = load_calibrated(params, scenario=scenario, initial=initial)
     prior = params_from_scenario(scenario)
     vectors = panel_vectors(panel, np.random.default_rng(seed), continuous=continuous)
-    children = np.random.SeedSequence(seed).spawn(len(vectors))
     entries = []
     pool = ProcessPoolExecutor(max_workers=workers) if workers > 1 else None
     try:
-        for i, ((name, v), child) in enumerate(zip(vectors, children)):
+        for i, (name, v) in enumerate(vectors):
             fsm = decode(v)
             micro = expected_cost(build_chain(fsm, params)).expected_cost
             micro_prior = expected_cost(build_chain(fsm, prior)).expected_cost
-            child_seed = int(child.generate_state(1, np.uint64)[0] >> np.uint64(1))
-            sim = simulate(fsm, episodes, child_seed, scenario=scenario, executor=pool)
+            sim = simulate(fsm, episodes, child_seed(seed, i), scenario=scenario, executor=pool)
             costs = np.asarray(sim.costs)
             entries.append(PanelEntry(name, tuple(float(x) for x in v), micro, micro_prior,
                                       float(costs.mean()), _t_interval(costs), sim.std,

@@ -17,6 +17,8 @@ __all__ = [
     "InvalidLog",
     "InvalidProperty",
     "InvalidCheckpoint",
+    "InvalidSeed",
+    "InvalidHorizon",
     "NotStochastic",
     "DependencyMissing",
     "SimulationError",
@@ -49,7 +51,7 @@ class InvalidParams(PfsmError, ValueError):
 
 
 class InvalidLog(PfsmError, ValueError):
-    """A log (Khepera IV or pymunk) that does not follow the schema of ``cli.md``."""
+    """A log (Khepera IV or pymunk) that does not follow the log schema of ``docs/cli.md``."""
 
 
 class InvalidProperty(PfsmError, ValueError):
@@ -58,6 +60,14 @@ class InvalidProperty(PfsmError, ValueError):
 
 class InvalidCheckpoint(PfsmError, ValueError):
     """A checkpoint that is corrupted or belongs to another run."""
+
+
+class InvalidSeed(PfsmError, ValueError):
+    """A seed that is neither a non-negative integer, a numpy Generator nor ``None``."""
+
+
+class InvalidHorizon(InvalidParams):
+    """A horizon that is not a positive number of seconds or covers less than one step."""
 
 
 class NotStochastic(PfsmError, ValueError):

@@ -17,14 +17,13 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from pfsm.chain import Chain, build_chain
-from pfsm.errors import InvalidParams
 from pfsm.grammar import Fsm
+from pfsm.horizon import check_horizon, resolve_horizon
 
 __all__ = [
     "CostResult",
     "CompletionResult",
     "storm_cost_property",
-    "check_horizon",
     "horizon_sums",
     "expected_cost",
     "expected_costs",
@@ -100,14 +99,6 @@ def storm_cost_property(horizon_steps: int) -> str:
     return f'R{{"cost"}}=? [ C<={int(horizon_steps) + 1} ]'
 
 
-def check_horizon(horizon_steps: object) -> int:
-    """A horizon in steps: a positive integer, else :class:`InvalidParams`."""
-    if isinstance(horizon_steps, bool) or not isinstance(horizon_steps, (int, np.integer)) \
-            or horizon_steps < 1:
-        raise InvalidParams(f"horizon = {horizon_steps!r} steps; allowed: an integer >= 1")
-    return int(horizon_steps)
-
-
 def horizon_sums(P: np.ndarray, x0: np.ndarray, r: np.ndarray, T: int) -> np.ndarray:
     """``sum_{k<T} x0 P^k r`` for one chain or a stack of them, by binary doubling.
 
@@ -149,7 +140,7 @@ def expected_cost(chain: Chain | Fsm, horizon_steps: int | None = None) -> CostR
     t0 = time.perf_counter()
     if isinstance(chain, Fsm):
         chain = build_chain(chain)
-    T = check_horizon(chain.params.horizon_steps if horizon_steps is None else horizon_steps)
+    T = resolve_horizon(chain.params.horizon_steps, horizon_steps)
     value = float(horizon_sums(chain.P, chain.initial, chain.reward, T)) / T
     return CostResult(
         expected_cost=value,
@@ -172,7 +163,7 @@ def expected_costs(chains: list[Chain], horizon_steps: int | None = None) -> np.
     """
     if not chains:
         return np.zeros(0)
-    T = check_horizon(chains[0].params.horizon_steps if horizon_steps is None else horizon_steps)
+    T = resolve_horizon(chains[0].params.horizon_steps, horizon_steps)
     out = np.empty(len(chains))
     sizes = np.array([c.n_states for c in chains])
     for n in np.unique(sizes):
@@ -192,7 +183,7 @@ def completion(chain: Chain, horizon_steps: int | None = None) -> CompletionResu
     ``P`` restricted to them); it is finite only when ``done`` is reached with probability 1,
     which a second solve, ``(I - Q) h = P[:, done] 1``, decides.
     """
-    T = check_horizon(chain.params.horizon_steps if horizon_steps is None else horizon_steps)
+    T = resolve_horizon(chain.params.horizon_steps, horizon_steps)
     done = chain.labels["done"]
     Pa = chain.P.copy()
     Pa[done] = 0.0

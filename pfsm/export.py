@@ -17,8 +17,9 @@ import numpy as np
 
 from pfsm.chain import LABELS, Chain
 from pfsm.errors import PfsmError
-from pfsm.evaluate import check_horizon, storm_cost_property
+from pfsm.evaluate import storm_cost_property
 from pfsm.grammar import encode
+from pfsm.horizon import resolve_horizon
 from pfsm.percepts import COLLISIONS, FLOORS
 
 __all__ = ["FORMATS", "ExportResult", "drn_text", "prism_text", "export_chain"]
@@ -145,7 +146,7 @@ def export_chain(chain: Chain, path: str | Path, fmt: str = "drn", *,
     """
     if fmt not in FORMATS:
         raise PfsmError(f"export format {fmt!r}; allowed: {', '.join(FORMATS)}")
-    T = check_horizon(chain.params.horizon_steps if horizon_steps is None else horizon_steps)
+    T = resolve_horizon(chain.params.horizon_steps, horizon_steps)
     p = Path(path)
     p.parent.mkdir(parents=True, exist_ok=True)
     p.write_text(drn_text(chain) if fmt == "drn" else prism_text(chain))

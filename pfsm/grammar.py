@@ -17,7 +17,7 @@ from __future__ import annotations
 import itertools
 import math
 import re
-from collections.abc import Iterator, Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -336,10 +336,14 @@ class Fsm:
             lines.append(f"  transition {t.index}: {t.source} -> {t.destination} when {conds}")
         return "\n".join(lines)
 
-    def _repr_svg_(self) -> str:  # Jupyter shows an FSM as its diagram
-        from pfsm.render import fsm_graph
+    def _repr_svg_(self) -> str | None:
+        """Jupyter shows an FSM as its diagram, drawn by the installed :data:`SVG_DRAWERS`."""
+        return SVG_DRAWERS[-1](self) if SVG_DRAWERS else None
 
-        return fsm_graph(self).pipe(format="svg").decode()
+
+#: Functions ``Fsm -> SVG text`` for notebooks; :mod:`pfsm.render` adds its own on import, so
+#: the grammar, which everything else builds on, never imports the renderer.
+SVG_DRAWERS: list[Callable[[Fsm], str]] = []
 
 
 def _guard_text(g: Guard) -> str:

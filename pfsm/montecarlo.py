@@ -15,10 +15,12 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from pfsm.errors import InvalidParams
-from pfsm.evaluate import CostResult, check_horizon, storm_cost_property
+from pfsm.evaluate import CostResult, storm_cost_property
 from pfsm.grammar import Fsm
+from pfsm.horizon import resolve_horizon
 from pfsm.params import MicroParams, params_from_scenario
 from pfsm.percepts import BF, CONDITION_TABLE, NO, OC, OS, WC, WF, WS
+from pfsm.seeding import make_generator
 
 __all__ = ["MonteCarloRuns", "simulate", "mc_expected_cost"]
 
@@ -48,17 +50,6 @@ class MonteCarloRuns:
     def std_error(self) -> float:
         n = self.costs.size
         return float(self.costs.std(ddof=1) / np.sqrt(n)) if n > 1 else float("inf")
-
-
-def _rng_and_seed(rng: np.random.Generator | int | None) -> tuple[np.random.Generator, int | None]:
-    if isinstance(rng, np.random.Generator):
-        return rng, None
-    if rng is None:
-        seed = int(np.random.SeedSequence().entropy % (2**63))
-        return np.random.default_rng(seed), seed
-    if isinstance(rng, (int, np.integer)) and not isinstance(rng, bool):
-        return np.random.default_rng(int(rng)), int(rng)
-    raise InvalidParams(f"rng = {rng!r}; allowed: a numpy Generator, an integer seed or None")
 
 
 def _cumulative(probs: np.ndarray) -> np.ndarray:
@@ -109,10 +100,10 @@ def simulate(fsm: Fsm, params: MicroParams | None = None, *, runs: int = 10_000,
     t0 = time.perf_counter()
     if params is None:
         params = params_from_scenario()
-    T = check_horizon(params.horizon_steps if horizon_steps is None else horizon_steps)
+    T = resolve_horizon(params.horizon_steps, horizon_steps)
     if isinstance(runs, bool) or not isinstance(runs, (int, np.integer)) or runs < 1:
         raise InvalidParams(f"runs = {runs!r}; allowed: an integer >= 1")
-    gen, seed = _rng_and_seed(rng)
+    gen, seed = make_generator(rng)
     tables = _run_tables(fsm, params)
     R = int(runs)
     # Initial percept: floor from P_i, no obstacle, m = [f == BF]; then the FSM reads it once.

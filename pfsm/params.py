@@ -24,6 +24,7 @@ import numpy as np
 
 from pfsm.errors import InvalidParams
 from pfsm.grammar import BEHAVIORS
+from pfsm.horizon import horizon_steps as micro_horizon_steps
 from pfsm.perception import (
     COLLISION_TRANSITIONS,
     FLOOR_DEPENDENT,
@@ -340,7 +341,7 @@ def _assemble(scenario: Scenario, speeds: Mapping[str, float], delays: Mapping[s
         sigma_oa_sensing=sigma_oa_sensing,
         V_max_m_s=scenario.V_max_m_s,
         dt_s=dt_s,
-        horizon_steps=max(1, int(round(scenario.horizon_s / dt_s))),
+        horizon_steps=micro_horizon_steps(scenario.horizon_s, dt_s),
         sources=sources,
         name=name,
     )

@@ -28,7 +28,7 @@ import numpy as np
 
 from pfsm.chain import N_PERCEPTS, P_COLL, P_FLOOR, P_SEEN, percept_kernels, state_reward
 from pfsm.errors import InvalidShape
-from pfsm.evaluate import check_horizon, horizon_sums
+from pfsm.evaluate import horizon_sums
 from pfsm.grammar import (
     BEHAVIORS,
     CONDITIONS,
@@ -38,6 +38,7 @@ from pfsm.grammar import (
     complete,
     enumerate_discrete,
 )
+from pfsm.horizon import resolve_horizon
 from pfsm.params import MicroParams, params_from_scenario
 from pfsm.percepts import BF, CONDITION_TABLE, NO
 
@@ -192,7 +193,7 @@ def rank_all(params: MicroParams | None = None, *, shape: FsmShape = DEFAULT_SHA
     t0 = time.perf_counter()
     if params is None:
         params = params_from_scenario()
-    T = check_horizon(params.horizon_steps if horizon_steps is None else horizon_steps)
+    T = resolve_horizon(params.horizon_steps, horizon_steps)
     if CONDITIONS.ids != tuple(range(len(CONDITIONS))) or BEHAVIORS.ids != tuple(
             range(1, len(BEHAVIORS) + 1)):
         raise InvalidShape("ranking needs condition ids 0..n-1 and behaviour ids 1..n")

@@ -130,7 +130,9 @@ class Scenario:
     @property
     def horizon_steps(self) -> int:
         """``T_E / T_muM`` microscopic steps (1200 by default)."""
-        return int(round(self.horizon_s / self.dt_micro_s))
+        from pfsm.horizon import horizon_steps
+
+        return horizon_steps(self.horizon_s, self.dt_micro_s)
 
     def derived(self) -> dict[str, float]:
         """Every derived quantity of :data:`DERIVED`, evaluated for this scenario."""

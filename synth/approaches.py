@@ -60,11 +60,12 @@ from pfsm.grammar import (
     discrete_bounds,
     vector_bounds,
 )
+from pfsm.horizon import horizon_steps
 from pfsm.params import MicroParams, load_params, params_from_scenario
 from pfsm.scenario import DEFAULT_SCENARIO, Scenario
+from pfsm.seeding import child_seed, resolve_seed
 from synth.accounting import EVALUATION_COLUMNS, HISTORY_COLUMNS, AccountedObjective, Ledger
 from synth.checkpoint import canonical_json, read_checkpoint, write_checkpoint
-from synth.evaluation import run_seed
 from synth.executors import open_executor
 from synth.mdpso import SearchSpace, default_n_particles
 from synth.objectives import MicroExactObjective, MicroMcObjective, SubmicroObjective, VectorMap
@@ -322,8 +323,7 @@ class ApproachResult:
 
 def _stage_seed(seed: int, approach: str, index: int) -> int:
     # The approach enters the key, so A1 and A2 with the same run seed do not share streams.
-    ss = np.random.SeedSequence(seed, spawn_key=(_STAGE_STREAM, APPROACHES.index(approach), index))
-    return int(ss.generate_state(1, np.uint64)[0] >> np.uint64(1))
+    return child_seed(seed, _STAGE_STREAM, APPROACHES.index(approach), index)
 
 
 def _params_digest(params: MicroParams) -> str:
@@ -345,7 +345,7 @@ class _Run:
         self.horizon_s, self.episodes, self.rundir = horizon_s, episodes, rundir
         self.progress, self.workers, self.scheduler = progress, workers, scheduler
         self.micro_T = (None if horizon_s is None
-                        else max(1, int(round(horizon_s / params.dt_s))))
+                        else horizon_steps(horizon_s, params.dt_s))
         self.config = {
             "kind": "pfsm.synth.run",
             "approach": approach,
@@ -673,7 +673,7 @@ def run_approach(approach: str, *, preset: str = "quick", seed: int = 0,
         Resuming from a corrupted checkpoint or one of another run.
     """
     stages = resolve_stages(approach, preset, budget=budget, particles=particles, shape=shape)
-    seed = run_seed(seed)
+    seed = resolve_seed(seed)
     _positive("episodes", episodes)
     if horizon_s is not None and (not isinstance(horizon_s, int | float) or
                                   not math.isfinite(horizon_s) or horizon_s <= 0):

@@ -26,14 +26,15 @@ import numpy as np
 
 from pfsm.errors import SynthesisError
 from pfsm.grammar import DEFAULT_SHAPE, MANUAL_VECTOR, complete, decode, split
+from pfsm.jsonable import to_jsonable
 from pfsm.scenario import DEFAULT_SCENARIO, Scenario
+from pfsm.seeding import child_seed
 from synth.rundir import atomic_write_text, csv_text, package_versions, utc_now
 
 __all__ = [
     "CampaignSettings",
     "CampaignResult",
     "run_campaign",
-    "campaign_seed",
     "REFERENCE",
 ]
 
@@ -111,18 +112,10 @@ class CampaignResult:
         }
 
 
-def campaign_seed(root: int, *key: int) -> int:
-    """A child seed of the campaign's root seed, ``SeedSequence(root, spawn_key=key)``."""
-    ss = np.random.SeedSequence(root, spawn_key=tuple(int(k) for k in key))
-    return int(ss.generate_state(1, np.uint64)[0] >> np.uint64(1))
-
-
 # --------------------------------------------------------------------------- files
 
 
 def _write_json(path: Path, data: Any) -> None:
-    from pfsm.cli.common import to_jsonable
-
     atomic_write_text(path, json.dumps(to_jsonable(data), indent=2) + "\n")
 
 
@@ -146,7 +139,7 @@ def _open_campaign(out: Path, settings: CampaignSettings, scenario: Scenario,
 
     path = out / "campaign.json"
     seeds = {
-        a: [campaign_seed(settings.seed, _SYNTH, APPROACHES.index(a), k)
+        a: [child_seed(settings.seed, _SYNTH, APPROACHES.index(a), k)
             for k in range(settings.repetitions)]
         for a in settings.approaches
     }
@@ -201,7 +194,7 @@ def _reevaluate(out: Path, approach: str, rep: int, vector: np.ndarray, settings
             skipped = False
             # Both variants see the same episodes (common random numbers): the blue/orange
             # difference of Fig. 4 is then the continuous part's doing, not the layouts'.
-            seed = campaign_seed(settings.seed, _REEVAL, *key)
+            seed = child_seed(settings.seed, _REEVAL, *key)
             res = simulate(decode(v), settings.reeval_episodes, seed, scenario=scenario,
                            executor=executor)
             costs = list(res.costs)
@@ -242,7 +235,7 @@ def _fixed_layout(out: Path, label: str, vector: np.ndarray, settings: CampaignS
     traj = out / "trajectories" / f"{label}.csv"
     if part.exists() and traj.exists():
         return True
-    seed = campaign_seed(settings.seed, _FIXED, index)
+    seed = child_seed(settings.seed, _FIXED, index)
     fsm = decode(vector)
     res = simulate(fsm, settings.fixed_layout_episodes, seed, scenario=scenario,
                    fixed_layout=True, executor=executor)

@@ -29,7 +29,6 @@ from __future__ import annotations
 __all__ = [
     "EVALUATION_STREAM",
     "evaluation_seeds",
-    "run_seed",
     "BatchEvaluator",
 ]
 
@@ -40,34 +39,10 @@ from concurrent.futures import ProcessPoolExecutor
 import numpy as np
 
 from pfsm.errors import SynthesisError
+from pfsm.seeding import child_seed
 
 # spawn_key of the stream of evaluation seeds; other streams of a run use other first keys.
 EVALUATION_STREAM = 1
-
-
-def run_seed(rng: np.random.Generator | int | None) -> int:
-    """The integer seed a run records, from the toolkit's seeding convention.
-
-    Parameters
-    ----------
-    rng : numpy.random.Generator or int or None
-        An int is used as is (must be >= 0); ``None`` draws fresh OS entropy; a Generator
-        gives one draw (so the caller's generator advances, as with any stochastic call).
-
-    Returns
-    -------
-    int
-        A non-negative int (possibly larger than 64 bits when drawn from OS entropy).
-    """
-    if rng is None:
-        return int(np.random.SeedSequence().entropy)
-    if isinstance(rng, np.random.Generator):
-        return int(rng.integers(0, 2**63))
-    if isinstance(rng, int | np.integer) and not isinstance(rng, bool) and rng >= 0:
-        return int(rng)
-    raise SynthesisError(
-        f"rng = {rng!r}; allowed: a numpy Generator, a non-negative int or None"
-    )
 
 
 def evaluation_seeds(seed: int, start: int, count: int) -> np.ndarray:
@@ -85,11 +60,8 @@ def evaluation_seeds(seed: int, start: int, count: int) -> np.ndarray:
     numpy.ndarray of int64, shape (count,)
         Values in ``[0, 2**63)``.
     """
-    out = np.empty(count, dtype=np.int64)
-    for i in range(count):
-        ss = np.random.SeedSequence(seed, spawn_key=(EVALUATION_STREAM, start + i))
-        out[i] = int(ss.generate_state(1, np.uint64)[0] >> np.uint64(1))
-    return out
+    return np.array([child_seed(seed, EVALUATION_STREAM, start + i) for i in range(count)],
+                    dtype=np.int64)
 
 
 def _call_chunk(fun: Callable, x: np.ndarray, seeds: np.ndarray) -> np.ndarray:

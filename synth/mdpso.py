@@ -365,12 +365,6 @@ def default_n_particles(space: SearchSpace) -> int:
     return space.n_dims * (2 if space.discrete.any() else 1)
 
 
-def _as_generator(rng) -> np.random.Generator:
-    if isinstance(rng, np.random.Generator):
-        return rng
-    return np.random.default_rng(rng)
-
-
 def initial_swarm(
     space: SearchSpace,
     n_particles: int,
@@ -388,7 +382,7 @@ def initial_swarm(
     settings = settings or MdpsoSettings()
     if not isinstance(n_particles, int | np.integer) or n_particles < 1:
         raise SynthesisError(f"n_particles = {n_particles!r}; allowed: an integer >= 1")
-    rng = _as_generator(rng)
+    rng = np.random.default_rng(rng)  # a Generator passes through as it is
     n, d = int(n_particles), space.n_dims
     u = rng.random((n, d))
     x = space.lower + u * space.width
@@ -536,7 +530,7 @@ def mdpso_move(
         The measures used for this step.
     """
     settings = settings or MdpsoSettings()
-    rng = _as_generator(rng)
+    rng = np.random.default_rng(rng)  # a Generator passes through as it is
     x = np.asarray(positions, dtype=float)
     v = np.asarray(velocities, dtype=float)
     p_i = np.asarray(pbest, dtype=float)

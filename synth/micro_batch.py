@@ -34,8 +34,8 @@ import numpy as np
 
 from pfsm.chain import N_PERCEPTS, P_COLL, P_FLOOR, P_SEEN, next_state_table, percept_kernels, state_reward
 from pfsm.errors import InvalidParams
-from pfsm.evaluate import check_horizon
 from pfsm.grammar import Fsm
+from pfsm.horizon import resolve_horizon
 from pfsm.params import MicroParams, params_from_scenario
 from pfsm.percepts import BF, NO
 
@@ -82,7 +82,7 @@ def mc_runs_batch(fsms: Sequence[Fsm], seeds: Sequence[int] | np.ndarray,
     t0 = time.perf_counter()
     if params is None:
         params = params_from_scenario()
-    T = check_horizon(params.horizon_steps if horizon_steps is None else horizon_steps)
+    T = resolve_horizon(params.horizon_steps, horizon_steps)
     seeds = np.asarray(seeds, dtype=np.int64).reshape(-1)
     k = len(fsms)
     if seeds.shape != (k,):

@@ -54,8 +54,9 @@ from pathlib import Path
 import numpy as np
 
 from pfsm.errors import InvalidCheckpoint, SynthesisError
+from pfsm.seeding import child_sequence, resolve_seed
 from synth.checkpoint import read_checkpoint, write_checkpoint
-from synth.evaluation import BatchEvaluator, evaluation_seeds, run_seed
+from synth.evaluation import BatchEvaluator, evaluation_seeds
 from synth.mdpso import (
     MdpsoSettings,
     SearchSpace,
@@ -277,7 +278,7 @@ class PsoOcba:
                 "settings missing; allowed: a PsoOcbaSettings with max_evaluations or "
                 "max_iterations"
             )
-        self._setup(fun, space, settings, run_seed(rng), workers, chunk_size, x0, problem_id)
+        self._setup(fun, space, settings, resolve_seed(rng), workers, chunk_size, x0, problem_id)
 
     def _setup(self, fun, space, settings, seed, workers, chunk_size, x0, problem_id) -> None:
         if not isinstance(settings, PsoOcbaSettings):
@@ -320,7 +321,7 @@ class PsoOcba:
             self._x0 = x0
         self.evaluator = BatchEvaluator(fun, workers, chunk_size)
         self._rng = np.random.Generator(
-            np.random.PCG64(np.random.SeedSequence(seed, spawn_key=(_SWARM_STREAM,)))
+            np.random.PCG64(child_sequence(seed, _SWARM_STREAM))
         )
         self.positions, self.velocities = initial_swarm(space, n_p, self._rng, s.mdpso)
         if self._x0 is not None:

@@ -27,9 +27,8 @@ from collections.abc import Iterable, Sequence
 from importlib import metadata
 from pathlib import Path
 
-import numpy as np
-
 from pfsm.errors import SynthesisError
+from pfsm.jsonable import to_jsonable
 
 _PACKAGES = ("pfsm", "numpy", "scipy", "pymunk", "networkx", "pandas", "tqdm", "dask",
              "distributed")
@@ -51,23 +50,6 @@ def atomic_write_text(path: str | os.PathLike, text: str) -> Path:
             os.unlink(tmp)
         raise
     return path
-
-
-def _jsonable(obj):
-    if isinstance(obj, dict):
-        return {str(k): _jsonable(v) for k, v in obj.items()}
-    if isinstance(obj, list | tuple):
-        return [_jsonable(v) for v in obj]
-    if isinstance(obj, np.ndarray):
-        return _jsonable(obj.tolist())
-    if isinstance(obj, np.integer):
-        return int(obj)
-    if isinstance(obj, float | np.floating):
-        f = float(obj)
-        return f if math.isfinite(f) else None
-    if isinstance(obj, Path):
-        return str(obj)
-    return obj
 
 
 def _cell(v) -> str | float | int:
@@ -147,7 +129,7 @@ class RunDir:
 
     def write_json(self, name: str, obj) -> Path:
         return atomic_write_text(self.path / name,
-                                 json.dumps(_jsonable(obj), indent=2, allow_nan=False) + "\n")
+                                 json.dumps(to_jsonable(obj), indent=2, allow_nan=False) + "\n")
 
     def read_json(self, name: str) -> dict | None:
         p = self.path / name

@@ -39,7 +39,8 @@ import numpy as np
 
 from pfsm.chain import Chain
 from pfsm.errors import InvalidProperty
-from pfsm.evaluate import check_horizon, completion, expected_cost
+from pfsm.evaluate import completion, expected_cost
+from pfsm.horizon import check_horizon, resolve_horizon
 
 __all__ = [
     "PropertyResult",
@@ -296,7 +297,7 @@ def check_properties(chain: Chain, properties: Sequence[str] = (), *,
     """
     from verify import storm
 
-    T = check_horizon(chain.params.horizon_steps if horizon_steps is None else horizon_steps)
+    T = resolve_horizon(chain.params.horizon_steps, horizon_steps)
     model = storm_model(chain) if model is None else model
     # A label the chain defines but no state carries is missing from a model read back from a
     # DRN file; declare it (empty) so that properties over it mean what they say.

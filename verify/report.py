@@ -16,8 +16,8 @@ from dataclasses import dataclass
 from typing import Any
 
 from pfsm.chain import build_chain
-from pfsm.evaluate import check_horizon
 from pfsm.grammar import Fsm
+from pfsm.horizon import resolve_horizon
 from pfsm.params import MicroParams, params_from_scenario
 from verify.properties import PropertyResult, check_properties
 from verify.sensitivity import SensitivityResult, sensitivities
@@ -271,7 +271,7 @@ def verify_fsm(fsm: Fsm, params: MicroParams | None = None, *,
     """
     t0 = time.perf_counter()
     params = params_from_scenario() if params is None else params
-    T = check_horizon(params.horizon_steps if horizon_steps is None else horizon_steps)
+    T = resolve_horizon(params.horizon_steps, horizon_steps)
     chain = build_chain(fsm, params)
     props = check_properties(chain, properties, horizon_steps=T)
     findings = structural_findings(fsm, chain)

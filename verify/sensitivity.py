@@ -51,8 +51,8 @@ from pfsm.chain import (
     percept_index,
     state_reward,
 )
-from pfsm.evaluate import check_horizon
 from pfsm.grammar import Fsm
+from pfsm.horizon import resolve_horizon
 from pfsm.params import BEHAVIOR_SHORTS, MicroParams, params_from_scenario
 from pfsm.perception import FLOOR_TRANSITIONS, collision_matrix, floor_matrix
 from pfsm.percepts import BF, GF, NO, OC, OS, WC, WF, WS
@@ -296,7 +296,7 @@ def sensitivities(fsm_or_chain: Fsm | Chain, params: MicroParams | None = None,
     else:
         fsm = fsm_or_chain
         params = params_from_scenario() if params is None else params
-    T = check_horizon(params.horizon_steps if horizon_steps is None else horizon_steps)
+    T = resolve_horizon(params.horizon_steps, horizon_steps)
     fc = full_chain(fsm, params)
     M, x0, r, done = fc.M, fc.x0, fc.reward, fc.done
     Md = M.copy()

@@ -1,4 +1,4 @@
-"""Options and output shared by the subcommands (see ``cli.md``)."""
+"""Options and output shared by the subcommands (the contract is ``docs/cli.md``)."""
 
 from __future__ import annotations
 
@@ -12,6 +12,7 @@ import numpy as np
 
 from pfsm.errors import InvalidVector
 from pfsm.grammar import DEFAULT_SHAPE, MANUAL_VECTOR, FsmShape, complete, decode
+from pfsm.jsonable import to_jsonable
 
 __all__ = [
     "int_arg",
@@ -26,7 +27,6 @@ __all__ = [
     "vector_from_args",
     "fsm_from_args",
     "emit",
-    "to_jsonable",
     "progress",
 ]
 
@@ -126,22 +126,6 @@ def vector_from_args(args: argparse.Namespace) -> np.ndarray | None:
 def fsm_from_args(args: argparse.Namespace):
     v = vector_from_args(args)
     return None if v is None else decode(v, shape_from_args(args))
-
-
-def to_jsonable(obj: Any) -> Any:
-    """Numpy scalars and arrays, tuples and NaN made JSON-safe."""
-    if isinstance(obj, dict):
-        return {str(k): to_jsonable(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [to_jsonable(v) for v in obj]
-    if isinstance(obj, np.ndarray):
-        return to_jsonable(obj.tolist())
-    if isinstance(obj, np.integer):
-        return int(obj)
-    if isinstance(obj, (float, np.floating)):
-        f = float(obj)
-        return f if math.isfinite(f) else None
-    return obj
 
 
 def emit(args: argparse.Namespace, payload: dict[str, Any], text: str) -> None:

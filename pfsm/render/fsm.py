@@ -5,10 +5,10 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-from pfsm.grammar import BEHAVIORS, CONDITIONS, Fsm
+from pfsm.grammar import BEHAVIORS, CONDITIONS, SVG_DRAWERS, Fsm
 from pfsm.render.graphviz_io import new_digraph, save_graph
 
-__all__ = ["fsm_graph", "render_fsm"]
+__all__ = ["fsm_graph", "fsm_svg", "render_fsm"]
 
 # One colour per behaviour, reused by trajectory pictures and reports.
 BEHAVIOR_COLORS = {1: "#1f77b4", 2: "#ff7f0e", 3: "#7f7f7f"}
@@ -57,3 +57,11 @@ def fsm_graph(fsm: Fsm, *, title: str | None = None) -> Any:
 def render_fsm(fsm: Fsm, path: str | Path, *, title: str | None = None) -> Path:
     """Draw ``fsm`` to ``path`` (svg, png, pdf or dot by suffix)."""
     return save_graph(fsm_graph(fsm, title=title), path)
+
+
+def fsm_svg(fsm: Fsm) -> str:
+    """The FSM diagram as SVG text (what a notebook shows for an :class:`~pfsm.grammar.Fsm`)."""
+    return fsm_graph(fsm).pipe(format="svg").decode()
+
+
+SVG_DRAWERS.append(fsm_svg)

@@ -22,8 +22,8 @@ from dataclasses import dataclass
 import numpy as np
 import pymunk
 
+from pfsm import horizon
 from pfsm.arena import Arena
-from pfsm.errors import SimulationError
 from pfsm.grammar import Fsm
 from pfsm.percepts import BF, WF
 from pfsm.scenario import DEFAULT_SCENARIO, Scenario
@@ -37,7 +37,7 @@ __all__ = [
     "EpisodeResult",
     "episode_cost",
     "sigma_F_series",
-    "horizon_steps",
+    "control_steps",
     "run_episode",
     "build_space",
     "robot_for",
@@ -98,16 +98,9 @@ class EpisodeResult:
         return self.steps * self.dt_s
 
 
-def horizon_steps(horizon_s: float, robot: Khepera4 = KHEPERA4) -> int:
-    """Control steps in a horizon: ``round(horizon_s / control_step_s)`` (3750 for 120 s)."""
-    if not (isinstance(horizon_s, (int, float)) and math.isfinite(horizon_s) and horizon_s > 0):
-        raise SimulationError(f"horizon = {horizon_s!r} s; allowed: a finite number > 0")
-    n = int(round(horizon_s / robot.control_step_s))
-    if n < 1:
-        raise SimulationError(
-            f"horizon = {horizon_s} s is shorter than one control step ({robot.control_step_s} s)"
-        )
-    return n
+def control_steps(horizon_s: float, robot: Khepera4 = KHEPERA4) -> int:
+    """Control steps of ``robot`` in a horizon of ``horizon_s`` seconds (3750 for 120 s)."""
+    return horizon.control_steps(horizon_s, robot.control_step_s)
 
 
 def sigma_F_series(floor: np.ndarray) -> np.ndarray:
@@ -197,7 +190,7 @@ def run_episode(fsm: Fsm, seed: int | np.random.SeedSequence | None = None, *,
     if world is None:
         world = fixed_world(scenario, robot) if fixed_layout else random_world(scenario, rng, robot)
     arena = world.arena
-    T = horizon_steps(scenario.horizon_s if horizon_s is None else horizon_s, robot)
+    T = control_steps(scenario.horizon_s if horizon_s is None else horizon_s, robot)
     dT = robot.control_step_s
     noise = rng.standard_normal((T, _NOISE_COLUMNS)).tolist()
 

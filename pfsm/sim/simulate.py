@@ -24,13 +24,13 @@ import numpy as np
 from pfsm.errors import SimulationError
 from pfsm.grammar import DEFAULT_SHAPE, Fsm, FsmShape, complete, decode
 from pfsm.scenario import DEFAULT_SCENARIO, Scenario
+from pfsm.seeding import child_sequence, resolve_seed
 from pfsm.sim.episode import EpisodeResult, run_episode
 from pfsm.sim.robot import KHEPERA4, Khepera4
 
 __all__ = [
     "SimulationResult",
     "DeterminismCheck",
-    "resolve_seed",
     "episode_seed",
     "simulate",
     "evaluate_cost",
@@ -95,21 +95,9 @@ class SimulationResult:
         }
 
 
-def resolve_seed(rng: np.random.Generator | int | None) -> int:
-    """The integer seed a run records: ``rng`` itself, one draw from a Generator, or fresh
-    entropy for ``None``."""
-    if rng is None:
-        return int(np.random.SeedSequence().generate_state(1, np.uint64)[0] >> np.uint64(1))
-    if isinstance(rng, np.random.Generator):
-        return int(rng.integers(0, 2**63 - 1))
-    if isinstance(rng, (bool, np.bool_)) or not isinstance(rng, (int, np.integer)) or rng < 0:
-        raise SimulationError(f"seed = {rng!r}; allowed: an integer >= 0, a numpy Generator or None")
-    return int(rng)
-
-
 def episode_seed(seed: int, index: int) -> np.random.SeedSequence:
     """The seed of episode ``index``: child ``index`` of ``SeedSequence(seed).spawn(...)``."""
-    return np.random.SeedSequence(seed, spawn_key=(index,))
+    return child_sequence(seed, index)
 
 
 def _check_episodes(episodes: int) -> int:

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from pfsm.chain import build_chain
-from pfsm.errors import InvalidParams
+from pfsm.errors import InvalidHorizon, InvalidParams, InvalidSeed
 from pfsm.evaluate import completion, expected_cost
 from pfsm.grammar import MANUAL_FSM, FsmShape, decode
 from pfsm.montecarlo import mc_expected_cost, simulate
@@ -81,7 +81,9 @@ def test_seeded_and_reproducible():
     assert np.array_equal(c.costs, d.costs)
 
 
-@pytest.mark.parametrize("kw", [{"runs": 0}, {"runs": 2.5}, {"horizon_steps": 0}, {"rng": "x"}])
-def test_bad_arguments(kw):
-    with pytest.raises(InvalidParams):
+@pytest.mark.parametrize("kw, error", [({"runs": 0}, InvalidParams), ({"runs": 2.5}, InvalidParams),
+                                       ({"horizon_steps": 0}, InvalidHorizon),
+                                       ({"rng": "x"}, InvalidSeed)])
+def test_bad_arguments(kw, error):
+    with pytest.raises(error):
         simulate(MANUAL_FSM, PARAMS, **{"runs": 10, "horizon_steps": 5, **kw})

@@ -10,7 +10,8 @@ import pytest
 
 from pfsm.errors import SynthesisError
 from pfsm.grammar import MANUAL_VECTOR, split
-from synth.campaign import REFERENCE, CampaignSettings, campaign_seed, run_campaign
+from pfsm.seeding import child_seed
+from synth.campaign import REFERENCE, CampaignSettings, run_campaign
 
 # Short episodes keep a whole campaign to seconds; the logic does not depend on the horizon.
 SETTINGS = CampaignSettings(preset="quick", repetitions=2, approaches=("A3x",), seed=3,
@@ -29,7 +30,7 @@ def test_files_follow_the_results_format(campaign):
     out, result = campaign
     meta = json.loads((out / "campaign.json").read_text())
     assert meta["finished"] and meta["repetitions"] == 2 and meta["approaches"] == ["A3x"]
-    assert meta["seeds"]["A3x"] == [campaign_seed(3, 0, 3, k) for k in range(2)]
+    assert meta["seeds"]["A3x"] == [child_seed(3, 0, 3, k) for k in range(2)]
     for k in range(2):
         run = out / "runs" / "A3x" / f"rep{k}"
         for name in ("config.json", "evaluations.csv", "history.csv", "result.json",

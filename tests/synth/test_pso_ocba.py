@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from scipy.stats import wilcoxon
 
-from pfsm.errors import SynthesisError
+from pfsm.errors import InvalidSeed, SynthesisError
 from synth.evaluation import evaluation_seeds
 from synth.ocba import OcbaSettings
 from synth.pso_ocba import IDLE_LIMIT, PsoOcba, PsoOcbaSettings, minimize_pso_ocba
@@ -299,7 +299,7 @@ def test_impossible_budgets_raise():
     with pytest.raises(SynthesisError, match="workers"):
         PsoOcba(problems.sphere_sigma_1, **SPHERE, workers="four",
                 settings=PsoOcbaSettings(max_iterations=1))
-    with pytest.raises(SynthesisError, match="rng"):
+    with pytest.raises(InvalidSeed, match="seed"):
         PsoOcba(problems.sphere_sigma_1, **SPHERE, rng=-3,
                 settings=PsoOcbaSettings(max_iterations=1))
 

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import math
 
 from pfsm.cli.common import add_json_option, add_vector_argument, emit, float_arg, fsm_from_args, int_arg
 
@@ -29,17 +28,16 @@ def params_from_args(args: argparse.Namespace):
 
 def horizon_steps_from_args(args: argparse.Namespace, params) -> int:
     """``--horizon`` seconds as microscopic steps of the parameters' ``dt_s``."""
-    from pfsm.errors import InvalidParams
+    from pfsm.errors import InvalidHorizon
+    from pfsm.horizon import horizon_steps
 
     h = getattr(args, "horizon", None)
     if h is None:
         return params.horizon_steps
-    steps = round(h / params.dt_s) if math.isfinite(h) else 0
-    if not math.isfinite(h) or h <= 0 or steps < 1:
-        raise InvalidParams(
-            f"--horizon {h:g} s; allowed: a finite number of seconds >= one step ({params.dt_s:g} s)"
-        )
-    return int(steps)
+    try:
+        return horizon_steps(h, params.dt_s)
+    except InvalidHorizon as exc:
+        raise InvalidHorizon(f"--horizon: {exc}") from None
 
 
 def register(sub: argparse._SubParsersAction) -> None:

@@ -3,11 +3,11 @@ import math
 import numpy as np
 import pytest
 
-from pfsm.errors import SimulationError
+from pfsm.errors import InvalidHorizon
 from pfsm.grammar import MANUAL_FSM
 from pfsm.percepts import BF, GF, WF
 from pfsm.scenario import DEFAULT_SCENARIO
-from pfsm.sim.episode import episode_cost, horizon_steps, run_episode, sigma_F_series
+from pfsm.sim.episode import control_steps, episode_cost, run_episode, sigma_F_series
 from pfsm.sim.world import Pose, World, random_world
 from tests.pfsm.sim.fsms import BB_ALONE, LF_ALONE, SP_ALONE
 
@@ -32,10 +32,10 @@ def test_episode_cost_closed_form():
     assert episode_cost(arena, x2, y, dt_s=0.032) == pytest.approx(0.5)
 
 
-def test_horizon_steps():
-    assert horizon_steps(120.0) == 3750
-    with pytest.raises(SimulationError):
-        horizon_steps(0.0)
+def test_control_steps():
+    assert control_steps(120.0) == 3750
+    with pytest.raises(InvalidHorizon):
+        control_steps(0.0)
 
 
 @pytest.mark.parametrize("seed", range(6))
