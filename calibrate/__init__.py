@@ -1,30 +1,27 @@
-"""Logs in, calibrated microscopic parameters out (see ``docs/calibration.md``).
+"""Logs in, calibrated microscopic parameters out (``docs/calibration.md``).
 
 - :func:`calibrate_logs` — CSV/Parquet logs of any number of runs -> :class:`CalibrationResult`
-  (its ``to_json`` writes the parameter file of ``cli.md`` that ``pfsm cost --params`` loads);
+  (its ``to_json`` writes the parameter file that ``pfsm cost --params`` loads, ``docs/cli.md``);
 - :func:`read_logs` — validation with file, line and run in every message;
 - :func:`convert` — SwisTrack ``particles.csv`` + on-board log -> a log;
 - :func:`calibrate_from_sim` — simulate controllers in pymunk, log and calibrate;
 - :func:`validate` — calibrated chain against pymunk on a panel of FSMs.
 
-The simulator is imported only by :func:`calibrate_from_sim` and :func:`validate`.
+The names are imported on first use, so ``import calibrate`` is cheap.
 """
 
-from calibrate.fromsim import calibrate_from_sim
-from calibrate.logs import LogSet, read_logs
-from calibrate.pipeline import calibrate_logs, calibrate_logset
-from calibrate.result import CalibrationResult
-from calibrate.swistrack import convert
-from calibrate.validate import ValidationResult, validate
+from pfsm.lazy import lazy_exports
 
-__all__ = [
-    "calibrate_logs",
-    "calibrate_logset",
-    "calibrate_from_sim",
-    "read_logs",
-    "LogSet",
-    "convert",
-    "validate",
-    "ValidationResult",
-    "CalibrationResult",
-]
+_EXPORTS = {
+    "calibrate_logs": ".pipeline",
+    "calibrate_logset": ".pipeline",
+    "calibrate_from_sim": ".fromsim",
+    "read_logs": ".logs",
+    "LogSet": ".logs",
+    "convert": ".swistrack",
+    "validate": ".validate",
+    "ValidationResult": ".validate",
+    "CalibrationResult": ".result",
+}
+__all__ = list(_EXPORTS)
+__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)

@@ -4,19 +4,19 @@
 and verdict, ``write_report(DIR, OUT)`` writes the self-contained HTML page.
 """
 
-from reports.html import FIGURE_IDS, ReportResult, build_report, write_report
-from reports.load import CampaignData, RunData, load_campaign, load_run
-from reports.summary import CampaignSummary, summarize
+from pfsm.lazy import lazy_exports
 
-__all__ = [
-    "FIGURE_IDS",
-    "ReportResult",
-    "build_report",
-    "write_report",
-    "CampaignData",
-    "RunData",
-    "load_campaign",
-    "load_run",
-    "CampaignSummary",
-    "summarize",
-]
+_EXPORTS = {
+    "FIGURE_IDS": ".html",
+    "ReportResult": ".html",
+    "build_report": ".html",
+    "write_report": ".html",
+    "CampaignData": ".load",
+    "RunData": ".load",
+    "load_campaign": ".load",
+    "load_run": ".load",
+    "CampaignSummary": ".summary",
+    "summarize": ".summary",
+}
+__all__ = list(_EXPORTS)
+__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)

@@ -23,6 +23,10 @@ __all__ = [
     "add_shape_options",
     "add_vector_argument",
     "add_json_option",
+    "add_model_options",
+    "params_from_args",
+    "horizon_steps_from_args",
+    "CallbackBar",
     "shape_from_args",
     "vector_from_args",
     "fsm_from_args",
@@ -95,6 +99,37 @@ def add_vector_argument(p: argparse.ArgumentParser, *, required: bool = True) ->
     add_shape_options(p)
 
 
+def add_model_options(p: argparse.ArgumentParser, *, horizon: bool = True) -> None:
+    """``--params``, ``--scenario`` and (optionally) ``--horizon`` for microscopic commands."""
+    p.add_argument("--params", metavar="P.json",
+                   help="calibrated parameter file (docs/cli.md); default: the scenario's analytic prior")
+    p.add_argument("--scenario", metavar="F", help="scenario file (TOML or JSON)")
+    if horizon:
+        p.add_argument("--horizon", type=float_arg, default=None, metavar="SECONDS",
+                       help="horizon T_E in seconds (default: the scenario's, 120 s)")
+
+
+def params_from_args(args: argparse.Namespace):
+    from pfsm.params import load_params
+    from pfsm.scenario import load_scenario
+
+    return load_params(args.params, scenario=load_scenario(getattr(args, "scenario", None)))
+
+
+def horizon_steps_from_args(args: argparse.Namespace, params) -> int:
+    """``--horizon`` seconds as microscopic steps of the parameters' ``dt_s``."""
+    from pfsm.errors import InvalidHorizon
+    from pfsm.horizon import horizon_steps
+
+    h = getattr(args, "horizon", None)
+    if h is None:
+        return params.horizon_steps
+    try:
+        return horizon_steps(h, params.dt_s)
+    except InvalidHorizon as exc:
+        raise InvalidHorizon(f"--horizon: {exc}") from None
+
+
 def add_json_option(p: argparse.ArgumentParser) -> None:
     p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
 
@@ -146,3 +181,20 @@ def progress(iterable: Any = None, *, total: int | None = None, desc: str = "",
     kwargs.setdefault("mininterval", 0.1 if sys.stderr.isatty() else 15.0)
     return tqdm(iterable, total=total, desc=desc, disable=disable, file=sys.stderr,
                 dynamic_ncols=True, **kwargs)
+
+
+class CallbackBar:
+    """A progress callback ``(done, total)`` that draws a bar on stderr (see :func:`progress`)."""
+
+    def __init__(self, desc: str):
+        self.desc = desc
+        self.bar = None
+
+    def __call__(self, done: int, total: int) -> None:
+        if self.bar is None:
+            self.bar = progress(total=total, desc=self.desc)
+        self.bar.update(done - self.bar.n)
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.close()

@@ -1,37 +1,50 @@
 """Entry point of the ``pfsm`` command.
 
-Subcommands live one per module in :mod:`pfsm.cli.commands`; each module defines
-``register(subparsers)`` and the parser it adds carries ``func=handler``.  They are found by
-listing that package, so adding a command never edits this file.
+Every subcommand is an entry point of the group ``pfsm.commands`` (``pyproject.toml``): a
+function ``register(subparsers)`` whose parser carries ``func=handler``.  Each package registers
+its own commands (``pfsm`` the models', ``calibrate``, ``verify``, ``synth`` and ``reports``
+theirs), so this module never imports a package above ``pfsm`` and a new package adds a command
+without editing it.  The contract of every command is ``docs/cli.md``.
 """
 
 from __future__ import annotations
 
 import argparse
-import importlib
-import pkgutil
 import sys
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
+from importlib import metadata
 
 from pfsm.errors import PfsmError
 
-__all__ = ["main", "build_parser"]
+__all__ = ["COMMAND_GROUP", "main", "build_parser", "command_registrars"]
+
+COMMAND_GROUP = "pfsm.commands"
+
+
+def command_registrars() -> dict[str, Callable[[argparse._SubParsersAction], None]]:
+    """``{command name: register function}`` of every installed command, sorted by name."""
+    found: dict[str, Callable] = {}
+    for ep in sorted(metadata.entry_points(group=COMMAND_GROUP), key=lambda e: e.name):
+        if ep.name in found:  # two distributions claim one name: the first (by name) wins
+            continue
+        found[ep.name] = ep.load()
+    if not found:
+        raise RuntimeError(
+            f"no '{COMMAND_GROUP}' entry points are installed: install the project "
+            "(`make env` or `pip install -e .`) so that its commands are registered"
+        )
+    return found
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from pfsm.cli import commands
-
     parser = argparse.ArgumentParser(
         prog="pfsm",
         description="Design, evaluate and verify FSM behavioural arbitrators (multi-level models).",
     )
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     sub.required = True
-    for info in sorted(pkgutil.iter_modules(commands.__path__), key=lambda m: m.name):
-        if info.name.startswith("_"):
-            continue
-        module = importlib.import_module(f"{commands.__name__}.{info.name}")
-        module.register(sub)
+    for register in command_registrars().values():
+        register(sub)
     return parser
 
 

@@ -4,40 +4,18 @@ from __future__ import annotations
 
 import argparse
 
-from pfsm.cli.common import add_json_option, add_vector_argument, emit, float_arg, fsm_from_args, int_arg
+from pfsm.cli.common import (
+    add_json_option,
+    add_model_options,
+    add_vector_argument,
+    emit,
+    fsm_from_args,
+    horizon_steps_from_args,
+    int_arg,
+    params_from_args,
+)
 
-__all__ = ["register", "run", "add_model_options", "params_from_args", "horizon_steps_from_args"]
-
-
-def add_model_options(p: argparse.ArgumentParser, *, horizon: bool = True) -> None:
-    """``--params``, ``--scenario`` and (optionally) ``--horizon`` for microscopic commands."""
-    p.add_argument("--params", metavar="P.json",
-                   help="calibrated parameters (cli.md); default: the scenario's analytic prior")
-    p.add_argument("--scenario", metavar="F", help="scenario file (TOML or JSON)")
-    if horizon:
-        p.add_argument("--horizon", type=float_arg, default=None, metavar="SECONDS",
-                       help="horizon T_E in seconds (default: the scenario's, 120 s)")
-
-
-def params_from_args(args: argparse.Namespace):
-    from pfsm.params import load_params
-    from pfsm.scenario import load_scenario
-
-    return load_params(args.params, scenario=load_scenario(getattr(args, "scenario", None)))
-
-
-def horizon_steps_from_args(args: argparse.Namespace, params) -> int:
-    """``--horizon`` seconds as microscopic steps of the parameters' ``dt_s``."""
-    from pfsm.errors import InvalidHorizon
-    from pfsm.horizon import horizon_steps
-
-    h = getattr(args, "horizon", None)
-    if h is None:
-        return params.horizon_steps
-    try:
-        return horizon_steps(h, params.dt_s)
-    except InvalidHorizon as exc:
-        raise InvalidHorizon(f"--horizon: {exc}") from None
+__all__ = ["register", "run"]
 
 
 def register(sub: argparse._SubParsersAction) -> None:

@@ -4,8 +4,15 @@ from __future__ import annotations
 
 import argparse
 
-from pfsm.cli.commands.cost import add_model_options, horizon_steps_from_args, params_from_args
-from pfsm.cli.common import add_json_option, add_vector_argument, emit, fsm_from_args
+from pfsm.cli.common import (
+    add_json_option,
+    add_model_options,
+    add_vector_argument,
+    emit,
+    fsm_from_args,
+    horizon_steps_from_args,
+    params_from_args,
+)
 
 
 def register(sub: argparse._SubParsersAction) -> None:

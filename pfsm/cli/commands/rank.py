@@ -4,8 +4,13 @@ from __future__ import annotations
 
 import argparse
 
-from pfsm.cli.commands.cost import add_model_options, horizon_steps_from_args, params_from_args
-from pfsm.cli.common import add_json_option, emit
+from pfsm.cli.common import (
+    add_json_option,
+    add_model_options,
+    emit,
+    horizon_steps_from_args,
+    params_from_args,
+)
 
 
 def _count(text: str) -> int:

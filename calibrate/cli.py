@@ -1,6 +1,7 @@
-"""``pfsm calibrate``: microscopic parameters from logs, from pymunk, and their validation.
+"""The command line of the ``calibrate`` package: ``pfsm calibrate`` and its actions.
 
-Forms (``cli.md``, issue 5):
+Registered through the ``pfsm.commands`` entry-point group (``pyproject.toml``); the contract
+is ``docs/cli.md``.  Forms:
 
 - ``pfsm calibrate --log L [--log L2 ...] [--arena A.json] [-o P.json] [--json] [--drop-bad-rows]``
 - ``pfsm calibrate --from-sim [--episodes N] [--seed S] [--workers W] [--log-dir D] [-o P.json]``
@@ -8,7 +9,7 @@ Forms (``cli.md``, issue 5):
   [--run ID] -o log.csv``
 - ``pfsm calibrate validate --params P.json [--panel N] [--episodes E] [--picture F.png]``
 
-The calibration itself lives in the ``calibrate`` package; this module only parses and prints.
+This module only parses and prints; the calibration is the package's library code.
 """
 
 from __future__ import annotations
@@ -16,15 +17,18 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from pfsm.cli.common import add_json_option, emit, progress
+from pfsm.cli.common import CallbackBar, add_json_option, emit
 from pfsm.errors import InvalidLog
+
+__all__ = ["register"]
 
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "calibrate", help="microscopic parameters from logs or from pymunk",
         description="Calibrate the microscopic model's probabilities, speeds and delays from logs "
-                    "(cli.md schema, CSV or Parquet), or from the pymunk simulator (--from-sim). "
+                    "(the log schema of docs/cli.md, CSV or Parquet), or from the pymunk "
+                    "simulator (--from-sim). "
                     "Sub-actions: convert (SwisTrack + on-board log -> log), validate.")
     p.add_argument("--log", action="append", default=[], metavar="L",
                    help="log file (CSV or Parquet); repeat for several")
@@ -85,23 +89,6 @@ def register(sub: argparse._SubParsersAction) -> None:
     v.set_defaults(func=run_validate)
 
 
-class _Bar:
-    """A progress callback ``(done, total)`` drawing a tqdm bar on stderr."""
-
-    def __init__(self, desc: str):
-        self.desc = desc
-        self.bar = None
-
-    def __call__(self, done: int, total: int) -> None:
-        if self.bar is None:
-            self.bar = progress(total=total, desc=self.desc)
-        self.bar.update(done - self.bar.n)
-
-    def close(self) -> None:
-        if self.bar is not None:
-            self.bar.close()
-
-
 def run(args: argparse.Namespace) -> int:
     from calibrate.fromsim import calibrate_from_sim
     from calibrate.pipeline import calibrate_logs
@@ -114,7 +101,7 @@ def run(args: argparse.Namespace) -> int:
     if args.from_sim:
         if args.episodes < 1:
             raise InvalidLog(f"--episodes {args.episodes}; allowed: an integer >= 1")
-        bar = _Bar("pymunk episodes")
+        bar = CallbackBar("pymunk episodes")
         try:
             result = calibrate_from_sim(episodes=args.episodes, seed=args.seed,
                                         workers=max(1, args.workers), log_dir=args.log_dir,
@@ -158,7 +145,7 @@ def run_validate(args: argparse.Namespace) -> int:
         raise InvalidLog(f"--panel {args.panel}; allowed: an integer >= 0")
     if args.episodes < 2:
         raise InvalidLog(f"--episodes {args.episodes}; allowed: an integer >= 2 (for an interval)")
-    bar = _Bar("panel FSMs")
+    bar = CallbackBar("panel FSMs")
     try:
         result = validate(args.params, panel=args.panel, episodes=args.episodes, seed=args.seed,
                           workers=max(1, args.workers), continuous=args.continuous,

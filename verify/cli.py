@@ -1,11 +1,22 @@
-"""``pfsm verify``: structural findings, PCTL properties (Storm) and sensitivities of an FSM."""
+"""The command line of the ``verify`` package: ``pfsm verify``.
+
+Registered through the ``pfsm.commands`` entry-point group (``pyproject.toml``); the contract
+is ``docs/cli.md``.
+"""
 
 from __future__ import annotations
 
 import argparse
 
-from pfsm.cli.commands.cost import add_model_options, horizon_steps_from_args, params_from_args
-from pfsm.cli.common import add_json_option, add_vector_argument, emit, fsm_from_args
+from pfsm.cli.common import (
+    add_json_option,
+    add_model_options,
+    add_vector_argument,
+    emit,
+    fsm_from_args,
+    horizon_steps_from_args,
+    params_from_args,
+)
 
 __all__ = ["register", "run"]
 
@@ -44,7 +55,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from verify.report import verify_fsm
+    from verify import verify_fsm
 
     fsm = fsm_from_args(args)
     params = params_from_args(args)
