@@ -39,6 +39,7 @@ import pandas as pd
 from pfsm.errors import InvalidLog
 from pfsm.grammar import BEHAVIORS
 from pfsm.percepts import BF, COLLISIONS, FLOORS, GF, NO, OC, OS, WC, WF, WS
+from pfsm.seeding import make_generator
 
 from .stats import (
     bootstrap_ratio,
@@ -251,8 +252,7 @@ def estimate(grid: pd.DataFrame, dt_s: float = 0.1, *, rng: np.random.Generator 
     """
     if level != 0.95:
         raise InvalidLog("only 95 % intervals are implemented")
-    seed = rng if isinstance(rng, (int, np.integer)) else None
-    rng = np.random.default_rng(rng)
+    rng, seed = make_generator(rng)
     s = _steps(grid)
     if not s["step"].any():
         raise InvalidLog("no step of the microscopic grid is usable (every run is shorter than "

@@ -26,7 +26,7 @@ import pandas as pd
 from pfsm.errors import InvalidLog
 from pfsm.grammar import BEHAVIORS, MANUAL_VECTOR, decode
 from pfsm.scenario import DEFAULT_SCENARIO, Scenario
-from pfsm.seeding import child_seed
+from pfsm.seeding import child_seed, resolve_seed
 
 from .controllers import matched_vector
 from .pipeline import calibrate_logs
@@ -90,6 +90,7 @@ def simulated_log(folder: str | Path, *, episodes: int = 20, seed: int = 0,
     """
     if episodes < 1:
         raise InvalidLog(f"--episodes {episodes}; allowed: an integer >= 1")
+    seed = resolve_seed(seed)
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     provenance: dict = {"simulator": "pfsm.sim (pymunk)", "seed": seed, "controllers": {}}

@@ -1,4 +1,4 @@
-"""The calibration result and its JSON file (``cli.md``, "Calibrated parameters").
+"""The calibration result and its parameter file (:mod:`pfsm.paramfile`, ``docs/cli.md``).
 
 The file holds ``speeds``, ``delays``, ``probabilities`` (``{behavior: {"GF-BF": p, ...}}`` per
 step of ``dt_s``), ``intervals`` and ``samples`` (one entry for every speed, delay and
@@ -15,6 +15,8 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
+
+from pfsm import paramfile as pf
 
 from .estimate import Estimate, Estimates
 
@@ -80,7 +82,7 @@ class CalibrationResult:
         return "calibrated:" + ",".join(self.logs)
 
     def to_dict(self) -> dict[str, Any]:
-        """The parameter file of ``cli.md`` (JSON-able)."""
+        """The parameter file's object (JSON-able), in the vocabulary of :mod:`pfsm.paramfile`."""
         e = self.estimates
         tag = self.source_tag
         missing: list[str] = []
@@ -159,16 +161,16 @@ class CalibrationResult:
         }
         pooled = e.sigma_oa_pooled
         return {
-            "logs": list(self.logs),
-            "speeds": speeds,
-            "delays": delays,
-            "probabilities": probabilities,
-            "intervals": iv,
-            "samples": {**sm, "total": {"samples": self.samples_read, "steps": e.steps,
+            pf.LOGS: list(self.logs),
+            pf.SPEEDS: speeds,
+            pf.DELAYS: delays,
+            pf.PROBABILITIES: probabilities,
+            pf.INTERVALS: iv,
+            pf.SAMPLES: {**sm, "total": {"samples": self.samples_read, "steps": e.steps,
                                         "runs": e.runs}},
-            "dt_s": self.dt_s,
-            "sources": src,
-            "initial": {
+            pf.DT_S: self.dt_s,
+            pf.SOURCES: src,
+            pf.INITIAL: {
                 "P_i": {k: v.value for k, v in e.initial_floor.items()},
                 "collision": {k: v.value for k, v in e.initial_collision.items()},
                 "intervals": {"P_i": {k: _interval(v) for k, v in e.initial_floor.items()},
@@ -179,7 +181,7 @@ class CalibrationResult:
             },
             "rates": nested(e.rates),
             "sigma_oa": nested(e.sigma_oa),
-            **({"sigma_oa_sensing": pooled.value} if pooled is not None else {}),
+            **({pf.SIGMA_OA_SENSING: pooled.value} if pooled is not None else {}),
             "clearance": clearance,
             "dwell": nested(e.dwell),
             "dwell_km": nested(e.dwell_km),
@@ -195,10 +197,11 @@ class CalibrationResult:
         }
 
     def to_json(self, path: str | Path | None = None) -> str:
-        text = json.dumps(self.to_dict(), indent=2, allow_nan=False)
+        """The parameter file's text; written to ``path`` (whole or not at all) when given."""
+        data = self.to_dict()
         if path is not None:
-            Path(path).write_text(text + "\n")
-        return text
+            pf.write_param_file(path, data)
+        return json.dumps(data, indent=2, allow_nan=False)
 
 
 def write_params(result: CalibrationResult, path: str | Path) -> Path:

@@ -23,6 +23,7 @@ import numpy as np
 import pandas as pd
 
 from pfsm.errors import InvalidLog
+from pfsm.files import atomic_write_text
 from pfsm.grammar import BEHAVIORS
 
 from .logs import OPTIONAL_COLUMNS, parse_behavior
@@ -229,7 +230,7 @@ def convert(swistrack: str | Path, onboard: str | Path, *, units: str = "m",
         if c in joined.columns:
             log[c] = joined[c].to_numpy()
     if output is not None:
-        log.to_csv(output, index=False)
+        atomic_write_text(output, log.to_csv(index=False), what="log")
     return ConvertResult(log=log, frames=int(frames), particles=len(particles),
                          dropped_particles=int(dropped), dropped_before_onboard=int(before.sum()),
                          run=str(run_id), path=str(output) if output is not None else None)

@@ -32,7 +32,7 @@ from pfsm.grammar import (
 )
 from pfsm.params import MicroParams, load_params, params_from_scenario
 from pfsm.scenario import DEFAULT_SCENARIO, Scenario
-from pfsm.seeding import child_seed
+from pfsm.seeding import child_seed, resolve_seed
 
 from .controllers import matched_vector
 
@@ -202,6 +202,7 @@ def validate(params: MicroParams | str | Path, *, panel: int = 30, episodes: int
     if not isinstance(params, MicroParams):
         params = load_calibrated(params, scenario=scenario, initial=initial)
     prior = params_from_scenario(scenario)
+    seed = resolve_seed(seed)
     vectors = panel_vectors(panel, np.random.default_rng(seed), continuous=continuous)
     entries = []
     pool = ProcessPoolExecutor(max_workers=workers) if workers > 1 else None

@@ -19,6 +19,7 @@ __all__ = [
     "InvalidCheckpoint",
     "InvalidSeed",
     "InvalidHorizon",
+    "InvalidOutput",
     "NotStochastic",
     "DependencyMissing",
     "SimulationError",
@@ -68,6 +69,10 @@ class InvalidSeed(PfsmError, ValueError):
 
 class InvalidHorizon(InvalidParams):
     """A horizon that is not a positive number of seconds or covers less than one step."""
+
+
+class InvalidOutput(PfsmError, ValueError):
+    """An output path that cannot be written (a directory, a missing or read-only folder)."""
 
 
 class NotStochastic(PfsmError, ValueError):

@@ -4,7 +4,7 @@ A :class:`MicroParams` holds, per behaviour, the probabilities of the two percep
 (:mod:`pfsm.perception`), the mean speeds, the initial floor probabilities, the proximity while
 sensing (``sigma_oa`` in OS and WS) and the step ``dt_s``.  Each number records where it came
 from: ``geometry`` (eq. 4 / Table V geometry), ``paper`` (a figure or rule the paper states) or
-``calibrated:<log>`` (a calibration file of ``cli.md``, section "Calibrated parameters").
+``calibrated:<log>`` (a parameter file, :mod:`pfsm.paramfile` and ``docs/cli.md``).
 
 Build one with :func:`params_from_scenario` (the analytic prior) or :func:`load_params` (a
 calibration file over that prior).
@@ -12,7 +12,6 @@ calibration file over that prior).
 
 from __future__ import annotations
 
-import json
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
@@ -22,9 +21,11 @@ from typing import Any
 
 import numpy as np
 
+from pfsm import paramfile as pf
 from pfsm.errors import InvalidParams
 from pfsm.grammar import BEHAVIORS
 from pfsm.horizon import horizon_steps as micro_horizon_steps
+from pfsm.paramfile import REQUIRED_DELAYS, REQUIRED_KEYS, read_param_file
 from pfsm.perception import (
     COLLISION_TRANSITIONS,
     FLOOR_DEPENDENT,
@@ -41,8 +42,6 @@ __all__ = [
     "Probability",
     "MicroParams",
     "BEHAVIOR_SHORTS",
-    "REQUIRED_KEYS",
-    "REQUIRED_DELAYS",
     "scenario_quantities",
     "params_from_scenario",
     "load_params",
@@ -52,10 +51,7 @@ __all__ = [
 
 #: Behaviours in id order (Table I): index ``b - 1`` of every per-behaviour array.
 BEHAVIOR_SHORTS = tuple(BEHAVIORS[i].short for i in BEHAVIORS.ids)
-#: Top-level keys a calibration file must have (``intervals`` and ``samples`` are kept if given).
-REQUIRED_KEYS = ("speeds", "delays", "probabilities", "dt_s")
-REQUIRED_DELAYS = ("T_OS_NO_BB", "T_OC_NO_LF", "T_WF_GF_BB", "T_BF_GF_BB", "E_dist_LF")
-#: Proximity ``sigma_oa`` while sensing (OS, WS): half the sensor range by default (issue 3).
+#: Proximity ``sigma_oa`` while sensing (OS, WS): half the sensor range by default.
 DEFAULT_SIGMA_OA_SENSING = 0.5
 _SOURCES = ("geometry", "paper")
 
@@ -372,7 +368,7 @@ def _behavior_short(key: Any, where: str) -> str:
 
 def params_from_dict(data: Any, *, scenario: Scenario = DEFAULT_SCENARIO,
                      source: str = "calibration", log_name: str | None = None) -> MicroParams:
-    """Parameters from the calibration object of ``cli.md`` laid over the scenario's prior.
+    """Parameters from a parameter file's object (:mod:`pfsm.paramfile`) over the scenario's prior.
 
     Calibrated speeds and delays replace the scenario's figures in every formula of Table IV;
     calibrated probabilities then replace single entries (a key ``"X-Y"`` replaces the entry on
@@ -387,15 +383,15 @@ def params_from_dict(data: Any, *, scenario: Scenario = DEFAULT_SCENARIO,
     if missing:
         raise InvalidParams(
             f"{where}: missing key(s) {', '.join(missing)}; a calibration file needs "
-            f"{', '.join(REQUIRED_KEYS)} (cli.md, 'Calibrated parameters')"
+            f"{', '.join(REQUIRED_KEYS)} (docs/cli.md, 'The calibrated parameter file')"
         )
-    logs = data.get("logs", data.get("source"))
+    logs = data.get(pf.LOGS, data.get("source"))
     if isinstance(logs, (list, tuple)):
         logs = ",".join(str(x) for x in logs)  # as calibrate.result.CalibrationResult.source_tag
     tag = f"calibrated:{logs or log_name or source}"
-    dt_s = _number(data["dt_s"], f"{where}: dt_s", low=0.0, low_open=True, high=scenario.horizon_s)
+    dt_s = _number(data[pf.DT_S], f"{where}: {pf.DT_S}", low=0.0, low_open=True, high=scenario.horizon_s)
 
-    speeds_in = data["speeds"]
+    speeds_in = data[pf.SPEEDS]
     if not isinstance(speeds_in, Mapping):
         raise InvalidParams(f"{where}: speeds must be an object {{\"BB\": m/s, \"LF\": m/s}}")
     speeds = {"SP": 0.0}
@@ -406,7 +402,7 @@ def params_from_dict(data: Any, *, scenario: Scenario = DEFAULT_SCENARIO,
         if b not in speeds:
             raise InvalidParams(f"{where}: speeds is missing {b}; needs BB and LF (m/s)")
 
-    delays_in = data["delays"]
+    delays_in = data[pf.DELAYS]
     if not isinstance(delays_in, Mapping):
         raise InvalidParams(f"{where}: delays must be an object of seconds (and E_dist_LF, metres)")
     missing = [k for k in REQUIRED_DELAYS if k not in delays_in]
@@ -422,7 +418,7 @@ def params_from_dict(data: Any, *, scenario: Scenario = DEFAULT_SCENARIO,
         else:
             delays[k] = _number(v, f"{where}: delays.{k}", low=0.0, low_open=True)
 
-    probs_in = data["probabilities"]
+    probs_in = data[pf.PROBABILITIES]
     if not isinstance(probs_in, Mapping):
         raise InvalidParams(f"{where}: probabilities must be an object {{behavior: {{\"GF-BF\": p}}}}")
     overrides: dict[str, dict[str, float]] = {}
@@ -435,7 +431,7 @@ def params_from_dict(data: Any, *, scenario: Scenario = DEFAULT_SCENARIO,
             overrides.setdefault(b, {})[str(key)] = _number(
                 v, f"{where}: probabilities.{b}.{key}", high=1.0
             )
-    sigma = data.get("sigma_oa_sensing")
+    sigma = data.get(pf.SIGMA_OA_SENSING)
     sigma_source = "paper"
     if sigma is None:
         sigma = DEFAULT_SIGMA_OA_SENSING
@@ -454,12 +450,7 @@ def load_params(path: str | Path | None = None, *,
     if path is None:
         return params_from_scenario(scenario)
     p = Path(path)
-    if not p.is_file():
-        raise InvalidParams(f"parameter file {str(p)!r} does not exist")
-    try:
-        data = json.loads(p.read_text())
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise InvalidParams(f"parameter file {str(p)!r} is not valid JSON: {exc}") from None
+    data = read_param_file(p)
     try:
         return params_from_dict(data, scenario=scenario, source=f"parameter file {str(p)!r}",
                                 log_name=p.name)

@@ -5,8 +5,8 @@ import json
 import pytest
 
 from pfsm.errors import InvalidParams
+from pfsm.paramfile import REQUIRED_DELAYS
 from pfsm.params import (
-    REQUIRED_DELAYS,
     MicroParams,
     load_params,
     params_from_dict,

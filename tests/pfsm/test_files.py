@@ -1,0 +1,36 @@
+"""Output files: whole or not at all, and one clear error when the place is wrong."""
+
+import json
+import os
+
+import pytest
+
+from pfsm.errors import InvalidOutput, InvalidParams
+from pfsm.files import atomic_write_text, output_path
+from pfsm.paramfile import REQUIRED_KEYS, read_param_file, write_param_file
+
+
+def test_atomic_write_replaces_whole_files(tmp_path):
+    p = atomic_write_text(tmp_path / "a.txt", "one")
+    atomic_write_text(p, "two")
+    assert p.read_text() == "two" and sorted(os.listdir(tmp_path)) == ["a.txt"]
+
+
+@pytest.mark.parametrize("where", ["dir", "missing"])
+def test_bad_places_name_the_path(tmp_path, where):
+    target = tmp_path if where == "dir" else tmp_path / "nope" / "a.json"
+    with pytest.raises(InvalidOutput, match="directory|does not exist"):
+        output_path(target, what="parameter file")
+    with pytest.raises(InvalidOutput, match=str(target.name)):
+        atomic_write_text(target, "x")
+
+
+def test_parameter_file_round_trip_and_refusals(tmp_path):
+    data = {k: {} for k in REQUIRED_KEYS} | {"dt_s": 0.1}
+    p = write_param_file(tmp_path / "P.json", data)
+    assert read_param_file(p) == data
+    with pytest.raises(InvalidParams, match="missing speeds"):
+        write_param_file(tmp_path / "Q.json", {"dt_s": 0.1})
+    (tmp_path / "list.json").write_text(json.dumps([1, 2]))
+    with pytest.raises(InvalidParams, match="one JSON object"):
+        read_param_file(tmp_path / "list.json")
