@@ -4,7 +4,7 @@ Input: one row per grid point (step ``dt``) with ``run, k, behavior, f, c, sigma
 valid`` (:func:`calibrate.resample.resample` then :func:`calibrate.classify.classify`).  A
 *step* is a pair of consecutive valid grid points of one run; it is attributed to the behaviour
 active at its start, because in the chain the behaviour of ``q_k`` drives the draw from ``X_k``
-to ``X_{k+1}`` (design page, "The microscopic model").
+to ``X_{k+1}`` (``docs/microscopic-model.md``, "State and step").
 
 Estimators (all at the 95 % level by default):
 
@@ -70,7 +70,7 @@ _COLLISION_ROUTE = {(NO, OS): "NO-OS", (NO, OC): "NO-OS", (NO, WS): "NO-WS", (NO
                     (OC, NO): "OC-NO", (OC, OS): "OC-NO", (OC, WS): "OC-NO", (OC, WC): "OC-NO",
                     (WS, WC): "WS-WC", (WS, NO): "WS-NO", (WS, OS): "WS-NO", (WS, OC): "WS-NO",
                     (WC, NO): "WC-NO", (WC, WS): "WC-NO", (WC, OS): "WC-NO", (WC, OC): "WC-NO"}
-#: The delays of ``cli.md``: name -> (behaviour, family, state).
+#: The delays of ``docs/cli.md``: name -> (behaviour, family, state).
 _DELAYS = {"T_OS_NO_BB": ("BB", "c", OS), "T_OC_NO_LF": ("LF", "c", OC),
            "T_WF_GF_BB": ("BB", "f", WF), "T_BF_GF_BB": ("BB", "f", BF)}
 _ENCOUNTERS = ("NO-OS", "NO-WS", "GF-BF", "GF-WF", "OS-OC", "WS-WC")

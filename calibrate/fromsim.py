@@ -7,7 +7,7 @@ wall contacts entered under light following and left under Braitenberg, and ligh
 started next to an obstacle or a wall; the manual FSM of Fig. 2 (Braitenberg until black, then
 light following) shows light following started from black floor anywhere in the arena.
 
-The episodes are written as a Parquet log in the schema of ``cli.md`` with one arena file per run
+The episodes are written as a Parquet log in the schema of ``docs/cli.md`` with one arena file per run
 (into ``log_dir``, or a temporary folder), and that log goes through exactly the code path of
 ``pfsm calibrate --log``.
 """

@@ -1,4 +1,4 @@
-"""Reading and validating logs in the schema of ``cli.md`` (CSV or Parquet, any number of runs).
+"""Reading and validating logs in the schema of ``docs/cli.md`` (CSV or Parquet, any number of runs).
 
 A log is one table, one row per sample, with the columns ``run, t, x, y, theta, behavior`` (and
 optionally ``arena``, ``fsm_state`` and raw sensor columns).  Every problem is reported with the
@@ -365,7 +365,7 @@ def read_logs(paths: str | Path | Iterable[str | Path], arena: Arena | str | Pat
     Parameters
     ----------
     paths : path or iterable of paths
-        CSV (``.csv``) or Parquet (``.parquet``) logs in the schema of ``cli.md``.
+        CSV (``.csv``) or Parquet (``.parquet``) logs in the schema of ``docs/cli.md``.
     arena : Arena, path or None
         One arena for every run; ``None`` reads the ``arena`` column (a file per run, relative
         to the log's folder).

@@ -53,7 +53,7 @@ def calibrate_logs(paths: str | Path | Iterable[str | Path], arena: Arena | str 
                    dt_s: float | None = None, rng: np.random.Generator | int | None = 0,
                    replicates: int = 1000, max_gap_s: float = 1.0,
                    first_black: bool = False) -> CalibrationResult:
-    """Calibrate the microscopic model from logs in the schema of ``cli.md``.
+    """Calibrate the microscopic model from logs in the schema of ``docs/cli.md``.
 
     Parameters
     ----------

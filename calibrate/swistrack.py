@@ -1,6 +1,6 @@
 """Real-robot logs: a SwisTrack ``particles.csv`` joined by time with the robot's on-board log.
 
-``particles.csv`` (SwisTrack's own writer, ``cli.md``): tab-separated; the header line is
+``particles.csv`` (SwisTrack's own writer, ``docs/cli.md``): tab-separated; the header line is
 ``% Frame number<TAB>Time<TAB>X (image)<TAB>Y (image)<TAB>X (world)<TAB>Y (world)<TAB>Area<TAB>
 Orientation<TAB>Compactness<TAB>`` (a trailing tab the data rows lack); ``Time`` is ISO 8601 with
 milliseconds; ``Orientation`` in radians; world coordinates in the tracker calibration's unit.
@@ -39,7 +39,7 @@ _UNITS = {"m": 1.0, "mm": 1e-3}
 class ConvertResult:
     """A converted log and what the conversion did.
 
-    ``log`` is in the schema of ``cli.md`` (``run, t, x, y, theta, behavior`` and any optional
+    ``log`` is in the schema of ``docs/cli.md`` (``run, t, x, y, theta, behavior`` and any optional
     columns of the on-board log).  ``dropped_particles`` counts extra particles of frames that
     held more than one; ``dropped_before_onboard`` counts tracker samples earlier than the
     first on-board row.
@@ -185,7 +185,7 @@ def _pick_particles(particles: pd.DataFrame) -> tuple[pd.DataFrame, int]:
 
 def convert(swistrack: str | Path, onboard: str | Path, *, units: str = "m",
             run: str | None = None, output: str | Path | None = None) -> ConvertResult:
-    """Join a SwisTrack ``particles.csv`` with an on-board log into the log schema of ``cli.md``.
+    """Join a SwisTrack ``particles.csv`` with an on-board log into the log schema of ``docs/cli.md``.
 
     Parameters
     ----------

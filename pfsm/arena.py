@@ -1,4 +1,4 @@
-"""A concrete arena: walls, obstacles, floor patches and the light (the arena JSON of ``cli.md``).
+"""A concrete arena: walls, obstacles, floor patches and the light (the arena JSON of ``docs/cli.md``).
 
 The scenario gives sizes and the fixed floor; an arena adds the obstacles of one episode.  The
 pymunk simulator writes arenas, the calibration reads them, and both classify floor colour
@@ -124,7 +124,8 @@ class Arena:
                   robot_radius_m: float, sensor_range_m: float) -> np.ndarray:
         """Proximity ``sigma_oa = 1 - gap / range`` to the nearest obstacle or wall, 0 out of range.
 
-        This is the design page's reading of eq. 1's ``sigma_oa`` (proximity, not distance).
+        This is the project's reading of eq. 1's ``sigma_oa``: proximity, not distance
+        (``docs/microscopic-model.md``).
         """
         gap = np.minimum(self.obstacle_distance(x, y), self.wall_distance(x, y)) - robot_radius_m
         prox = 1.0 - np.clip(gap, 0.0, None) / sensor_range_m

@@ -285,7 +285,7 @@ class Fsm:
         return encode(self)
 
     def to_dict(self) -> dict[str, Any]:
-        """The ``pfsm decode --json`` object of ``cli.md``."""
+        """The ``pfsm decode --json`` object of ``docs/cli.md``."""
         return {
             "shape": dict(
                 zip(("N_S", "N_C", "N_BP", "N_CP"), self.shape.as_tuple(), strict=True)

@@ -1,4 +1,4 @@
-"""Logs of pymunk episodes in the schema of ``cli.md`` (the one the calibration reads).
+"""Logs of pymunk episodes in the schema of ``docs/cli.md`` (the one the calibration reads).
 
 One CSV, one row per control step and run: ``run, t, x, y, theta, behavior, fsm_state,
 ir0..ir7, ground0..ground3, arena``.  ``ir*`` are raw infrared values (0..1023), ``ground*``

@@ -1,7 +1,8 @@
 """The simulated Khepera IV: body, wheels, sensors and noise levels in one frozen object.
 
-Every figure comes from ``shared/reference/khepera4.md`` (Webots and ARGoS models, the K-Team
-library) unless its comment says it is this project's choice.  Units are in the names.
+Every figure comes from public models of the robot (the Webots and ARGoS Khepera IV models, the
+K-Team library; ``docs/submicroscopic-model.md``) unless its comment says it is this project's
+choice.  Units are in the names.
 """
 
 from __future__ import annotations

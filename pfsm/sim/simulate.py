@@ -77,7 +77,7 @@ class SimulationResult:
         return self.sim_seconds / self.wall_seconds if self.wall_seconds > 0 else math.inf
 
     def to_dict(self) -> dict[str, Any]:
-        """The ``pfsm simulate --json`` object of ``cli.md`` (plus a few extras)."""
+        """The ``pfsm simulate --json`` object of ``docs/cli.md`` (plus a few extras)."""
         return {
             "costs": list(self.costs),
             "mean": self.mean,

@@ -1,4 +1,4 @@
-"""SwisTrack particles.csv + on-board log -> the log schema of cli.md."""
+"""SwisTrack particles.csv + on-board log -> the log schema of docs/cli.md."""
 
 from __future__ import annotations
 

@@ -16,7 +16,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="seed (default: fresh entropy, printed)")
     p.add_argument("--workers", type=int_arg, default=1, metavar="W",
                    help="local processes (default 1; 0: one per CPU)")
-    p.add_argument("--log", metavar="L.csv", help="write the log schema of cli.md (+ arena files)")
+    p.add_argument("--log", metavar="L.csv", help="write the log schema of docs/cli.md (+ arena files)")
     p.add_argument("--picture", metavar="P.png",
                    help="draw the first episodes (up to 9): arena and trajectory by behaviour")
     p.add_argument("--horizon", type=float_arg, default=None, metavar="SECONDS",
