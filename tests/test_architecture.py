@@ -49,3 +49,9 @@ def test_the_bottom_layer_imports_no_upper_package():
     upward = [(a, b) for a, b in G.edges if a.split(".")[0] == "pfsm"
               and b.split(".")[0] in PACKAGES[1:]]
     assert upward == []
+
+
+def test_the_committed_drawings_are_drawn_from_todays_code():
+    out = subprocess.run([sys.executable, str(ROOT / "tools" / "import_graph.py"), "--check"],
+                         cwd=ROOT, capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr
