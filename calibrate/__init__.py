@@ -5,11 +5,15 @@
 - :func:`read_logs` — validation with file, line and run in every message;
 - :func:`convert` — SwisTrack ``particles.csv`` + on-board log -> a log;
 - :func:`calibrate_from_sim` — simulate controllers in pymunk, log and calibrate;
-- :func:`validate` — calibrated chain against pymunk on a panel of FSMs.
+- :func:`validate` — calibrated chain against pymunk on a panel of FSMs;
+- :func:`explain` — per FSM, where the two levels part ways: time curves, time shares per
+  cell and the error decomposed over the cells.
 
-The simulator is imported only by :func:`calibrate_from_sim` and :func:`validate`.
+The simulator is imported only by :func:`calibrate_from_sim`, :func:`validate` and
+:func:`explain`.
 """
 
+from calibrate.explain import ExplainResult, explain
 from calibrate.fromsim import calibrate_from_sim
 from calibrate.logs import LogSet, read_logs
 from calibrate.pipeline import calibrate_logs, calibrate_logset
@@ -26,5 +30,7 @@ __all__ = [
     "convert",
     "validate",
     "ValidationResult",
+    "explain",
+    "ExplainResult",
     "CalibrationResult",
 ]

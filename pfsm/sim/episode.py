@@ -35,6 +35,7 @@ from pfsm.sim.world import Pose, World, fixed_world, random_world
 __all__ = [
     "Trajectory",
     "EpisodeResult",
+    "step_costs",
     "episode_cost",
     "sigma_F_series",
     "horizon_steps",
@@ -122,10 +123,17 @@ def sigma_F_series(floor: np.ndarray) -> np.ndarray:
     return out
 
 
-def episode_cost(arena: Arena, x: np.ndarray, y: np.ndarray, *, dt_s: float,
-                 scenario: Scenario = DEFAULT_SCENARIO,
-                 robot: Khepera4 = KHEPERA4) -> float:
-    """Eq. 1 over poses ``x, y`` of shape ``(T + 1,)``: the mean over ``k = 1..T``."""
+def step_costs(arena: Arena, x: np.ndarray, y: np.ndarray, *, dt_s: float,
+               scenario: Scenario = DEFAULT_SCENARIO,
+               robot: Khepera4 = KHEPERA4) -> np.ndarray:
+    """Eq. 1's summand per step over poses ``x, y`` of shape ``(T + 1,)``.
+
+    Returns
+    -------
+    ``(T,)`` array: entry ``k - 1`` is ``(1 - sigma_mv (1 - sigma_oa)) sigma_F`` of step
+    ``k = 1..T``, with ``sigma_mv`` from the move ``k - 1 -> k`` and ``sigma_oa``, ``sigma_F``
+    at pose ``k``.
+    """
     x = np.asarray(x, dtype=float)
     y = np.asarray(y, dtype=float)
     mv = np.hypot(np.diff(x), np.diff(y)) / (scenario.V_max_m_s * dt_s)
@@ -133,7 +141,14 @@ def episode_cost(arena: Arena, x: np.ndarray, y: np.ndarray, *, dt_s: float,
     oa = arena.clearance(x[1:], y[1:], robot_radius_m=robot.body_radius_m,
                          sensor_range_m=scenario.sensor_range_m)
     sF = sigma_F_series(arena.floor_at(x, y))[1:]
-    return float(np.mean((1.0 - mv * (1.0 - oa)) * sF))
+    return (1.0 - mv * (1.0 - oa)) * sF
+
+
+def episode_cost(arena: Arena, x: np.ndarray, y: np.ndarray, *, dt_s: float,
+                 scenario: Scenario = DEFAULT_SCENARIO,
+                 robot: Khepera4 = KHEPERA4) -> float:
+    """Eq. 1 over poses ``x, y`` of shape ``(T + 1,)``: the mean of :func:`step_costs`."""
+    return float(np.mean(step_costs(arena, x, y, dt_s=dt_s, scenario=scenario, robot=robot)))
 
 
 def robot_for(scenario: Scenario, robot: Khepera4 = KHEPERA4) -> Khepera4:
