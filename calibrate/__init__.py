@@ -5,7 +5,9 @@
 - :func:`read_logs` — validation with file, line and run in every message;
 - :func:`convert` — SwisTrack ``particles.csv`` + on-board log -> a log;
 - :func:`calibrate_from_sim` — simulate controllers in pymunk, log and calibrate;
-- :func:`validate` — calibrated chain against pymunk on a panel of FSMs.
+- :func:`validate` — calibrated chain against pymunk on a panel of FSMs;
+- :func:`explain` — per FSM, where the two levels part ways: time curves, time shares per
+  cell and the error decomposed over the cells.
 
 The names are imported on first use, so ``import calibrate`` is cheap.
 """
@@ -22,6 +24,8 @@ _EXPORTS = {
     "validate": ".validate",
     "ValidationResult": ".validate",
     "CalibrationResult": ".result",
+    "explain": ".explain",
+    "ExplainResult": ".explain",
 }
 __all__ = list(_EXPORTS)
 __getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)
