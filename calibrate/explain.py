@@ -450,7 +450,8 @@ def micro_side(chain: Any, horizon_steps: int, times_s: np.ndarray) -> Side:
         expected share of steps ``0..T-1`` per cell; ``step_cost`` the reward of every cell.
     """
     from pfsm.chain import state_reward
-    from pfsm.evaluate import check_horizon, completion
+    from pfsm.evaluate import completion
+    from pfsm.horizon import check_horizon
 
     T = check_horizon(horizon_steps)
     P, r = chain.P, chain.reward
@@ -645,10 +646,9 @@ def explain(params: MicroParams | str | Path, vectors: Sequence[Any], *, episode
     ExplainResult
     """
     from pfsm.chain import build_chain
-    from pfsm.evaluate import check_horizon
-    from pfsm.sim.episode import horizon_steps as sim_horizon_steps
-    from pfsm.sim.episode import robot_for
-    from pfsm.sim.simulate import resolve_seed
+    from pfsm.horizon import horizon_steps
+    from pfsm.seeding import resolve_seed
+    from pfsm.sim.episode import control_steps, robot_for
 
     start = time.perf_counter()
     if not isinstance(params, MicroParams):
@@ -670,8 +670,8 @@ def explain(params: MicroParams | str | Path, vectors: Sequence[Any], *, episode
             raise SimulationError(f"{len(seeds)} seeds for {len(named)} FSMs; give one per FSM "
                                   "or a single integer")
     h = float(scenario.horizon_s if horizon_s is None else horizon_s)
-    T_sim = sim_horizon_steps(h, robot_for(scenario))
-    T_micro = check_horizon(int(round(h / params.dt_s)))
+    T_sim = control_steps(h, robot_for(scenario))
+    T_micro = horizon_steps(h, params.dt_s)
     times = time_grid(h, grid_s)
     k_sim = _grid_steps(times, robot_for(scenario).control_step_s, T_sim, "floor")
 
