@@ -67,13 +67,14 @@ from pfsm.seeding import child_seed, resolve_seed
 from synth.accounting import EVALUATION_COLUMNS, HISTORY_COLUMNS, AccountedObjective, Ledger
 from synth.checkpoint import canonical_json, read_checkpoint, write_checkpoint
 from synth.executors import open_executor
-from synth.mdpso import SearchSpace, default_n_particles
+from synth.mdpso import default_n_particles
 from synth.objectives import MicroExactObjective, MicroMcObjective, SubmicroObjective, VectorMap
 from synth.ocba import OcbaSettings
 from synth.progress import StageProgress
 from synth.pso_ocba import PsoOcba, PsoOcbaSettings
 from synth.rundir import RunDir, package_versions, utc_now
 from synth.screen import Screen
+from synth.space import SearchSpace
 
 APPROACHES = ("A1", "A2", "A3", "A3x")
 #: OCBA's pooled prior on variances in the PSO-OCBA stages (PsoOcbaSettings.std_prior_weight).

@@ -57,15 +57,10 @@ from pfsm.errors import InvalidCheckpoint, SynthesisError
 from pfsm.seeding import child_sequence, resolve_seed
 from synth.checkpoint import read_checkpoint, write_checkpoint
 from synth.evaluation import BatchEvaluator, evaluation_seeds
-from synth.mdpso import (
-    MdpsoSettings,
-    SearchSpace,
-    default_n_particles,
-    initial_swarm,
-    mdpso_move,
-)
+from synth.mdpso import MdpsoSettings, default_n_particles, initial_swarm, mdpso_move
 from synth.ocba import OcbaSettings, ocba_increment
 from synth.result import IterationRecord, OptimizeResult
+from synth.space import SearchSpace
 
 RESAMPLING_MODES = ("ocba", "fixed", "none")
 _METHOD = {"ocba": "pso-ocba", "fixed": "mdpso-fixed", "none": "mdpso"}
@@ -225,13 +220,13 @@ class PsoOcba:
     fun : callable
         ``fun(X, seeds) -> costs``, ``X`` of shape (k, n_dims), ``seeds`` int64 of shape (k,),
         costs of shape (k,), lower is better (contract in :mod:`synth.evaluation`).
-    bounds : scipy.optimize.Bounds, (lower, upper) or synth.mdpso.SearchSpace
+    bounds : scipy.optimize.Bounds, (lower, upper) or synth.space.SearchSpace
         A ready SearchSpace makes ``integrality``, ``values`` and ``categorical`` unused.
     integrality : array_like of bool, shape (n_dims,), optional
         Integer variables.
     values : mapping or sequence, optional
         Explicit allowed values of discrete variables (see
-        :meth:`synth.mdpso.SearchSpace.from_bounds`).
+        :meth:`synth.space.SearchSpace.from_bounds`).
     categorical : array_like of bool, shape (n_dims,), optional
         Discrete variables treated as unordered ids (rule in :mod:`synth.mdpso`).
     settings : PsoOcbaSettings

@@ -14,7 +14,6 @@ from scipy.stats import chisquare
 from pfsm.errors import SynthesisError
 from synth.mdpso import (
     MdpsoSettings,
-    SearchSpace,
     default_n_particles,
     initial_swarm,
     mdpso_move,
@@ -22,6 +21,7 @@ from synth.mdpso import (
     swarm_diversity,
 )
 from synth.pso_ocba import PsoOcbaSettings, minimize_pso_ocba
+from synth.space import SearchSpace
 from tests.synth import problems
 
 # ---------------------------------------------------------------------------- search space
