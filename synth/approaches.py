@@ -1,65 +1,39 @@
-"""The synthesis approaches A1, A2, A3 (the paper's, Sec. III-B) and A3x (this project's).
+"""The engine that runs a synthesis approach: its stages in order, checkpoints and resumption.
 
-- **A1** — the whole vector (16 values for the default shape) with PSO-OCBA in the
-  submicroscopic model (pymunk), one stage ``full``.
-- **A2** — stage ``discrete``: the discrete part ``B D C`` in the submicroscopic model with the
-  manual FSM's continuous values; stage ``continuous``: the continuous part ``A_B A_C`` in the
-  submicroscopic model with that discrete part frozen.
-- **A3** — stage ``discrete``: the discrete part with PSO-OCBA on the Monte-Carlo microscopic
-  model, one run per evaluation (level ``micro-mc``); stage ``continuous`` as in A2.
-- **A3x** — stage ``discrete``: every discrete vector ranked exactly on the microscopic model
-  (:func:`pfsm.rank.rank_all`, level ``micro-exact``; for shapes too large to enumerate, MDPSO
-  without replications on the exact evaluator); stage ``screen``: OCBA over the ``top_k`` best
-  distinct structures in pymunk with the default continuous part (the exact ranking is exact for
-  the *model*, and the model may order close structures differently from pymunk); stage
-  ``continuous`` on the winner, as in A2.
+An approach is a sequence of stages (:mod:`synth.presets`); :func:`run_approach` resolves them,
+builds each stage's objective on its level (:mod:`synth.objectives`) and runs its optimiser --
+PSO-OCBA or MDPSO (:mod:`synth.pso_ocba`), the exhaustive exact ranking (:func:`pfsm.rank.rank_all`)
+or the screen (:mod:`synth.screen`) -- handing each stage what the previous one found. After every
+iteration the whole state of the run goes to ``checkpoint.json`` and the tables of the run
+directory are rewritten (:mod:`synth.rundir`), so an interrupted run resumes exactly where it
+stopped.
 
 Every continuous stage starts one particle at the manual FSM's continuous values (``x0``), so
 the tuned parameters compete against the defaults. Each stage has its own seed, derived from the
 run seed with :class:`numpy.random.SeedSequence`, and evaluation seeds follow
 :mod:`synth.evaluation`: a run's result depends on its seed, preset and overrides only, not on
 where the evaluations ran, nor on interruptions (:func:`run_approach` with ``resume=True``).
-
-Presets (:data:`PRESETS`): ``paper`` is Table III (particles by the paper's rule, which gives
-Table III's 32 / 16, 8 / 16, 8 for the default shape); ``quick`` is scaled down so a whole A3x
-run takes about a minute on two cores and A1 uses more than ten times as many submicroscopic
-evaluations as A3x.
 """
 
 from __future__ import annotations
 
 __all__ = [
-    "APPROACHES",
-    "PRESETS",
-    "STAGE_KINDS",
-    "StageSpec",
-    "ApproachResult",
-    "resolve_stages",
+    "STD_PRIOR_WEIGHT",
     "run_approach",
 ]
 
-import dataclasses
 import hashlib
 import json
 import math
 import sys
 import time
 from collections.abc import Mapping
-from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from pfsm.errors import InvalidCheckpoint, SynthesisError
-from pfsm.grammar import (
-    DEFAULT_SHAPE,
-    FsmShape,
-    canonical_discrete,
-    decode,
-    default_continuous,
-    discrete_bounds,
-    vector_bounds,
-)
+from pfsm.grammar import DEFAULT_SHAPE, FsmShape, canonical_discrete, decode, default_continuous
 from pfsm.horizon import horizon_steps
 from pfsm.params import MicroParams, load_params, params_from_scenario
 from pfsm.scenario import DEFAULT_SCENARIO, Scenario
@@ -67,259 +41,21 @@ from pfsm.seeding import child_seed, resolve_seed
 from synth.accounting import EVALUATION_COLUMNS, HISTORY_COLUMNS, AccountedObjective, Ledger
 from synth.checkpoint import canonical_json, read_checkpoint, write_checkpoint
 from synth.executors import open_executor
-from synth.mdpso import default_n_particles
 from synth.objectives import MicroExactObjective, MicroMcObjective, SubmicroObjective, VectorMap
-from synth.ocba import OcbaSettings
+from synth.presets import APPROACHES, StageSpec, resolve_stages, stage_space
 from synth.progress import StageProgress
 from synth.pso_ocba import PsoOcba, PsoOcbaSettings
+from synth.result import ApproachResult
 from synth.rundir import RunDir, package_versions, utc_now
 from synth.screen import Screen
-from synth.space import SearchSpace
 
-APPROACHES = ("A1", "A2", "A3", "A3x")
 #: OCBA's pooled prior on variances in the PSO-OCBA stages (PsoOcbaSettings.std_prior_weight).
 #: The paper's scheme is 0; with it, episode costs that are bimodal (a start next to a black
 #: patch costs ~0.02, a stuck run ~1) let two lucky samples win, and A1, A2 and A3 ended at
 #: 0.68-0.72 in pymunk against the manual FSM's 0.36 (quick preset, seed 0); with 2 they end
 #: at 0.11-0.22 (docs/synthesis.md).
 STD_PRIOR_WEIGHT = 2.0
-STAGE_KINDS = ("pso", "rank", "mdpso-exact", "screen")
-#: Shapes with at most this many discrete vectors are ranked exhaustively in A3x.
-RANK_LIMIT = 1_000_000
 _STAGE_STREAM = 7  # spawn_key of stage seeds (the optimisers use 0 and 1 below a stage seed)
-
-
-@dataclass(frozen=True)
-class StageSpec:
-    """One stage of an approach.
-
-    Attributes
-    ----------
-    name : str
-        ``full``, ``discrete``, ``screen`` or ``continuous``.
-    level : str
-        ``submicro``, ``micro-mc`` or ``micro-exact``.
-    kind : str
-        ``pso`` (PSO-OCBA), ``rank`` (exhaustive exact ranking), ``mdpso-exact`` (MDPSO without
-        replications on the exact evaluator) or ``screen`` (OCBA over the best structures).
-    part : str
-        What the stage optimises: ``full``, ``discrete`` or ``continuous``.
-    budget : int or None
-        Evaluations (None for ``rank``, whose work is fixed).
-    particles : int or None
-        Swarm size (None: the paper's rule, one per dimension, doubled with discrete ones).
-    top_k : int or None
-        ``rank``/``mdpso-exact``: structures handed to the screen; ``screen``: candidates.
-    """
-
-    name: str
-    level: str
-    kind: str
-    part: str
-    budget: int | None = None
-    particles: int | None = None
-    top_k: int | None = None
-
-    def to_dict(self) -> dict:
-        return dataclasses.asdict(self)
-
-
-def _pso(name, level, part, budget, particles=None) -> StageSpec:
-    return StageSpec(name, level, "pso", part, budget, particles)
-
-
-#: Table III (``paper``) and the scaled-down ``quick`` preset. Particles None: the paper's rule.
-PRESETS: dict[str, dict[str, tuple[StageSpec, ...]]] = {
-    "paper": {
-        "A1": (_pso("full", "submicro", "full", 4000),),
-        "A2": (_pso("discrete", "submicro", "discrete", 2000),
-               _pso("continuous", "submicro", "continuous", 1000)),
-        "A3": (_pso("discrete", "micro-mc", "discrete", 40000),
-               _pso("continuous", "submicro", "continuous", 1000)),
-        "A3x": (StageSpec("discrete", "micro-exact", "rank", "discrete", 40000, None, 8),
-                StageSpec("screen", "submicro", "screen", "discrete", 160, None, 8),
-                _pso("continuous", "submicro", "continuous", 1000)),
-    },
-    "quick": {
-        "A1": (_pso("full", "submicro", "full", 2000),),
-        "A2": (_pso("discrete", "submicro", "discrete", 640),
-               _pso("continuous", "submicro", "continuous", 320)),
-        "A3": (_pso("discrete", "micro-mc", "discrete", 8000),
-               _pso("continuous", "submicro", "continuous", 144)),
-        "A3x": (StageSpec("discrete", "micro-exact", "rank", "discrete", 2000, None, 6),
-                StageSpec("screen", "submicro", "screen", "discrete", 40, None, 6),
-                _pso("continuous", "submicro", "continuous", 144)),
-    },
-}
-
-
-def _positive(name: str, v) -> int:
-    if isinstance(v, bool) or not isinstance(v, int | np.integer) or v < 1:
-        raise SynthesisError(f"{name} = {v!r}; allowed: an integer >= 1")
-    return int(v)
-
-
-def _n_dims(part: str, shape: FsmShape) -> int:
-    return {"full": shape.n_vars, "discrete": shape.n_discrete,
-            "continuous": shape.n_continuous}[part]
-
-
-def _space(part: str, shape: FsmShape) -> SearchSpace:
-    if part == "full":
-        lower, upper, integrality = vector_bounds(shape)
-    elif part == "discrete":
-        lower, upper = discrete_bounds(shape)
-        integrality = np.ones(lower.size, dtype=bool)
-    else:
-        lower, upper = np.zeros(shape.n_continuous), np.ones(shape.n_continuous)
-        integrality = np.zeros(lower.size, dtype=bool)
-    return SearchSpace.from_bounds((lower, upper), integrality)
-
-
-def resolve_stages(approach: str, preset: str = "quick", *,
-                   budget: int | Mapping[str, int] | None = None,
-                   particles: int | Mapping[str, int] | None = None,
-                   shape: FsmShape = DEFAULT_SHAPE) -> tuple[StageSpec, ...]:
-    """The stages of an approach under a preset and overrides, checked.
-
-    Parameters
-    ----------
-    approach : one of :data:`APPROACHES`
-    preset : one of :data:`PRESETS`
-    budget : int or mapping, optional
-        An int sets the budget of the approach's **last** stage (its submicroscopic
-        optimisation); a mapping ``{stage name: N}`` sets stages by name.
-    particles : int or mapping, optional
-        An int sets the swarm size of every PSO stage; a mapping sets stages by name.
-    shape : FsmShape
-        A3x ranks shapes of at most :data:`RANK_LIMIT` discrete vectors, and runs MDPSO on the
-        exact evaluator (with the rank stage's budget) for larger ones.
-
-    Raises
-    ------
-    SynthesisError
-        Unknown approach, preset or stage name; a budget too small for one iteration.
-    """
-    if approach not in APPROACHES:
-        raise SynthesisError(f"approach {approach!r} is unknown; allowed: {', '.join(APPROACHES)}")
-    if preset not in PRESETS:
-        raise SynthesisError(f"preset {preset!r} is unknown; allowed: {', '.join(PRESETS)}")
-    stages = list(PRESETS[preset][approach])
-    names = [s.name for s in stages]
-    if approach == "A3x":
-        from pfsm.rank import discrete_key_count
-
-        if discrete_key_count(shape) > RANK_LIMIT:
-            stages[0] = dataclasses.replace(stages[0], kind="mdpso-exact")
-        else:
-            stages[0] = dataclasses.replace(stages[0], budget=None)
-
-    def overrides(value, what):
-        if value is None:
-            return {}
-        if isinstance(value, Mapping):
-            unknown = sorted(set(value) - set(names))
-            if unknown:
-                raise SynthesisError(
-                    f"{what} for unknown stage(s) {', '.join(map(str, unknown))} of {approach}; "
-                    f"its stages are {', '.join(names)}"
-                )
-            return {k: _positive(f"{what} of stage {k}", v) for k, v in value.items()}
-        v = _positive(what, value)
-        if what == "budget":
-            return {names[-1]: v}
-        return {s.name: v for s in stages if s.kind in ("pso", "mdpso-exact")}
-
-    for k, v in overrides(budget, "budget").items():
-        i = names.index(k)
-        if stages[i].kind == "rank":
-            raise SynthesisError(
-                f"stage {k} of {approach} ranks every discrete vector exactly; it has no budget"
-            )
-        stages[i] = dataclasses.replace(stages[i], budget=v)
-    for k, v in overrides(particles, "particles").items():
-        i = names.index(k)
-        if stages[i].kind not in ("pso", "mdpso-exact"):
-            raise SynthesisError(f"stage {k} of {approach} has no swarm; particles do not apply")
-        stages[i] = dataclasses.replace(stages[i], particles=v)
-    # Resolve swarm sizes and check that every budget pays for at least one iteration.
-    n0 = OcbaSettings().n0
-    for i, s in enumerate(stages):
-        if s.kind in ("pso", "mdpso-exact"):
-            n_p = s.particles or default_n_particles(_space(s.part, shape))
-            stages[i] = s = dataclasses.replace(s, particles=int(n_p))
-            first = n_p * (n0 if s.kind == "pso" else 1)
-            if s.budget < first:
-                raise SynthesisError(
-                    f"budget {s.budget} of stage {s.name} of {approach} allows no iteration; "
-                    f"allowed: >= {first} ({'n0 = 2 evaluations of ' if s.kind == 'pso' else ''}"
-                    f"{n_p} particles)"
-                )
-        elif s.kind == "screen":
-            if s.budget < n0 * s.top_k:
-                raise SynthesisError(
-                    f"budget {s.budget} of stage screen of {approach} is too small; allowed: "
-                    f">= {n0 * s.top_k} (n0 = 2 evaluations of {s.top_k} structures)"
-                )
-    return tuple(stages)
-
-
-@dataclass(frozen=True, eq=False)
-class ApproachResult:
-    """Outcome of one synthesis run.
-
-    Attributes
-    ----------
-    approach : str
-    vector : numpy.ndarray, shape (n_vars,)
-        The final FSM vector.
-    cost : float
-        Mean submicroscopic cost of the final candidate as the optimiser saw it.
-    evaluations : dict
-        ``{level: N}`` for ``micro-exact``, ``micro-mc``, ``submicro``.
-    wall_seconds : float
-        Sum of the stages' wall times (over resumed sessions).
-    seed : int
-    stages : tuple of dict
-        ``{name, level, evaluations, wall_seconds}`` per stage, plus what the stage found.
-    time_ratio : float
-        Wall seconds of one microscopic evaluation over one submicroscopic one, measured in the
-        run (NaN when the run has only one kind).
-    run_dir : pathlib.Path or None
-    history : tuple of dict
-        The best-so-far table (the rows of ``history.csv``).
-    preset : str
-    shape : FsmShape
-    """
-
-    approach: str
-    vector: np.ndarray
-    cost: float
-    evaluations: dict
-    wall_seconds: float
-    seed: int
-    stages: tuple
-    time_ratio: float
-    run_dir: Path | None
-    history: tuple = field(repr=False)
-    preset: str = "quick"
-    shape: FsmShape = DEFAULT_SHAPE
-
-    def to_dict(self) -> dict:
-        """``result.json`` of ``docs/results-format.md`` (and the ``pfsm synth --json`` keys)."""
-        return {
-            "approach": self.approach,
-            "preset": self.preset,
-            "vector": [float(v) for v in self.vector],
-            "cost": float(self.cost),
-            "evaluations": dict(self.evaluations),
-            "wall_seconds": float(self.wall_seconds),
-            "seed": int(self.seed),
-            "stages": [dict(s) for s in self.stages],
-            "time_ratio": None if not math.isfinite(self.time_ratio) else float(self.time_ratio),
-            "shape": list(self.shape.as_tuple()),
-            "run_dir": None if self.run_dir is None else str(self.run_dir),
-        }
 
 
 def _stage_seed(seed: int, approach: str, index: int) -> int:
@@ -464,7 +200,7 @@ class _Run:
                 resampling="ocba" if spec.kind == "pso" else "none",
                 std_prior_weight=STD_PRIOR_WEIGHT if spec.kind == "pso" else 0.0)
             x0 = default_continuous(self.shape) if spec.part == "continuous" else None
-            opt = PsoOcba(fun, _space(spec.part, self.shape), settings=settings,
+            opt = PsoOcba(fun, stage_space(spec.part, self.shape), settings=settings,
                           rng=_stage_seed(self.seed, self.approach, index), x0=x0,
                           problem_id=f"{self.approach}:{spec.name}:{self.config['params_digest']}")
         bar.update(opt.nfev, opt.iteration, math.nan)
@@ -675,7 +411,8 @@ def run_approach(approach: str, *, preset: str = "quick", seed: int = 0,
     """
     stages = resolve_stages(approach, preset, budget=budget, particles=particles, shape=shape)
     seed = resolve_seed(seed)
-    _positive("episodes", episodes)
+    if isinstance(episodes, bool) or not isinstance(episodes, int | np.integer) or episodes < 1:
+        raise SynthesisError(f"episodes = {episodes!r}; allowed: an integer >= 1")
     if horizon_s is not None and (not isinstance(horizon_s, int | float) or
                                   not math.isfinite(horizon_s) or horizon_s <= 0):
         raise SynthesisError(f"horizon_s = {horizon_s!r}; allowed: a number of seconds > 0")

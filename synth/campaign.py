@@ -58,7 +58,7 @@ class CampaignSettings:
     horizon_s: float | None = None  # None: the scenario's horizon
 
     def __post_init__(self) -> None:
-        from synth.approaches import APPROACHES, PRESETS
+        from synth.presets import APPROACHES, PRESETS
 
         object.__setattr__(self, "approaches", tuple(self.approaches))
         if self.preset not in PRESETS:
@@ -135,7 +135,7 @@ def _read_csv_rows(path: Path) -> list[dict[str, str]]:
 def _open_campaign(out: Path, settings: CampaignSettings, scenario: Scenario,
                    command: Sequence[str]) -> dict[str, Any]:
     """Create ``campaign.json``, or check that an existing one is the same campaign."""
-    from synth.approaches import APPROACHES
+    from synth.presets import APPROACHES
 
     path = out / "campaign.json"
     seeds = {
@@ -291,8 +291,9 @@ def run_campaign(out: str | Path, settings: CampaignSettings = CampaignSettings(
     scheduler : address of a Dask scheduler (``tcp://HOST:PORT``) to run episodes on instead.
     """
     from pfsm.params import load_params
-    from synth.approaches import APPROACHES, run_approach
+    from synth.approaches import run_approach
     from synth.executors import open_executor
+    from synth.presets import APPROACHES
 
     say = log or (lambda msg: print(msg, file=sys.stderr, flush=True))
     t0 = time.perf_counter()

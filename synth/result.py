@@ -1,12 +1,16 @@
-"""Result objects of the optimisers of :mod:`synth`."""
+"""Result objects of :mod:`synth`: an optimiser's run and a whole synthesis run."""
 
 from __future__ import annotations
 
-__all__ = ["IterationRecord", "OptimizeResult"]
+__all__ = ["IterationRecord", "OptimizeResult", "ApproachResult"]
 
-from dataclasses import dataclass
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
+
+from pfsm.grammar import DEFAULT_SHAPE, FsmShape
 
 
 @dataclass(frozen=True, eq=False)
@@ -103,3 +107,61 @@ class OptimizeResult:
     def std(self) -> float:
         """Sample standard deviation of ``samples`` (0 with fewer than two)."""
         return float(np.std(self.samples, ddof=1)) if self.samples.size > 1 else 0.0
+
+
+@dataclass(frozen=True, eq=False)
+class ApproachResult:
+    """Outcome of one synthesis run.
+
+    Attributes
+    ----------
+    approach : str
+    vector : numpy.ndarray, shape (n_vars,)
+        The final FSM vector.
+    cost : float
+        Mean submicroscopic cost of the final candidate as the optimiser saw it.
+    evaluations : dict
+        ``{level: N}`` for ``micro-exact``, ``micro-mc``, ``submicro``.
+    wall_seconds : float
+        Sum of the stages' wall times (over resumed sessions).
+    seed : int
+    stages : tuple of dict
+        ``{name, level, evaluations, wall_seconds}`` per stage, plus what the stage found.
+    time_ratio : float
+        Wall seconds of one microscopic evaluation over one submicroscopic one, measured in the
+        run (NaN when the run has only one kind).
+    run_dir : pathlib.Path or None
+    history : tuple of dict
+        The best-so-far table (the rows of ``history.csv``).
+    preset : str
+    shape : FsmShape
+    """
+
+    approach: str
+    vector: np.ndarray
+    cost: float
+    evaluations: dict
+    wall_seconds: float
+    seed: int
+    stages: tuple
+    time_ratio: float
+    run_dir: Path | None
+    history: tuple = field(repr=False)
+    preset: str = "quick"
+    shape: FsmShape = DEFAULT_SHAPE
+
+    def to_dict(self) -> dict:
+        """``result.json`` of ``docs/results-format.md`` (and the ``pfsm synth --json`` keys)."""
+        return {
+            "approach": self.approach,
+            "preset": self.preset,
+            "vector": [float(v) for v in self.vector],
+            "cost": float(self.cost),
+            "evaluations": dict(self.evaluations),
+            "wall_seconds": float(self.wall_seconds),
+            "seed": int(self.seed),
+            "stages": [dict(s) for s in self.stages],
+            "time_ratio": None if not math.isfinite(self.time_ratio) else float(self.time_ratio),
+            "shape": list(self.shape.as_tuple()),
+            "run_dir": None if self.run_dir is None else str(self.run_dir),
+        }

@@ -24,7 +24,7 @@ from pfsm.params import params_from_scenario
 from pfsm.rank import rank_all
 from pfsm.sim.simulate import simulate
 from synth import approaches
-from synth.approaches import APPROACHES, PRESETS, resolve_stages, run_approach
+from synth.approaches import run_approach
 from synth.micro_batch import mc_runs_batch
 from synth.objectives import (
     MicroExactObjective,
@@ -32,6 +32,7 @@ from synth.objectives import (
     SubmicroObjective,
     VectorMap,
 )
+from synth.presets import APPROACHES, PRESETS, resolve_stages
 from tests.synth.tiny import HORIZON_S, tiny
 
 GOOD = decode(complete([1, 2, 1, 0, 0, 5, 1, 2]))  # a structure the exact ranking likes

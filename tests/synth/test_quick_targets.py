@@ -13,7 +13,8 @@ import pytest
 
 from pfsm.grammar import MANUAL_FSM, decode
 from pfsm.sim.simulate import simulate
-from synth.approaches import APPROACHES, run_approach
+from synth.approaches import run_approach
+from synth.presets import APPROACHES
 
 SEED = 0
 REEVAL_SEED = 777
