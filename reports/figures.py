@@ -15,6 +15,8 @@ from typing import Any
 import numpy as np
 
 from reports.load import CampaignData, RunData
+from synth import layout
+from synth.layout import REFERENCE
 
 __all__ = [
     "APPROACH_COLORS",
@@ -31,7 +33,7 @@ __all__ = [
 ]
 
 APPROACH_COLORS = {"A1": "#d62728", "A2": "#9467bd", "A3": "#2ca02c", "A3x": "#17becf",
-                   "manual": "#444444"}
+                   REFERENCE: "#444444"}
 #: Fig. 4's colours: discrete part only (blue) and full vector (orange), as in the paper.
 VARIANT_COLORS = {"discrete": "#1f77b4", "full": "#ff7f0e"}
 LEVEL_COLORS = {"micro-exact": "#2ca02c", "micro-mc": "#98df8a", "submicro": "#ff7f0e"}
@@ -98,7 +100,7 @@ def fig4_reeval(data: CampaignData, approaches: Sequence[str]) -> str | None:
     from matplotlib.lines import Line2D
     from matplotlib.patches import Patch
 
-    names = [a for a in [*approaches, "manual"] if a in set(t["approach"].astype(str))]
+    names = [a for a in [*approaches, REFERENCE] if a in set(t["approach"].astype(str))]
     fig, ax = plt.subplots(figsize=(9, 4.6))
     width = 0.36
     for i, a in enumerate(names):
@@ -114,11 +116,11 @@ def fig4_reeval(data: CampaignData, approaches: Sequence[str]) -> str | None:
                        flierprops={"marker": ".", "markersize": 4,
                                    "markerfacecolor": VARIANT_COLORS[variant]})
     handles = [Patch(facecolor=VARIANT_COLORS[v], label=_VARIANT_LABELS[v]) for v in VARIANT_COLORS]
-    manual = t[(t["approach"].astype(str) == "manual") & (t["variant"].astype(str) == "full")]
+    manual = t[(t["approach"].astype(str) == REFERENCE) & (t["variant"].astype(str) == "full")]
     if len(manual):
         m = float(np.nanmedian(manual["cost"].to_numpy(dtype=float)))
-        ax.axhline(m, color=APPROACH_COLORS["manual"], linestyle="--", linewidth=1.2)
-        handles.append(Line2D([], [], color=APPROACH_COLORS["manual"], linestyle="--",
+        ax.axhline(m, color=APPROACH_COLORS[REFERENCE], linestyle="--", linewidth=1.2)
+        handles.append(Line2D([], [], color=APPROACH_COLORS[REFERENCE], linestyle="--",
                               label=f"manual FSM, median full cost ({m:.3f})"))
     counts = []
     for a in names:
@@ -146,13 +148,13 @@ def fig5_fixed_layout(data: CampaignData, approaches: Sequence[str]) -> str | No
     plt = _pyplot()
     from matplotlib.patches import Patch
 
-    names = [a for a in [*approaches, "manual"] if a in set(t["approach"].astype(str))]
+    names = [a for a in [*approaches, REFERENCE] if a in set(t["approach"].astype(str))]
     fig, ax = plt.subplots(figsize=(9, 4.2))
     rng = np.random.default_rng(0)  # jitter of the dots only; fixed so the picture is stable
     for i, a in enumerate(names):
         c = t[t["approach"].astype(str) == a]["cost"].to_numpy(dtype=float)
         c = c[np.isfinite(c)]
-        color = APPROACH_COLORS["manual"] if a == "manual" else VARIANT_COLORS["full"]
+        color = APPROACH_COLORS[REFERENCE] if a == REFERENCE else VARIANT_COLORS["full"]
         ax.boxplot([c], positions=[i], widths=0.5, patch_artist=True,
                    boxprops={"facecolor": color, "alpha": 0.75},
                    medianprops={"color": "black", "linewidth": 1.6}, showfliers=False)
@@ -165,7 +167,7 @@ def fig5_fixed_layout(data: CampaignData, approaches: Sequence[str]) -> str | No
     ax.set_title("Fig. 5 — best candidates on the fixed layout and start (pymunk)")
     ax.legend(handles=[Patch(facecolor=VARIANT_COLORS["full"], alpha=0.75,
                              label="best candidate of the approach"),
-                       Patch(facecolor=APPROACH_COLORS["manual"], alpha=0.75, label="manual FSM"),
+                       Patch(facecolor=APPROACH_COLORS[REFERENCE], alpha=0.75, label="manual FSM"),
                        plt.Line2D([], [], marker="o", color="black", alpha=0.45, linestyle="",
                                   markersize=3, label="one episode")],
               loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False, fontsize=9)
@@ -278,7 +280,7 @@ def fig6_learning_curves(data: CampaignData, approaches: Sequence[str]) -> str |
 
 
 def stage_times(runs: Sequence[RunData]) -> list[dict[str, Any]]:
-    """Median wall seconds per stage over the finished runs, in stage order (from result.json)."""
+    """Median wall seconds per stage over the finished runs, in stage order (from their results)."""
     per: dict[tuple[int, str, str], list[float]] = {}
     for r in runs:
         if not r.finished:
@@ -351,14 +353,15 @@ def trajectory_figure(arena_json: Mapping[str, Any], trajectory: Any, *, title: 
 
     Parameters
     ----------
-    arena_json : ``fixed_layout_arena.json`` (the arena JSON of ``cli.md`` with ``start``).
+    arena_json : the fixed layout's arena (:data:`synth.layout.FIXED_LAYOUT_ARENA`: the arena
+        JSON of :meth:`pfsm.arena.Arena.to_dict` with ``start``).
     trajectory : table with columns ``t, x, y, theta, behavior, fsm_state``.
     """
     from pfsm.arena import Arena
     from pfsm.grammar import BEHAVIORS
     from pfsm.render.fsm import BEHAVIOR_COLORS
 
-    arena = Arena.from_dict(arena_json, source="fixed_layout_arena.json")
+    arena = Arena.from_dict(arena_json, source=layout.FIXED_LAYOUT_ARENA)
     plt = _pyplot()
     from matplotlib.lines import Line2D
     from matplotlib.patches import Circle, Patch, Rectangle, Wedge

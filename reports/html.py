@@ -8,9 +8,7 @@ report can be mailed and opened anywhere.  :func:`build_report` returns the HTML
 
 from __future__ import annotations
 
-import os
 import re
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -27,7 +25,10 @@ from reports.sections import (
     summary_table,
     verdict_box,
 )
-from reports.summary import MANUAL, summarize
+from reports.summary import summarize
+from synth import layout
+from synth.files import atomic_write_text
+from synth.layout import REFERENCE
 
 __all__ = ["FIGURE_IDS", "ReportResult", "build_report", "write_report"]
 
@@ -137,26 +138,26 @@ def build_report(data: CampaignData) -> str:
                 "episode of every repetition is one sample; the dashed line is the manual FSM's "
                 "median. Boxes: quartiles and median; whiskers: 1.5 IQR. The paper's green boxes (real "
                 "robot) have no counterpart here.",
-                "reeval.csv is missing"),
+                f"{layout.REEVAL} is missing"),
         figure_block("fig5", figures.fig5_fixed_layout(data, approaches),
                 "<b>Fig. 5</b> — the best candidate of each approach, and the manual FSM, "
                 "re-evaluated many times on one fixed layout and start position (the arena of the "
-                "trajectory pictures below).", "fixed_layout.csv is missing"),
+                "trajectory pictures below).", f"{layout.FIXED_LAYOUT} is missing"),
         figure_block("fig6", figures.fig6_learning_curves(data, approaches),
                 "<b>Fig. 6</b> — learning curves: the optimiser's best cost against evaluations, "
                 "microscopic evaluations converted to submicroscopic-equivalent ones by the "
                 "measured wall-time ratio; line: median over repetitions, band: interquartile "
                 "range; dotted lines: change from the first to the second stage. The first stage "
                 "of A3/A3x reports microscopic costs, which need not match pymunk's scale.",
-                "no run has a history.csv"),
+                f"no run has a {layout.HISTORY}"),
         figure_block("fig7", figures.fig7_wall_time(data, approaches),
                 "<b>Fig. 7</b> — wall-clock time per synthesis stage (median over finished runs, "
-                "minutes), without parallel speed-ups.", "no run has finished (no result.json)"),
+                "minutes), without parallel speed-ups.", f"no run has finished (no {layout.RESULT})"),
         "<h2 id='controllers'>Controllers</h2>",
-        "<p>For each approach its best controller (best.json): the FSM diagram, its vector, its "
+        f"<p>For each approach its best controller ({layout.BEST}): the FSM diagram, its vector, its "
         "verification summary and one trajectory on the fixed layout.</p>",
     ]
-    for a in [*approaches, MANUAL]:
+    for a in [*approaches, REFERENCE]:
         parts.append(controller_section(data, a))
     parts.append(pfsm_section(data))
     parts.append(provenance_section(data))
@@ -180,16 +181,9 @@ def write_report(campaign_dir: str | Path, output: str | Path) -> ReportResult:
     text = build_report(data)
     try:
         out.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(dir=out.parent, prefix=f".{out.name}.", suffix=".tmp")
+        atomic_write_text(out, text)  # a reader never sees half a report
     except OSError as exc:
         raise PfsmError(f"cannot write the report to {str(out)!r}: {exc.strerror or exc}") from None
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            fh.write(text)
-        os.replace(tmp, out)  # atomic: a reader never sees half a report
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
     ids = tuple(re.findall(r'<figure id="([^"]+)"', text))
     return ReportResult(path=out, bytes=len(text.encode("utf-8")), figures=ids,
                         missing=data.missing, approaches=data.approaches)

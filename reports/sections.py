@@ -21,7 +21,9 @@ import numpy as np
 from pfsm.errors import PfsmError
 from reports import figures
 from reports.load import CampaignData
-from reports.summary import MANUAL, ApproachSummary, CampaignSummary
+from reports.summary import ApproachSummary, CampaignSummary
+from synth import layout
+from synth.layout import REFERENCE
 
 __all__ = [
     "figure_block",
@@ -63,7 +65,7 @@ def figure_block(fid: str, svg: str | None, caption: str, why_missing: str) -> s
 
 
 def _shape_of(data: CampaignData, approach: str, best: Mapping[str, Any]) -> Any:
-    """The FSM shape of a best controller: from its run's final_fsm.json, else the default."""
+    """The FSM shape of a best controller: from its run's final FSM file, else the default."""
     from pfsm.grammar import DEFAULT_SHAPE, FsmShape
 
     for r in data.runs_of(approach):
@@ -127,7 +129,7 @@ def summary_table(summary: CampaignSummary) -> str:
                  f"<td>{_num(m.full_iqr)}</td><td>{_num(m.discrete_median)}</td>"
                  f"<td>95 % interval {_num(m.full_interval.low)}–{_num(m.full_interval.high)}</td>"
                  + "<td>—</td>" * (max(len(levels), 1) + 1) + "<td>—</td><td>—</td><td>—</td><td>—</td>")
-        body.append(f'<tr class="manual" data-approach="manual">{cells}</tr>')
+        body.append(f'<tr class="manual" data-approach="{REFERENCE}">{cells}</tr>')
     return (f'<div class="scroll"><table id="summary-table"><thead>{head}</thead>'
             f'<tbody>{"".join(body)}</tbody></table></div>')
 
@@ -198,15 +200,15 @@ def missing_box(data: CampaignData) -> str:
 def controller_section(data: CampaignData, approach: str) -> str:
     """One approach's best controller: diagram, vector, verification, a trajectory."""
     best = data.best.get(approach)
-    label = "manual FSM (Fig. 2)" if approach == MANUAL else f"best controller of {approach}"
+    label = "manual FSM (Fig. 2)" if approach == REFERENCE else f"best controller of {approach}"
     out = [f'<section id="controller-{_e(approach)}"><h3>{_e(label)}</h3>']
     if best is None:
-        if approach == MANUAL:
+        if approach == REFERENCE:
             from pfsm.grammar import MANUAL_VECTOR
 
             best = {"vector": MANUAL_VECTOR.tolist()}
         else:
-            out.append("<p class=unavailable>best.json has no entry for this approach: no "
+            out.append(f"<p class=unavailable>{layout.BEST} has no entry for this approach: no "
                        "controller to show.</p></section>")
             return "".join(out)
     vector = best.get("vector") or []
@@ -214,7 +216,7 @@ def controller_section(data: CampaignData, approach: str) -> str:
     if svg is None:  # no picture: the FSM in words stands in its place
         svg = f"<pre>{_e(words)}</pre>"
     facts = [f"<p>Vector: <code>{_e(_vector_text(vector))}</code></p>"]
-    if "repetition" in best and approach != MANUAL:
+    if "repetition" in best and approach != REFERENCE:
         facts.append(f"<p>From repetition {_e(best['repetition'])}"
                      + (f"; mean re-evaluated cost {_num(best.get('reeval_mean'))}"
                         if best.get("reeval_mean") is not None else "") + ".</p>")
@@ -236,16 +238,16 @@ def controller_section(data: CampaignData, approach: str) -> str:
         else:
             facts.append("<p>No structural findings.</p>")
     else:
-        facts.append("<p>No verification summary in best.json.</p>")
+        facts.append(f"<p>No verification summary in {layout.BEST}.</p>")
     facts.append(f"<details><summary>The FSM in words</summary><pre>{_e(words)}</pre></details>")
     traj = data.trajectories.get(approach)
     traj_svg = None
-    why = "trajectories/" + approach + ".csv is missing"
+    why = f"{layout.trajectory_file(approach)} is missing"
     if traj is not None and data.fixed_arena is not None:
         traj_svg = figures.trajectory_figure(data.fixed_arena, traj, title=f"{approach}: one "
                                              "episode on the fixed layout", salt=f"traj-{approach}")
     elif data.fixed_arena is None:
-        why = "fixed_layout_arena.json is missing"
+        why = f"{layout.FIXED_LAYOUT_ARENA} is missing"
     out.append("".join(facts))
     out.append('<div class="controller"><div>'
                + figure_block(f"fsm-{approach}", svg,
@@ -267,12 +269,13 @@ def _scenario_of(data: CampaignData):
 
     base = data.campaign.get("scenario")
     if not isinstance(base, Mapping):
-        return DEFAULT_SCENARIO, "the built-in default scenario (campaign.json records none)"
+        return DEFAULT_SCENARIO, f"the built-in default scenario ({layout.CAMPAIGN} records none)"
     names = {f.name for f in fields(Scenario)}
     try:
-        return Scenario(**{k: v for k, v in base.items() if k in names}), "campaign.json's scenario"
+        return Scenario(**{k: v for k, v in base.items() if k in names}), f"{layout.CAMPAIGN}'s scenario"
     except (PfsmError, TypeError, ValueError) as exc:
-        return DEFAULT_SCENARIO, f"the default scenario (campaign.json's scenario is unusable: {exc})"
+        return DEFAULT_SCENARIO, (f"the default scenario ({layout.CAMPAIGN}'s scenario is unusable: "
+                                  f"{exc})")
 
 
 def _micro_params(data: CampaignData) -> tuple[Any | None, str]:
@@ -285,11 +288,11 @@ def _micro_params(data: CampaignData) -> tuple[Any | None, str]:
     if data.calibration is not None:
         try:
             return (params_from_dict(data.calibration, scenario=scenario,
-                                     source="calibration.json", log_name="calibration.json"),
-                    f"calibration.json (the parameter file the campaign used) over {where}")
+                                     source=layout.CALIBRATION, log_name=layout.CALIBRATION),
+                    f"{layout.CALIBRATION} (the parameter file the campaign used) over {where}")
         except (PfsmError, TypeError, ValueError, KeyError) as exc:
             prior = params_from_scenario(scenario)
-            return prior, (f"calibration.json could not be read ({exc}); shown instead: the "
+            return prior, (f"{layout.CALIBRATION} could not be read ({exc}); shown instead: the "
                            f"analytic prior from {where}")
     return params_from_scenario(scenario), f"the analytic prior (eq. 4, Table IV) from {where}"
 
@@ -348,7 +351,7 @@ def pfsm_section(data: CampaignData) -> str:
     if sources:
         rows = "".join(f"<tr><td class=name>{_e(k)}</td><td class=name>{_e(v)}</td></tr>"
                        for k, v in sources.items())
-        out.append("<h3>Sources recorded by the synthesis runs (config.json)</h3>"
+        out.append(f"<h3>Sources recorded by the synthesis runs ({layout.CONFIG})</h3>"
                    f"<table><tr><th class=name>probability</th><th class=name>source</th></tr>"
                    f"{rows}</table>")
     scatter = figures.calibration_scatter(data)
@@ -358,7 +361,7 @@ def pfsm_section(data: CampaignData) -> str:
                            "calibrated microscopic model's expected cost against the "
                            "submicroscopic mean cost with its 95 % interval; points on the "
                            "dashed line are predicted exactly.",
-                           "calibration_validation.csv is missing (no validation was run)"))
+                           f"{layout.CALIBRATION_VALIDATION} is missing (no validation was run)"))
     return "".join(out)
 
 
@@ -420,9 +423,9 @@ def provenance_section(data: CampaignData) -> str:
             f"{_e(a)}: {_e(', '.join(str(s) for s in v))}" for a, v in seeds.items()))
     pfile = c.get("params_file")
     if pfile:
-        pfile = f"{pfile}" + (" (copy in calibration.json)" if data.calibration is not None else "")
+        pfile = f"{pfile}" + (f" (copy in {layout.CALIBRATION})" if data.calibration is not None else "")
     elif data.calibration is not None:
-        pfile = "calibration.json (campaign.json names no path)"
+        pfile = f"{layout.CALIBRATION} ({layout.CAMPAIGN} names no path)"
     row("parameter file", _e(pfile or "none (analytic prior)"))
     scen = c.get("scenario")
     if isinstance(scen, Mapping) and scen:

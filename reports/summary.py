@@ -13,10 +13,10 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from reports.load import CampaignData
+from synth.layout import REFERENCE
 
 __all__ = [
     "PAPER_SAVINGS_PCT",
-    "MANUAL",
     "Interval",
     "ApproachSummary",
     "CampaignSummary",
@@ -26,8 +26,6 @@ __all__ = [
 
 #: The paper's headline savings in computational cost against A1 (Sec. IV-B): A2 ~25 %, A3 ~75 %.
 PAPER_SAVINGS_PCT: Mapping[str, float] = {"A2": 25.0, "A3": 75.0}
-#: Name of the manual reference (Fig. 2) in the campaign tables.
-MANUAL = "manual"
 _LEVEL_ORDER = ("micro-exact", "micro-mc", "submicro")
 
 
@@ -76,15 +74,15 @@ class ApproachSummary:
     Attributes
     ----------
     approach : ``A1``, ``A2``, ``A3``, ``A3x`` or ``manual``.
-    repetitions_finished, repetitions_found, repetitions_planned : runs with result.json, run
+    repetitions_finished, repetitions_found, repetitions_planned : runs with a result file, run
         directories, and the campaign's ``repetitions``.
     full_median, full_q1, full_q3, full_n : median and quartiles of the re-evaluated costs of the
         full vectors (all episodes of all repetitions pooled, as Fig. 4 shows them).
     discrete_median : the same median for the discrete part only.
     full_interval : 95 % interval of ``full_median``.
-    evaluations : median over finished runs of ``result.json``'s evaluations per level.
+    evaluations : median over finished runs of their results' evaluations per level.
     submicro_equiv : median over finished runs of the last ``evaluations_submicro_equiv``.
-    wall_seconds : median over finished runs of ``result.json``'s ``wall_seconds``.
+    wall_seconds : median over finished runs of their results' ``wall_seconds``.
     wall_saving_pct, submicro_saving_pct : ``100 (1 - x / x_A1)`` of ``wall_seconds`` and of the
         submicroscopic evaluations; None without A1.
     paper_saving_pct : the paper's figure for this approach (None when it gives none).
@@ -200,8 +198,8 @@ def summarize(data: CampaignData) -> CampaignSummary:
     """
     rows = [_row(data, a) for a in data.approaches]
     manual = None
-    if data.reeval is not None and MANUAL in set(data.reeval["approach"].astype(str)):
-        manual = _row(data, MANUAL)
+    if data.reeval is not None and REFERENCE in set(data.reeval["approach"].astype(str)):
+        manual = _row(data, REFERENCE)
     base = next((r for r in rows if r.approach == "A1" and r.repetitions_finished), None)
     limit = manual.full_interval.high if manual and manual.full_interval else math.nan
     out = []

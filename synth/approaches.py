@@ -2,11 +2,11 @@
 
 An approach is a sequence of stages (:mod:`synth.presets`); :func:`run_approach` resolves them,
 builds each stage's objective on its level (:mod:`synth.objectives`) and runs its optimiser --
-PSO-OCBA or MDPSO (:mod:`synth.pso_ocba`), the exhaustive exact ranking (:func:`pfsm.rank.rank_all`)
-or the screen (:mod:`synth.screen`) -- handing each stage what the previous one found. After every
-iteration the whole state of the run goes to ``checkpoint.json`` and the tables of the run
-directory are rewritten (:mod:`synth.rundir`), so an interrupted run resumes exactly where it
-stopped.
+PSO-OCBA or MDPSO (:mod:`synth.pso_ocba`), the exhaustive exact ranking
+(:func:`pfsm.rank.rank_all`) or the screen (:mod:`synth.screen`) -- handing each stage what the
+previous one found. After every iteration the whole state of the run goes to the checkpoint and
+the tables of the run directory are rewritten (:mod:`synth.rundir`, names in
+:mod:`synth.layout`), so an interrupted run resumes exactly where it stopped.
 
 Every continuous stage starts one particle at the manual FSM's continuous values (``x0``), so
 the tuned parameters compete against the defaults. Each stage has its own seed, derived from the
@@ -38,15 +38,17 @@ from pfsm.horizon import horizon_steps
 from pfsm.params import MicroParams, load_params, params_from_scenario
 from pfsm.scenario import DEFAULT_SCENARIO, Scenario
 from pfsm.seeding import child_seed, resolve_seed
+from synth import layout
 from synth.accounting import EVALUATION_COLUMNS, HISTORY_COLUMNS, AccountedObjective, Ledger
 from synth.checkpoint import canonical_json, read_checkpoint, write_checkpoint
 from synth.executors import open_executor
 from synth.objectives import MicroExactObjective, MicroMcObjective, SubmicroObjective, VectorMap
 from synth.presets import APPROACHES, StageSpec, resolve_stages, stage_space
 from synth.progress import StageProgress
+from synth.provenance import package_versions, utc_now
 from synth.pso_ocba import PsoOcba, PsoOcbaSettings
 from synth.result import ApproachResult
-from synth.rundir import RunDir, package_versions, utc_now
+from synth.rundir import RunDir
 from synth.screen import Screen
 
 #: OCBA's pooled prior on variances in the PSO-OCBA stages (PsoOcbaSettings.std_prior_weight).
@@ -154,9 +156,9 @@ class _Run:
         # rewritten every few seconds (and at every stage end); the checkpoint, which holds
         # every row, still follows each iteration.
         if force_tables or level == "submicro" or now - self._last_eval_write > 5.0:
-            self.rundir.write_csv(RunDir.EVALUATIONS, EVALUATION_COLUMNS, self.ledger.rows)
+            self.rundir.write_csv(layout.EVALUATIONS, EVALUATION_COLUMNS, self.ledger.rows)
             self._last_eval_write = now
-        self.rundir.write_csv(RunDir.HISTORY, HISTORY_COLUMNS, self.ledger.history_rows())
+        self.rundir.write_csv(layout.HISTORY, HISTORY_COLUMNS, self.ledger.history_rows())
         write_checkpoint(self.rundir.checkpoint, self.config, self._state())
 
     # ------------------------------------------------------------------ stages
@@ -374,7 +376,7 @@ def run_approach(approach: str, *, preset: str = "quick", seed: int = 0,
         Microscopic parameters for A3/A3x (default: ``load_params(params_file)``, the prior
         without a file).
     params_file : str, optional
-        Calibration file (``pfsm calibrate -o P.json``), recorded in ``config.json``.
+        Calibration file (``pfsm calibrate -o P.json``), recorded in the run's configuration.
     budget, particles : int or mapping, optional
         Overrides, see :func:`resolve_stages`.
     workers : None, int or executor with ``.map``
@@ -445,9 +447,9 @@ def _run_in(run: _Run, rundir: RunDir | None, resume: bool, command) -> Approach
     if rundir is not None:
         if resume and rundir.checkpoint.exists():
             run.load(rundir.checkpoint)
-        elif resume and rundir.has_run() and (rundir / RunDir.RESULT).exists():
+        elif resume and rundir.has_run() and (rundir / layout.RESULT).exists():
             raise InvalidCheckpoint(
-                f"{rundir.path} holds a finished run but no checkpoint.json to check it against"
+                f"{rundir.path} holds a finished run but no {layout.CHECKPOINT} to check it against"
             )
         elif not resume and rundir.has_run():
             raise SynthesisError(
@@ -461,7 +463,7 @@ def _run_in(run: _Run, rundir: RunDir | None, resume: bool, command) -> Approach
                     budgets.setdefault(s.level, None)
                 else:
                     budgets[s.level] = (budgets.get(s.level) or 0) + s.budget
-            rundir.write_json(RunDir.CONFIG, {
+            rundir.write_json(layout.CONFIG, {
                 "approach": approach, "preset": preset, "seed": seed, "budgets": budgets,
                 "particles": {s.name: s.particles for s in stages if s.particles},
                 "stages": [s.to_dict() for s in stages],
@@ -482,8 +484,8 @@ def _run_in(run: _Run, rundir: RunDir | None, resume: bool, command) -> Approach
     final = run.final if run.final is not None else run.run()
     if rundir is not None:
         run.save()
-        rundir.write_json(RunDir.FINAL_FSM, decode(np.asarray(final["vector"]), shape).to_dict())
+        rundir.write_json(layout.FINAL_FSM, decode(np.asarray(final["vector"]), shape).to_dict())
         res = _result_from(final, run.ledger, rundir.path, shape)
-        rundir.write_json(RunDir.RESULT, res.to_dict())
+        rundir.write_json(layout.RESULT, res.to_dict())
         return res
     return _result_from(final, run.ledger, None, shape)

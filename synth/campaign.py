@@ -1,8 +1,8 @@
 """Campaigns: every approach repeated, each final candidate re-evaluated in pymunk (Sec. IV).
 
-A campaign directory follows ``docs/results-format.md``. Work is done in units that each end
-with an atomic write (a synthesis run's ``result.json``, one re-evaluation part file, one
-fixed-layout part file), so a campaign run again with the same ``out`` skips what finished and
+A campaign directory follows ``docs/results-format.md`` (names in :mod:`synth.layout`). Work is
+done in units that each end with an atomic write (a synthesis run's result, one re-evaluation
+part file, one fixed-layout part file), so a campaign run again with the same ``out`` skips what finished and
 an interrupted one loses at most the units in flight.
 
 Seeds: the campaign's root seed gives, through :class:`numpy.random.SeedSequence` spawn keys,
@@ -26,20 +26,19 @@ import numpy as np
 
 from pfsm.errors import SynthesisError
 from pfsm.grammar import DEFAULT_SHAPE, MANUAL_VECTOR, complete, decode, split
-from pfsm.jsonable import to_jsonable
 from pfsm.scenario import DEFAULT_SCENARIO, Scenario
 from pfsm.seeding import child_seed
-from synth.rundir import atomic_write_text, csv_text, package_versions, utc_now
+from synth import layout
+from synth.files import write_csv, write_json
+from synth.layout import REFERENCE
+from synth.provenance import package_versions, utc_now
 
 __all__ = [
     "CampaignSettings",
     "CampaignResult",
     "run_campaign",
-    "REFERENCE",
 ]
 
-#: Name of the manual FSM of Fig. 2 in every campaign table.
-REFERENCE = "manual"
 # First spawn keys of the campaign's seed streams.
 _SYNTH, _REEVAL, _FIXED = 0, 1, 2
 
@@ -115,15 +114,6 @@ class CampaignResult:
 # --------------------------------------------------------------------------- files
 
 
-def _write_json(path: Path, data: Any) -> None:
-    atomic_write_text(path, json.dumps(to_jsonable(data), indent=2) + "\n")
-
-
-def _write_csv(path: Path, header: Sequence[str], rows: Sequence[Sequence[Any]]) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    atomic_write_text(path, csv_text(header, rows))
-
-
 def _read_csv_rows(path: Path) -> list[dict[str, str]]:
     with open(path, newline="") as fh:
         return list(csv.DictReader(fh))
@@ -134,10 +124,10 @@ def _read_csv_rows(path: Path) -> list[dict[str, str]]:
 
 def _open_campaign(out: Path, settings: CampaignSettings, scenario: Scenario,
                    command: Sequence[str]) -> dict[str, Any]:
-    """Create ``campaign.json``, or check that an existing one is the same campaign."""
+    """Create the campaign file, or check that an existing one is the same campaign."""
     from synth.presets import APPROACHES
 
-    path = out / "campaign.json"
+    path = out / layout.CAMPAIGN
     seeds = {
         a: [child_seed(settings.seed, _SYNTH, APPROACHES.index(a), k)
             for k in range(settings.repetitions)]
@@ -169,12 +159,8 @@ def _open_campaign(out: Path, settings: CampaignSettings, scenario: Scenario,
             "started": utc_now(),
             "scenario": scenario.base(),
         }
-    _write_json(path, meta)
+    write_json(path, meta)
     return meta
-
-
-def _reeval_part(out: Path, approach: str, rep: int, variant: str) -> Path:
-    return out / "parts" / "reeval" / f"{approach}_rep{rep}_{variant}.csv"
 
 
 def _reevaluate(out: Path, approach: str, rep: int, vector: np.ndarray, settings: CampaignSettings,
@@ -187,7 +173,7 @@ def _reevaluate(out: Path, approach: str, rep: int, vector: np.ndarray, settings
     skipped = True
     full_costs: list[float] = []
     for vi, (variant, v) in enumerate(variants.items()):
-        part = _reeval_part(out, approach, rep, variant)
+        part = out / layout.reeval_part(approach, rep, variant)
         if part.exists():
             costs = [float(r["cost"]) for r in _read_csv_rows(part)]
         else:
@@ -198,8 +184,8 @@ def _reevaluate(out: Path, approach: str, rep: int, vector: np.ndarray, settings
             res = simulate(decode(v), settings.reeval_episodes, seed, scenario=scenario,
                            executor=executor)
             costs = list(res.costs)
-            _write_csv(part, ["approach", "repetition", "variant", "episode", "seed", "cost"],
-                       [[approach, rep, variant, i, seed, c] for i, c in enumerate(costs)])
+            write_csv(part, layout.REEVAL_COLUMNS,
+                      [[approach, rep, variant, i, seed, c] for i, c in enumerate(costs)])
         if variant == "full":
             full_costs = costs
         del vi
@@ -231,37 +217,37 @@ def _fixed_layout(out: Path, label: str, vector: np.ndarray, settings: CampaignS
     """Fig. 5 episodes on the fixed layout, and one recorded trajectory. Returns skipped."""
     from pfsm.sim.simulate import simulate
 
-    part = out / "parts" / "fixed" / f"{label}.csv"
-    traj = out / "trajectories" / f"{label}.csv"
+    part = out / layout.fixed_layout_part(label)
+    traj = out / layout.trajectory_file(label)
     if part.exists() and traj.exists():
         return True
     seed = child_seed(settings.seed, _FIXED, index)
     fsm = decode(vector)
     res = simulate(fsm, settings.fixed_layout_episodes, seed, scenario=scenario,
                    fixed_layout=True, executor=executor)
-    _write_csv(part, ["approach", "episode", "seed", "cost"],
-               [[label, i, seed, c] for i, c in enumerate(res.costs)])
+    write_csv(part, layout.FIXED_LAYOUT_COLUMNS,
+              [[label, i, seed, c] for i, c in enumerate(res.costs)])
     one = simulate(fsm, 1, seed, scenario=scenario, fixed_layout=True, record=True)
     tr = one.episode_results[0].trajectory
     n = len(tr.behavior)
     from pfsm.grammar import BEHAVIORS
 
-    _write_csv(traj, ["t", "x", "y", "theta", "behavior", "fsm_state"],
-               [[f"{tr.t_s[k]:.3f}", f"{tr.x_m[k]:.5f}", f"{tr.y_m[k]:.5f}",
-                 f"{tr.theta_rad[k]:.5f}", BEHAVIORS[int(tr.behavior[k])].short,
-                 int(tr.fsm_state[k])] for k in range(n)])
-    if not (out / "fixed_layout_arena.json").exists():
+    write_csv(traj, layout.TRAJECTORY_COLUMNS,
+              [[f"{tr.t_s[k]:.3f}", f"{tr.x_m[k]:.5f}", f"{tr.y_m[k]:.5f}",
+                f"{tr.theta_rad[k]:.5f}", BEHAVIORS[int(tr.behavior[k])].short,
+                int(tr.fsm_state[k])] for k in range(n)])
+    if not (out / layout.FIXED_LAYOUT_ARENA).exists():
         world = one.episode_results[0].world
         arena = world.arena.to_dict()
         arena["start"] = {"x": world.start.x_m, "y": world.start.y_m,
                           "theta": world.start.theta_rad}
-        _write_json(out / "fixed_layout_arena.json", arena)
+        write_json(out / layout.FIXED_LAYOUT_ARENA, arena)
     return False
 
 
 def _gather(out: Path, sub: str, name: str) -> None:
-    """Concatenate the part files of ``parts/sub`` into ``name`` (atomically)."""
-    parts = sorted((out / "parts" / sub).glob("*.csv"))
+    """Concatenate the part files of the part folder ``sub`` into ``name`` (atomically)."""
+    parts = sorted((out / layout.PARTS / sub).glob("*.csv"))
     header: list[str] | None = None
     rows: list[list[str]] = []
     for p in parts:
@@ -273,7 +259,7 @@ def _gather(out: Path, sub: str, name: str) -> None:
             header = header or h
             rows.extend(r)
     if header is not None:
-        _write_csv(out / name, header, rows)
+        write_csv(out / name, header, rows)
 
 
 def run_campaign(out: str | Path, settings: CampaignSettings = CampaignSettings(), *,
@@ -304,8 +290,8 @@ def run_campaign(out: str | Path, settings: CampaignSettings = CampaignSettings(
         scenario = scenario.with_(horizon_s=float(settings.horizon_s))
     meta = _open_campaign(out, settings, scenario, command)
     params = load_params(settings.params_file, scenario=scenario) if settings.params_file else None
-    if settings.params_file and not (out / "calibration.json").exists():
-        shutil.copyfile(settings.params_file, out / "calibration.json")
+    if settings.params_file and not (out / layout.CALIBRATION).exists():
+        shutil.copyfile(settings.params_file, out / layout.CALIBRATION)
     horizon_steps = scenario.horizon_steps
     skipped = 0
     finals: dict[str, list[tuple[int, np.ndarray, float]]] = {}
@@ -317,10 +303,10 @@ def run_campaign(out: str | Path, settings: CampaignSettings = CampaignSettings(
         done_count = 0
         for a in settings.approaches:
             for k in range(settings.repetitions):
-                run_dir = out / "runs" / a / f"rep{k}"
+                run_dir = out / layout.run_subdir(a, k)
                 seed = meta["seeds"][a][k]
                 done_count += 1
-                result_file = run_dir / "result.json"
+                result_file = run_dir / layout.RESULT
                 if result_file.exists():
                     res = json.loads(result_file.read_text())
                     vector = np.asarray(res["vector"], float)
@@ -331,7 +317,7 @@ def run_campaign(out: str | Path, settings: CampaignSettings = CampaignSettings(
                     r = run_approach(a, preset=settings.preset, seed=seed, out=run_dir,
                                      params=params, params_file=settings.params_file,
                                      workers=executor if executor is not None else 1,
-                                     resume=(run_dir / "checkpoint.json").exists(),
+                                     resume=(run_dir / layout.CHECKPOINT).exists(),
                                      progress=progress, scenario=scenario,
                                      horizon_s=settings.horizon_s)
                     vector = np.asarray(r.vector, float)
@@ -349,7 +335,7 @@ def run_campaign(out: str | Path, settings: CampaignSettings = CampaignSettings(
             was, costs = _reevaluate(out, label, k, v, settings, scenario, executor, key)
             skipped += was
             means[(label, k)] = float(np.mean(costs))
-        _gather(out, "reeval", "reeval.csv")
+        _gather(out, layout.REEVAL_PARTS, layout.REEVAL)
         # 3. the best candidate of each approach on the fixed layout (Fig. 5), verified
         say("best candidates on the fixed layout (Fig. 5) and their verification ...")
         best: dict[str, dict[str, Any]] = {}
@@ -366,11 +352,11 @@ def run_campaign(out: str | Path, settings: CampaignSettings = CampaignSettings(
                 "reeval_mean": means[(label, k)],
                 "verification": _verification(v, params, horizon_steps),
             }
-        _gather(out, "fixed", "fixed_layout.csv")
-        _write_json(out / "best.json", best)
+        _gather(out, layout.FIXED_LAYOUT_PARTS, layout.FIXED_LAYOUT)
+        write_json(out / layout.BEST, best)
     meta["finished"] = utc_now()
     meta["wall_seconds"] = meta.get("wall_seconds", 0.0) + (time.perf_counter() - t0)
-    _write_json(out / "campaign.json", meta)
+    write_json(out / layout.CAMPAIGN, meta)
     wall = time.perf_counter() - t0
     return CampaignResult(out, settings, best, wall, skipped,
                           f"campaign of {len(settings.approaches)} approaches x "

@@ -36,7 +36,7 @@ from collections.abc import Mapping
 from pathlib import Path
 
 from pfsm.errors import InvalidCheckpoint
-from synth.rundir import atomic_write_text
+from synth.files import atomic_write_text
 
 CHECKPOINT_FORMAT = "pfsm.synth.checkpoint"
 CHECKPOINT_VERSION = 1

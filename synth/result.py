@@ -126,13 +126,13 @@ class ApproachResult:
         Sum of the stages' wall times (over resumed sessions).
     seed : int
     stages : tuple of dict
-        ``{name, level, evaluations, wall_seconds}`` per stage, plus what the stage found.
+        ``{name, level, evaluations, wall_seconds}`` per stage.
     time_ratio : float
         Wall seconds of one microscopic evaluation over one submicroscopic one, measured in the
         run (NaN when the run has only one kind).
     run_dir : pathlib.Path or None
     history : tuple of dict
-        The best-so-far table (the rows of ``history.csv``).
+        The best-so-far table (the rows of the run directory's history table).
     preset : str
     shape : FsmShape
     """
@@ -151,7 +151,8 @@ class ApproachResult:
     shape: FsmShape = DEFAULT_SHAPE
 
     def to_dict(self) -> dict:
-        """``result.json`` of ``docs/results-format.md`` (and the ``pfsm synth --json`` keys)."""
+        """The result file of ``docs/results-format.md`` (:data:`synth.layout.RESULT`), also the
+        ``pfsm synth --json`` keys."""
         return {
             "approach": self.approach,
             "preset": self.preset,

@@ -11,7 +11,8 @@ import pytest
 from pfsm.errors import SynthesisError
 from pfsm.grammar import MANUAL_VECTOR, split
 from pfsm.seeding import child_seed
-from synth.campaign import REFERENCE, CampaignSettings, run_campaign
+from synth.campaign import CampaignSettings, run_campaign
+from synth.layout import REFERENCE
 
 # Short episodes keep a whole campaign to seconds; the logic does not depend on the horizon.
 SETTINGS = CampaignSettings(preset="quick", repetitions=2, approaches=("A3x",), seed=3,

@@ -11,7 +11,8 @@ import pytest
 from pfsm.grammar import decode, default_continuous, parse_vector
 from synth.accounting import EVALUATION_COLUMNS
 from synth.approaches import run_approach
-from synth.rundir import RunDir, atomic_write_text, csv_text
+from synth.files import atomic_write_text, csv_text
+from synth.rundir import RunDir
 from tests.synth.tiny import tiny
 
 CONFIG_KEYS = {"approach", "preset", "seed", "budgets", "particles", "scenario", "params_file",

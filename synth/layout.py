@@ -1,0 +1,137 @@
+"""The results layout: every name in a run directory and in a campaign directory.
+
+The one home of the file and folder names that the writers (:mod:`synth.rundir`,
+:mod:`synth.approaches`, :mod:`synth.campaign`) and the readers (:mod:`reports.load` and the
+report's messages) share. What each file holds is ``docs/results-format.md``; the names below are
+the ones it lists.
+
+A run directory (``pfsm synth --out RUN``) holds :data:`CONFIG`, :data:`EVALUATIONS`,
+:data:`HISTORY`, :data:`CHECKPOINT`, :data:`FINAL_FSM` and :data:`RESULT` (written last). A
+campaign directory (``pfsm campaign --out DIR``) holds :data:`CAMPAIGN`, one run directory per
+approach and repetition (:func:`run_subdir`), the tables :data:`REEVAL` and :data:`FIXED_LAYOUT`
+gathered from the part files under :data:`PARTS`, :data:`BEST`, :data:`FIXED_LAYOUT_ARENA`, one
+trajectory per best candidate (:func:`trajectory_file`), and :data:`CALIBRATION` when a parameter
+file was used.
+"""
+
+from __future__ import annotations
+
+__all__ = [
+    "CONFIG",
+    "EVALUATIONS",
+    "HISTORY",
+    "CHECKPOINT",
+    "RESULT",
+    "FINAL_FSM",
+    "CAMPAIGN",
+    "RUNS",
+    "REPETITION_PREFIX",
+    "REEVAL",
+    "FIXED_LAYOUT",
+    "BEST",
+    "FIXED_LAYOUT_ARENA",
+    "TRAJECTORIES",
+    "CALIBRATION",
+    "CALIBRATION_VALIDATION",
+    "PARTS",
+    "REEVAL_PARTS",
+    "FIXED_LAYOUT_PARTS",
+    "REFERENCE",
+    "REEVAL_COLUMNS",
+    "FIXED_LAYOUT_COLUMNS",
+    "TRAJECTORY_COLUMNS",
+    "CALIBRATION_VALIDATION_COLUMNS",
+    "run_subdir",
+    "repetition_of",
+    "trajectory_file",
+    "reeval_part",
+    "fixed_layout_part",
+]
+
+import re
+from pathlib import PurePath
+
+# --------------------------------------------------------------------------- run directory
+
+#: The run's settings and provenance, written when the run starts.
+CONFIG = "config.json"
+#: One row per evaluation, rewritten after every iteration.
+EVALUATIONS = "evaluations.csv"
+#: One row per optimiser iteration (best so far), rewritten after every iteration.
+HISTORY = "history.csv"
+#: The whole state of the run after its last iteration (:mod:`synth.checkpoint`).
+CHECKPOINT = "checkpoint.json"
+#: The outcome of the run; written last, so its presence means the run finished.
+RESULT = "result.json"
+#: The final FSM as ``pfsm decode --json`` prints it.
+FINAL_FSM = "final_fsm.json"
+
+# --------------------------------------------------------------------------- campaign directory
+
+#: The campaign's settings, seeds and provenance; ``finished`` once it is done.
+CAMPAIGN = "campaign.json"
+#: Folder of the synthesis runs: ``runs/<approach>/rep<k>/``.
+RUNS = "runs"
+#: Prefix of a repetition's folder under ``runs/<approach>/``.
+REPETITION_PREFIX = "rep"
+#: Fig. 4: every re-evaluation episode of every final candidate.
+REEVAL = "reeval.csv"
+#: Fig. 5: the best candidates' episodes on the fixed layout.
+FIXED_LAYOUT = "fixed_layout.csv"
+#: The best candidate of each approach, with its verification.
+BEST = "best.json"
+#: The arena (and start) of the fixed layout of Fig. 5.
+FIXED_LAYOUT_ARENA = "fixed_layout_arena.json"
+#: Folder of one trajectory per best candidate on the fixed layout.
+TRAJECTORIES = "trajectories"
+#: Copy of the parameter file the campaign used.
+CALIBRATION = "calibration.json"
+#: Calibration validation table the report draws when it is present (the campaign does not
+#: write it).
+CALIBRATION_VALIDATION = "calibration_validation.csv"
+#: Folder of the units of work that end with an atomic write; a campaign run again skips them.
+PARTS = "parts"
+#: Sub-folders of :data:`PARTS`: one re-evaluation per file, one fixed-layout unit per file.
+REEVAL_PARTS = "reeval"
+FIXED_LAYOUT_PARTS = "fixed"
+
+#: Name of the manual FSM of Fig. 2 (the reference) in every campaign table.
+REFERENCE = "manual"
+
+# --------------------------------------------------------------------------- campaign tables
+
+REEVAL_COLUMNS = ("approach", "repetition", "variant", "episode", "seed", "cost")
+FIXED_LAYOUT_COLUMNS = ("approach", "episode", "seed", "cost")
+TRAJECTORY_COLUMNS = ("t", "x", "y", "theta", "behavior", "fsm_state")
+CALIBRATION_VALIDATION_COLUMNS = ("fsm", "micro_cost", "submicro_mean", "submicro_low",
+                                  "submicro_high")
+
+_TABLE_SUFFIX = ".csv"
+_REPETITION = re.compile(rf"^{REPETITION_PREFIX}(\d+)$")
+
+
+def run_subdir(approach: str, repetition: int) -> PurePath:
+    """``runs/<approach>/rep<k>``, relative to the campaign directory."""
+    return PurePath(RUNS, approach, f"{REPETITION_PREFIX}{int(repetition)}")
+
+
+def repetition_of(folder_name: str) -> int | None:
+    """The repetition ``k`` of a folder named ``rep<k>``, None for any other name."""
+    m = _REPETITION.match(folder_name)
+    return int(m.group(1)) if m else None
+
+
+def trajectory_file(label: str) -> PurePath:
+    """``trajectories/<label>.csv``, relative to the campaign directory."""
+    return PurePath(TRAJECTORIES, f"{label}{_TABLE_SUFFIX}")
+
+
+def reeval_part(approach: str, repetition: int, variant: str) -> PurePath:
+    """The part file of one re-evaluation (``parts/reeval/<approach>_rep<k>_<variant>.csv``)."""
+    return PurePath(PARTS, REEVAL_PARTS,
+                    f"{approach}_{REPETITION_PREFIX}{int(repetition)}_{variant}{_TABLE_SUFFIX}")
+
+
+def fixed_layout_part(label: str) -> PurePath:
+    """The part file of one fixed-layout unit (``parts/fixed/<label>.csv``)."""
+    return PurePath(PARTS, FIXED_LAYOUT_PARTS, f"{label}{_TABLE_SUFFIX}")
