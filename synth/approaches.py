@@ -359,7 +359,7 @@ def run_approach(approach: str, *, preset: str = "quick", seed: int = 0,
                  particles: int | Mapping[str, int] | None = None,
                  workers: int | object | None = None, scheduler: str | None = None,
                  resume: bool = False, progress: bool = True,
-                 scenario: Scenario = DEFAULT_SCENARIO, shape: FsmShape = DEFAULT_SHAPE,
+                 scenario: Scenario | None = None, shape: FsmShape = DEFAULT_SHAPE,
                  horizon_s: float | None = None, episodes: int = 1,
                  command: list[str] | None = None) -> ApproachResult:
     """Run one synthesis approach.
@@ -373,8 +373,8 @@ def run_approach(approach: str, *, preset: str = "quick", seed: int = 0,
     out : path-like, optional
         Run directory (``docs/results-format.md``); written when given.
     params : MicroParams, optional
-        Microscopic parameters for A3/A3x (default: ``load_params(params_file)``, the prior
-        without a file).
+        Microscopic parameters for A3/A3x. None: those of ``params_file`` laid over the
+        scenario's prior, or, without a file, the scenario's analytic prior; resolved here, once.
     params_file : str, optional
         Calibration file (``pfsm calibrate -o P.json``), recorded in the run's configuration.
     budget, particles : int or mapping, optional
@@ -388,7 +388,10 @@ def run_approach(approach: str, *, preset: str = "quick", seed: int = 0,
         Continue the run whose checkpoint is in ``out``.
     progress : bool
         Progress bars on stderr.
-    scenario : Scenario
+    scenario : Scenario, optional
+        The world of the run (pymunk episodes and the microscopic prior). None: the built-in
+        default scenario (``pfsm/data/default.toml``), resolved here, once; the scenario used is
+        recorded in the run's configuration.
     shape : FsmShape
         The grammar's sizes (default (2, 2, 2, 1)).
     horizon_s : float, optional
@@ -418,6 +421,9 @@ def run_approach(approach: str, *, preset: str = "quick", seed: int = 0,
     if horizon_s is not None and (not isinstance(horizon_s, int | float) or
                                   not math.isfinite(horizon_s) or horizon_s <= 0):
         raise SynthesisError(f"horizon_s = {horizon_s!r}; allowed: a number of seconds > 0")
+    # The entry point's defaults, resolved once: everything below gets them explicitly.
+    if scenario is None:
+        scenario = DEFAULT_SCENARIO
     if params is None:
         params = load_params(params_file, scenario=scenario) if params_file else \
             params_from_scenario(scenario)

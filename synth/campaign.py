@@ -26,6 +26,7 @@ import numpy as np
 
 from pfsm.errors import SynthesisError
 from pfsm.grammar import DEFAULT_SHAPE, MANUAL_VECTOR, complete, decode, split
+from pfsm.params import MicroParams
 from pfsm.scenario import DEFAULT_SCENARIO, Scenario
 from pfsm.seeding import child_seed
 from synth import layout
@@ -192,8 +193,9 @@ def _reevaluate(out: Path, approach: str, rep: int, vector: np.ndarray, settings
     return skipped, full_costs
 
 
-def _verification(vector: np.ndarray, params: Any, horizon_steps: int | None) -> dict[str, Any]:
-    """Completion probability, exact microscopic cost and structural findings of a candidate."""
+def _verification(vector: np.ndarray, params: MicroParams, horizon_steps: int) -> dict[str, Any]:
+    """Completion probability, exact microscopic cost and structural findings of a candidate,
+    on the campaign's own microscopic parameters (its scenario's prior or its parameter file)."""
     from pfsm.chain import build_chain
     from pfsm.evaluate import completion, expected_cost
     from verify.structure import structural_findings
@@ -264,7 +266,7 @@ def _gather(out: Path, sub: str, name: str) -> None:
 
 def run_campaign(out: str | Path, settings: CampaignSettings = CampaignSettings(), *,
                  workers: int | None = None, scheduler: str | None = None,
-                 scenario: Scenario = DEFAULT_SCENARIO, progress: bool = True,
+                 scenario: Scenario | None = None, progress: bool = True,
                  command: Sequence[str] = (),
                  log: Callable[[str], None] | None = None) -> CampaignResult:
     """Run (or resume) a campaign into ``out``; see the module docstring.
@@ -275,8 +277,11 @@ def run_campaign(out: str | Path, settings: CampaignSettings = CampaignSettings(
     settings : approaches, repetitions, preset, seeds and episode counts.
     workers : local processes for pymunk episodes (default: one per core).
     scheduler : address of a Dask scheduler (``tcp://HOST:PORT``) to run episodes on instead.
+    scenario : the world of every run, re-evaluation and verification. None: the built-in
+        default scenario (``pfsm/data/default.toml``), resolved here, once, and recorded in the
+        campaign file with the horizon of ``settings``.
     """
-    from pfsm.params import load_params
+    from pfsm.params import load_params, params_from_scenario
     from synth.approaches import run_approach
     from synth.executors import open_executor
     from synth.presets import APPROACHES
@@ -285,11 +290,15 @@ def run_campaign(out: str | Path, settings: CampaignSettings = CampaignSettings(
     t0 = time.perf_counter()
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
+    # The entry point's defaults, resolved once: everything below gets them explicitly.
+    if scenario is None:
+        scenario = DEFAULT_SCENARIO
     if settings.horizon_s is not None:
         # One horizon for every level: synthesis, re-evaluation and the microscopic model.
         scenario = scenario.with_(horizon_s=float(settings.horizon_s))
     meta = _open_campaign(out, settings, scenario, command)
-    params = load_params(settings.params_file, scenario=scenario) if settings.params_file else None
+    params = (load_params(settings.params_file, scenario=scenario) if settings.params_file
+              else params_from_scenario(scenario))
     if settings.params_file and not (out / layout.CALIBRATION).exists():
         shutil.copyfile(settings.params_file, out / layout.CALIBRATION)
     horizon_steps = scenario.horizon_steps

@@ -36,7 +36,7 @@ from pfsm.chain import N_PERCEPTS, P_COLL, P_FLOOR, P_SEEN, next_state_table, pe
 from pfsm.errors import InvalidParams
 from pfsm.grammar import Fsm
 from pfsm.horizon import resolve_horizon
-from pfsm.params import MicroParams, params_from_scenario
+from pfsm.params import MicroParams
 from pfsm.percepts import BF, NO
 
 
@@ -60,7 +60,7 @@ class BatchRuns:
 
 
 def mc_runs_batch(fsms: Sequence[Fsm], seeds: Sequence[int] | np.ndarray,
-                  params: MicroParams | None = None, *,
+                  params: MicroParams, *,
                   horizon_steps: int | None = None) -> BatchRuns:
     """One seeded Monte-Carlo run of the microscopic model for each FSM.
 
@@ -70,8 +70,8 @@ def mc_runs_batch(fsms: Sequence[Fsm], seeds: Sequence[int] | np.ndarray,
         All of the same number of states.
     seeds : array_like of int, shape (k,)
         Seed of each row's run (``numpy.random.default_rng(seeds[i])``).
-    params : MicroParams, optional
-        The prior by default.
+    params : MicroParams
+        The microscopic model's parameters.
     horizon_steps : int, optional
         ``T``; the parameters' horizon by default.
 
@@ -80,8 +80,6 @@ def mc_runs_batch(fsms: Sequence[Fsm], seeds: Sequence[int] | np.ndarray,
     BatchRuns
     """
     t0 = time.perf_counter()
-    if params is None:
-        params = params_from_scenario()
     T = resolve_horizon(params.horizon_steps, horizon_steps)
     seeds = np.asarray(seeds, dtype=np.int64).reshape(-1)
     k = len(fsms)

@@ -11,13 +11,18 @@ the stage (``part``):
 
 Levels:
 
-- :class:`SubmicroObjective` — one pymunk episode per evaluation (:mod:`pfsm.sim`), the
-  episode seeded by the evaluation's seed (``pfsm.sim.simulate.simulate(fsm, episodes, seed)``);
+- :class:`SubmicroObjective` — one pymunk episode per evaluation (:mod:`pfsm.sim`) on the
+  objective's scenario, the episode seeded by the evaluation's seed
+  (``pfsm.sim.simulate.simulate(fsm, episodes, seed, scenario=scenario)``);
 - :class:`MicroMcObjective` — **one** Monte-Carlo run of the microscopic model per evaluation
   (the paper's noisy microscopic evaluation), the whole batch vectorised together
   (:func:`synth.micro_batch.mc_runs_batch`);
 - :class:`MicroExactObjective` — the exact expected cost on the product chain
   (:func:`pfsm.evaluate.expected_cost`), noise-free (seeds ignored).
+
+The scenario and the microscopic parameters are the objective's own fields, given by the
+caller (:mod:`synth.approaches` resolves them once per run); nothing here falls back to the
+built-in scenario.
 
 Each objective also offers :meth:`timed` (costs and per-row wall seconds) so that the
 accounting of :mod:`synth.accounting` can record every evaluation's own time, wherever it ran.
@@ -41,8 +46,8 @@ import numpy as np
 
 from pfsm.errors import SynthesisError
 from pfsm.grammar import DEFAULT_SHAPE, FsmShape, decode, default_continuous, join
-from pfsm.params import MicroParams, params_from_scenario
-from pfsm.scenario import DEFAULT_SCENARIO, Scenario
+from pfsm.params import MicroParams
+from pfsm.scenario import Scenario
 
 PARTS = ("full", "discrete", "continuous")
 
@@ -129,14 +134,15 @@ class SubmicroObjective:
     ----------
     vmap : VectorMap
     scenario : Scenario
+        The world of the episodes.
     horizon_s : float, optional
-        Episode length (the scenario's, 120 s, by default; tests use shorter ones).
+        Episode length (None: the scenario's own; tests use shorter ones).
     episodes : int
         Episodes per evaluation (1: the paper's single noisy evaluation).
     """
 
     vmap: VectorMap
-    scenario: Scenario = DEFAULT_SCENARIO
+    scenario: Scenario
     horizon_s: float | None = None
     episodes: int = 1
 
@@ -168,27 +174,24 @@ class MicroMcObjective:
     ----------
     vmap : VectorMap
         Usually the ``"discrete"`` part (the continuous part does not enter the model).
-    params : MicroParams, optional
-        The prior by default.
+    params : MicroParams
+        The microscopic model's parameters.
     horizon_steps : int, optional
-        The parameters' horizon by default.
+        ``T`` (None: the parameters' own horizon).
     """
 
     vmap: VectorMap
-    params: MicroParams | None = None
+    params: MicroParams
     horizon_steps: int | None = None
 
     level = "micro-mc"
-
-    def _params(self) -> MicroParams:
-        return self.params if self.params is not None else params_from_scenario()
 
     def __call__(self, X, seeds) -> np.ndarray:
         from synth.micro_batch import mc_runs_batch
 
         X = np.atleast_2d(np.asarray(X, dtype=float))
         fsms = [decode(self.vmap.full(x), self.vmap.shape) for x in X]
-        return mc_runs_batch(fsms, seeds, self._params(), horizon_steps=self.horizon_steps).costs
+        return mc_runs_batch(fsms, seeds, self.params, horizon_steps=self.horizon_steps).costs
 
     def timed(self, X, seeds) -> np.ndarray:
         """``(k, 2)``: the batch runs vectorised, each row is charged an equal share of it."""
@@ -203,10 +206,18 @@ class MicroExactObjective:
     """Exact expected cost on the product chain (noise-free; seeds are ignored).
 
     For shapes too large to rank exhaustively (A3x runs MDPSO without replications on it).
+
+    Parameters
+    ----------
+    vmap : VectorMap
+    params : MicroParams
+        The microscopic model's parameters.
+    horizon_steps : int, optional
+        ``T`` (None: the parameters' own horizon).
     """
 
     vmap: VectorMap
-    params: MicroParams | None = None
+    params: MicroParams
     horizon_steps: int | None = None
 
     level = "micro-exact"
@@ -215,11 +226,10 @@ class MicroExactObjective:
         from pfsm.chain import build_chain
         from pfsm.evaluate import expected_cost
 
-        params = self.params if self.params is not None else params_from_scenario()
         X = np.atleast_2d(np.asarray(X, dtype=float))
         out = np.empty(X.shape[0])
         for i in range(X.shape[0]):
-            chain = build_chain(decode(self.vmap.full(X[i]), self.vmap.shape), params)
+            chain = build_chain(decode(self.vmap.full(X[i]), self.vmap.shape), self.params)
             out[i] = expected_cost(chain, self.horizon_steps).expected_cost
         return out
 

@@ -12,6 +12,7 @@ from hypothesis import strategies as st
 
 from pfsm.errors import SynthesisError
 from pfsm.grammar import MANUAL_VECTOR, parse_vector
+from pfsm.scenario import DEFAULT_SCENARIO
 from synth.accounting import (
     EVALUATION_COLUMNS,
     HISTORY_COLUMNS,
@@ -68,7 +69,7 @@ def test_t_seconds_increase_and_continue_after_resume():
 
 
 def test_accounted_objective_records_every_row_the_same_wherever_it_runs():
-    obj = SubmicroObjective(VectorMap("discrete"), horizon_s=5.0)
+    obj = SubmicroObjective(VectorMap("discrete"), DEFAULT_SCENARIO, horizon_s=5.0)
     X = np.array([MANUAL_VECTOR[:8]] * 3 + [[1, 1, 0, 0, 0, 0, 0, 0]], dtype=float)
     seeds = np.array([10, 11, 12, 13])
     led_a, led_b = Ledger("A2"), Ledger("A2")

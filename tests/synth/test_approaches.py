@@ -8,6 +8,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from pfsm.chain import build_chain
 from pfsm.errors import InvalidCheckpoint, SynthesisError
 from pfsm.evaluate import expected_cost
 from pfsm.grammar import (
@@ -22,6 +23,7 @@ from pfsm.grammar import (
 from pfsm.montecarlo import simulate as mc_simulate
 from pfsm.params import params_from_scenario
 from pfsm.rank import rank_all
+from pfsm.scenario import DEFAULT_SCENARIO
 from pfsm.sim.simulate import simulate
 from synth import approaches
 from synth.approaches import run_approach
@@ -36,6 +38,11 @@ from synth.presets import APPROACHES, PRESETS, resolve_stages
 from tests.synth.tiny import HORIZON_S, tiny
 
 GOOD = decode(complete([1, 2, 1, 0, 0, 5, 1, 2]))  # a structure the exact ranking likes
+PRIOR = params_from_scenario(DEFAULT_SCENARIO)
+
+
+def _exact(fsm, horizon_steps=None) -> float:
+    return expected_cost(build_chain(fsm, PRIOR), horizon_steps).expected_cost
 
 
 # ------------------------------------------------------------------ presets and overrides
@@ -109,29 +116,30 @@ def test_vector_map_parts():
 
 
 def test_submicro_objective_is_one_seeded_pymunk_episode():
-    obj = SubmicroObjective(VectorMap("discrete"), horizon_s=HORIZON_S)
+    obj = SubmicroObjective(VectorMap("discrete"), DEFAULT_SCENARIO, horizon_s=HORIZON_S)
     X = np.array([MANUAL_VECTOR[:8], MANUAL_VECTOR[:8]])
     got = obj(X, np.array([5, 6]))
-    want = [simulate(MANUAL_FSM, 1, s, horizon_s=HORIZON_S).mean for s in (5, 6)]
+    want = [simulate(MANUAL_FSM, 1, s, scenario=DEFAULT_SCENARIO, horizon_s=HORIZON_S).mean
+            for s in (5, 6)]
     assert got.tolist() == want
     timed = obj.timed(X, np.array([5, 6]))
     assert timed[:, 0].tolist() == want and (timed[:, 1] > 0).all()
 
 
 def test_micro_exact_objective_is_the_chain_cost():
-    obj = MicroExactObjective(VectorMap("discrete"))
+    obj = MicroExactObjective(VectorMap("discrete"), PRIOR)
     got = obj(np.array([MANUAL_VECTOR[:8]]), None)
-    assert got[0] == pytest.approx(expected_cost(MANUAL_FSM).expected_cost, abs=1e-12)
-    rank = rank_all()
+    assert got[0] == pytest.approx(_exact(MANUAL_FSM), abs=1e-12)
+    rank = rank_all(PRIOR)
     assert got[0] == pytest.approx(rank.cost_of(MANUAL_VECTOR), abs=1e-12)
 
 
 def test_batched_micro_runs_match_the_exact_cost_and_the_other_monte_carlo():
     n = 3000
     for fsm in (MANUAL_FSM, GOOD):
-        exact = expected_cost(fsm, 300).expected_cost
-        batch = mc_runs_batch([fsm] * n, np.arange(n), horizon_steps=300).costs
-        ref = mc_simulate(fsm, runs=n, horizon_steps=300, rng=1).costs
+        exact = _exact(fsm, 300)
+        batch = mc_runs_batch([fsm] * n, np.arange(n), PRIOR, horizon_steps=300).costs
+        ref = mc_simulate(fsm, PRIOR, runs=n, horizon_steps=300, rng=1).costs
         se = np.hypot(batch.std(), ref.std()) / np.sqrt(n)
         assert abs(batch.mean() - exact) < 4 * batch.std() / np.sqrt(n)
         assert abs(batch.mean() - ref.mean()) < 4 * se
@@ -145,7 +153,7 @@ def test_batched_micro_runs_match_the_exact_cost_and_the_other_monte_carlo():
 def test_a_micro_row_depends_on_its_fsm_and_seed_only(rows, seed0):
     X = np.array(rows, dtype=float)
     seeds = seed0 + np.arange(len(rows))
-    obj = MicroMcObjective(VectorMap("discrete"), horizon_steps=120)
+    obj = MicroMcObjective(VectorMap("discrete"), PRIOR, horizon_steps=120)
     together = obj(X, seeds)
     alone = [obj(X[i:i + 1], seeds[i:i + 1])[0] for i in range(len(rows))]
     assert together.tolist() == alone
@@ -159,7 +167,7 @@ def test_a3x_stages_hand_on_their_results():
     r = run_approach("A3x", seed=4, **tiny("A3x"))
     assert [s["name"] for s in r.stages] == ["discrete", "screen", "continuous"]
     assert [s["level"] for s in r.stages] == ["micro-exact", "submicro", "submicro"]
-    rank = rank_all(horizon_steps=200)
+    rank = rank_all(PRIOR, horizon_steps=200)
     assert r.evaluations == {"micro-exact": rank.n_distinct, "micro-mc": 0, "submicro": 28}
     # the final discrete part is one of the best six exactly ranked structures
     top = [t["vector"][:8].tolist() for t in rank.top(6)]
@@ -195,7 +203,7 @@ def test_a3x_on_a_shape_too_large_to_rank():
                      workers=1, progress=False)
     assert r.vector.size == big.n_vars
     assert r.evaluations["micro-exact"] <= 40 and r.evaluations["submicro"] == 20
-    exact = MicroExactObjective(VectorMap("discrete", big), horizon_steps=200)
+    exact = MicroExactObjective(VectorMap("discrete", big), PRIOR, horizon_steps=200)
     hist = [h for h in r.history if h["stage"] == "discrete"]
     # the exact stage's best is the exact cost of its best vector
     best = np.array([float(v) for v in hist[-1]["best_vector"].strip("[]").split()])
@@ -249,7 +257,7 @@ def test_mismatched_or_corrupted_checkpoint_is_an_error(tmp_path):
 
 
 def test_params_enter_the_micro_stages():
-    fast_bb = params_from_scenario().with_(speeds_m_s={"BB": 0.0, "LF": 0.2, "SP": 0.0})
+    fast_bb = PRIOR.with_(speeds_m_s={"BB": 0.0, "LF": 0.2, "SP": 0.0})
     a = run_approach("A3x", seed=3, params=fast_bb, **tiny("A3x"))
     b = run_approach("A3x", seed=3, **tiny("A3x"))
     assert a.history[0]["best_cost"] != b.history[0]["best_cost"]

@@ -121,3 +121,37 @@ def test_cli_bad_input_exits_2(capsys, tmp_path):
     code = main(["campaign", "--out", str(tmp_path / "c"), "--approaches", "A9"])
     err = capsys.readouterr().err
     assert code == 2 and "A9" in err and err.count("\n") == 1
+
+
+def test_a_campaign_verifies_and_reevaluates_on_its_own_scenario(tmp_path):
+    from pfsm.chain import build_chain
+    from pfsm.evaluate import completion, expected_cost
+    from pfsm.grammar import MANUAL_FSM, decode
+    from pfsm.params import params_from_scenario
+    from pfsm.scenario import DEFAULT_SCENARIO
+    from pfsm.sim.simulate import simulate
+
+    # Smaller black patches and fewer obstacles: other floor and collision probabilities.
+    scenario = DEFAULT_SCENARIO.with_(black_patch_radius_m=0.25, obstacle_count=5, name="test")
+    settings = CampaignSettings(preset="quick", repetitions=1, approaches=("A3x",), seed=5,
+                                reeval_episodes=2, fixed_layout_episodes=2, horizon_s=4.0)
+    run_campaign(tmp_path, settings, workers=1, scenario=scenario, progress=False,
+                 log=lambda _msg: None)
+    here = scenario.with_(horizon_s=4.0)  # the campaign's horizon applies to every level
+    params, T = params_from_scenario(here), here.horizon_steps
+    best = json.loads((tmp_path / "best.json").read_text())
+    assert set(best) == {REFERENCE, "A3x"}
+    for entry in best.values():
+        chain = build_chain(decode(np.asarray(entry["vector"])), params)
+        v = entry["verification"]
+        assert v["expected_cost_micro"] == expected_cost(chain, T).expected_cost
+        assert v["completion_probability"] == float(completion(chain, T).p_done_by_step[-1])
+    default = params_from_scenario(DEFAULT_SCENARIO.with_(horizon_s=4.0))
+    on_default = expected_cost(build_chain(MANUAL_FSM, default), T).expected_cost
+    assert best[REFERENCE]["verification"]["expected_cost_micro"] != pytest.approx(on_default)
+    # the re-evaluation episodes ran on that scenario too
+    reeval = pd.read_csv(tmp_path / "reeval.csv")
+    manual = reeval[(reeval.approach == REFERENCE) & (reeval.variant == "full")]
+    seed = int(manual.seed.iloc[0])
+    assert manual.cost.tolist() == list(simulate(MANUAL_FSM, 2, seed, scenario=here).costs)
+    assert json.loads((tmp_path / "campaign.json").read_text())["scenario"] == here.base()

@@ -1,4 +1,4 @@
-"""Issue 7's "done when", measured: all four approaches with the quick preset and one seed.
+"""The quick preset's targets (docs/synthesis.md, "Measured"): the four approaches, one seed.
 
 Slow (about 20 minutes on two cores): ``.venv/bin/python -m pytest -q -s -m slow
 tests/synth/test_quick_targets.py``. It prints, per approach, the final vector, the cost the
@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 from pfsm.grammar import MANUAL_FSM, decode
+from pfsm.scenario import DEFAULT_SCENARIO
 from pfsm.sim.simulate import simulate
 from synth.approaches import run_approach
 from synth.presets import APPROACHES
@@ -27,11 +28,14 @@ def _mean_ci(res) -> tuple[float, float]:
 
 @pytest.mark.slow
 def test_quick_preset_targets(tmp_path):
-    manual_mean, manual_ci = _mean_ci(simulate(MANUAL_FSM, EPISODES, REEVAL_SEED, workers=0))
+    manual_mean, manual_ci = _mean_ci(simulate(MANUAL_FSM, EPISODES, REEVAL_SEED, workers=0,
+                                                   scenario=DEFAULT_SCENARIO))
     rows = {}
     for a in APPROACHES:
-        r = run_approach(a, preset="quick", seed=SEED, out=tmp_path / a, progress=False)
-        re_mean, re_ci = _mean_ci(simulate(decode(r.vector), EPISODES, REEVAL_SEED, workers=0))
+        r = run_approach(a, preset="quick", seed=SEED, out=tmp_path / a, progress=False,
+                         scenario=DEFAULT_SCENARIO)
+        re_mean, re_ci = _mean_ci(simulate(decode(r.vector), EPISODES, REEVAL_SEED, workers=0,
+                                          scenario=DEFAULT_SCENARIO))
         rows[a] = (r, re_mean, re_ci)
     print(f"\nmanual FSM: {manual_mean:.4f} +- {manual_ci:.4f} over {EPISODES} pymunk episodes "
           f"(seed {REEVAL_SEED})")
