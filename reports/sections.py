@@ -6,7 +6,6 @@ and its :class:`reports.summary.CampaignSummary`; :mod:`reports.html` assembles 
 
 from __future__ import annotations
 
-import datetime as _dt
 import html
 import math
 import platform
@@ -24,6 +23,7 @@ from reports.load import CampaignData
 from reports.summary import ApproachSummary, CampaignSummary
 from synth import layout
 from synth.layout import REFERENCE
+from synth.provenance import utc_now
 
 __all__ = [
     "figure_block",
@@ -78,11 +78,10 @@ def _shape_of(data: CampaignData, approach: str, best: Mapping[str, Any]) -> Any
     return DEFAULT_SHAPE
 
 
-def _fsm_svg(vector: Sequence[float], prefix: str, shape: Any = None) -> tuple[str | None, str]:
+def _fsm_svg(vector: Sequence[float], prefix: str, shape: Any) -> tuple[str | None, str]:
     """(inline SVG of the FSM diagram or None, its description in words or an error message)."""
-    from pfsm.grammar import DEFAULT_SHAPE, decode
+    from pfsm.grammar import decode
 
-    shape = shape or DEFAULT_SHAPE
     try:
         fsm = decode(np.asarray(vector, dtype=float), shape)
     except PfsmError as exc:
@@ -278,12 +277,10 @@ def _scenario_of(data: CampaignData):
                                   f"{exc})")
 
 
-def _micro_params(data: CampaignData) -> tuple[Any | None, str]:
+def _micro_params(data: CampaignData) -> tuple[Any, str]:
     """The microscopic parameter set the campaign used, and a sentence on where it came from."""
-    try:
-        from pfsm.params import params_from_dict, params_from_scenario
-    except Exception as exc:  # the parameter module may be absent in an older checkout
-        return None, f"pfsm.params is not available ({type(exc).__name__}: {exc})"
+    from pfsm.params import params_from_dict, params_from_scenario
+
     scenario, where = _scenario_of(data)
     if data.calibration is not None:
         try:
@@ -305,47 +302,44 @@ def pfsm_section(data: CampaignData) -> str:
                "number: <code>geometry</code> (eq. 4 from the arena's geometry), <code>paper</code> "
                "(a figure or rule the paper states), <code>calibrated:&lt;log&gt;</code> "
                "(estimated from logs).</p>")
-    if params is not None:
-        d = params.to_dict()
-        shorts = sorted({p["behavior"] for p in d["probabilities"]},
-                        key=lambda b: ["BB", "LF", "SP"].index(b) if b in ("BB", "LF", "SP") else 9)
-        # One row per transition of Table IV; a collision probability that differs per floor
-        # ("X-Y@F") is shown inside its transition's cell, one line per floor.
-        base_keys = list(dict.fromkeys(p["key"].split("@")[0] for p in d["probabilities"]))
-        cell: dict[tuple[str, str], list[dict[str, Any]]] = {}
-        for p in d["probabilities"]:
-            cell.setdefault((p["behavior"], p["key"].split("@")[0]), []).append(p)
-        floor_keys = [k for k in base_keys if k in ("WF-GF", "GF-WF", "GF-BF", "BF-GF")]
-        coll_keys = [k for k in base_keys if k not in floor_keys]
-        for title, ks in (("Floor-colour PFSM", floor_keys), ("Collision PFSM", coll_keys)):
-            rows = []
-            for k in ks:
-                tds = []
-                for b in shorts:
-                    entries = cell.get((b, k), [])
-                    if not entries:
-                        tds.append("<td>0</td>")
-                        continue
-                    lines = []
-                    for p in sorted(entries, key=lambda p: p["key"]):
-                        floor = p["key"].partition("@")[2]
-                        tip = _e(p.get("rule") or "")
-                        lines.append(f"<span title='{tip}'>{'on ' + _e(floor) + ': ' if floor else ''}"
-                                     f"{p['value']:.4g} <span class=note>{_e(p['source'])}"
-                                     "</span></span>")
-                    tds.append(f"<td>{'<br>'.join(lines)}</td>")
-                rows.append(f"<tr><td class=name>P<sub>{_e(k)}</sub></td>{''.join(tds)}</tr>")
-            head = "".join(f"<th>{_e(b)}</th>" for b in shorts)
-            out.append(f"<h3>{title}</h3><table class=params><tr><th class=name>probability</th>"
-                       f"{head}</tr>{''.join(rows)}</table>")
-        speeds = ", ".join(f"{_e(k)} {v:g} m/s" for k, v in d["speeds"].items())
-        p_i = ", ".join(f"{_e(k)} {v:.4g}" for k, v in d["P_i"].items())
-        out.append(f"<p>Mean speeds: {speeds}. Initial floor probabilities: {p_i}. Step "
-                   f"{d['dt_s']:g} s; horizon {d['horizon_steps']} steps. Sources of these: "
-                   + _e(", ".join(f"{k}: {v}" for k, v in d["sources"].items()) or "—") + ".</p>")
-        out.append(_pfsm_diagrams(params))
-    else:
-        out.append(f"<p class=unavailable>No parameter table: {_e(where)}.</p>")
+    d = params.to_dict()
+    shorts = sorted({p["behavior"] for p in d["probabilities"]},
+                    key=lambda b: ["BB", "LF", "SP"].index(b) if b in ("BB", "LF", "SP") else 9)
+    # One row per transition of Table IV; a collision probability that differs per floor
+    # ("X-Y@F") is shown inside its transition's cell, one line per floor.
+    base_keys = list(dict.fromkeys(p["key"].split("@")[0] for p in d["probabilities"]))
+    cell: dict[tuple[str, str], list[dict[str, Any]]] = {}
+    for p in d["probabilities"]:
+        cell.setdefault((p["behavior"], p["key"].split("@")[0]), []).append(p)
+    floor_keys = [k for k in base_keys if k in ("WF-GF", "GF-WF", "GF-BF", "BF-GF")]
+    coll_keys = [k for k in base_keys if k not in floor_keys]
+    for title, ks in (("Floor-colour PFSM", floor_keys), ("Collision PFSM", coll_keys)):
+        rows = []
+        for k in ks:
+            tds = []
+            for b in shorts:
+                entries = cell.get((b, k), [])
+                if not entries:
+                    tds.append("<td>0</td>")
+                    continue
+                lines = []
+                for p in sorted(entries, key=lambda p: p["key"]):
+                    floor = p["key"].partition("@")[2]
+                    tip = _e(p.get("rule") or "")
+                    lines.append(f"<span title='{tip}'>{'on ' + _e(floor) + ': ' if floor else ''}"
+                                 f"{p['value']:.4g} <span class=note>{_e(p['source'])}"
+                                 "</span></span>")
+                tds.append(f"<td>{'<br>'.join(lines)}</td>")
+            rows.append(f"<tr><td class=name>P<sub>{_e(k)}</sub></td>{''.join(tds)}</tr>")
+        head = "".join(f"<th>{_e(b)}</th>" for b in shorts)
+        out.append(f"<h3>{title}</h3><table class=params><tr><th class=name>probability</th>"
+                   f"{head}</tr>{''.join(rows)}</table>")
+    speeds = ", ".join(f"{_e(k)} {v:g} m/s" for k, v in d["speeds"].items())
+    p_i = ", ".join(f"{_e(k)} {v:.4g}" for k, v in d["P_i"].items())
+    out.append(f"<p>Mean speeds: {speeds}. Initial floor probabilities: {p_i}. Step "
+               f"{d['dt_s']:g} s; horizon {d['horizon_steps']} steps. Sources of these: "
+               + _e(", ".join(f"{k}: {v}" for k, v in d["sources"].items()) or "—") + ".</p>")
+    out.append(_pfsm_diagrams(params))
     cfg = data.first_config
     sources = (cfg or {}).get("params_sources")
     if sources:
@@ -369,19 +363,14 @@ def _pfsm_diagrams(params: Any) -> str:
     """Perceptual PFSM pictures when pfsm.render.chain can draw them (a table is shown anyway)."""
     if shutil.which("dot") is None:
         return ""
-    try:
-        from pfsm.render import chain
-    except Exception:
-        return "<p class=note>PFSM diagrams are not available in this version (pfsm.render.chain).</p>"
-    graph_fn = getattr(chain, "pfsm_graph", None)
-    if graph_fn is None:
-        return "<p class=note>PFSM diagrams are not available in this version.</p>"
+    from pfsm.render.chain import pfsm_graph
+
     parts = []
     for kind in ("floor", "collision"):
         pair = []
         for b in ("BB", "LF"):
             try:
-                g = graph_fn(kind, b, params=params)
+                g = pfsm_graph(kind, b, params=params)
                 svg = figures.strip_svg_preamble(g.pipe(format="svg").decode("utf-8"))
             except Exception as exc:  # drawing is a nicety; the table above holds the numbers
                 return f"<p class=note>PFSM diagrams could not be drawn: {_e(exc)}</p>"
@@ -440,7 +429,7 @@ def provenance_section(data: CampaignData) -> str:
 
     import pfsm
 
-    now = _dt.datetime.now(_dt.UTC).strftime("%Y-%m-%dT%H:%M:%SZ")
+    now = utc_now()
     row("report written", _e(f"{now} by pfsm {pfsm.__version__} (Python {platform.python_version()}, "
                             f"numpy {np.__version__}, matplotlib {matplotlib.__version__})"))
     return f'<h2 id="provenance">Provenance</h2><table id="provenance-table">{"".join(rows)}</table>'

@@ -22,8 +22,6 @@ __all__ = [
     "run_approach",
 ]
 
-import hashlib
-import json
 import math
 import sys
 import time
@@ -35,12 +33,13 @@ import numpy as np
 from pfsm.errors import InvalidCheckpoint, SynthesisError
 from pfsm.grammar import DEFAULT_SHAPE, FsmShape, canonical_discrete, decode, default_continuous
 from pfsm.horizon import horizon_steps
+from pfsm.jsonable import to_jsonable
 from pfsm.params import MicroParams, load_params, params_from_scenario
 from pfsm.scenario import DEFAULT_SCENARIO, Scenario
 from pfsm.seeding import child_seed, resolve_seed
 from synth import layout
 from synth.accounting import EVALUATION_COLUMNS, HISTORY_COLUMNS, AccountedObjective, Ledger
-from synth.checkpoint import canonical_json, read_checkpoint, write_checkpoint
+from synth.checkpoint import config_fingerprint, read_checkpoint, write_checkpoint
 from synth.executors import open_executor
 from synth.objectives import MicroExactObjective, MicroMcObjective, SubmicroObjective, VectorMap
 from synth.presets import APPROACHES, StageSpec, resolve_stages, stage_space
@@ -66,11 +65,7 @@ def _stage_seed(seed: int, approach: str, index: int) -> int:
 
 
 def _params_digest(params: MicroParams) -> str:
-    return hashlib.sha256(canonical_json(_plain(params.to_dict())).encode()).hexdigest()[:16]
-
-
-def _plain(obj):
-    return json.loads(json.dumps(obj, default=float))
+    return config_fingerprint(to_jsonable(params.to_dict()))[:16]
 
 
 class _Run:
@@ -92,7 +87,7 @@ class _Run:
             "seed": seed,
             "shape": list(shape.as_tuple()),
             "stages": [s.to_dict() for s in stages],
-            "scenario": _plain(scenario.base()),
+            "scenario": to_jsonable(scenario.base()),
             "params_digest": _params_digest(params),
             "horizon_s": horizon_s,
             "episodes": episodes,
@@ -301,14 +296,10 @@ class _Run:
             "wall_seconds": self._wall_before_stage(),
             "seed": self.seed,
             "stages": [{k: v for k, v in d.items()} for d in self.done],
-            "time_ratio": _finite_or_none(self.ledger.time_ratio()),
+            "time_ratio": to_jsonable(self.ledger.time_ratio()),  # NaN: null
             "shape": list(self.shape.as_tuple()),
         }
         return self.final
-
-
-def _finite_or_none(x: float) -> float | None:
-    return float(x) if math.isfinite(x) else None
 
 
 def _top_distinct(vectors, costs, k, shape: FsmShape) -> list[list[float]]:
@@ -474,7 +465,7 @@ def _run_in(run: _Run, rundir: RunDir | None, resume: bool, command) -> Approach
                 "particles": {s.name: s.particles for s in stages if s.particles},
                 "stages": [s.to_dict() for s in stages],
                 "shape": list(shape.as_tuple()),
-                "scenario": _plain(scenario.base()),
+                "scenario": scenario.base(),
                 "params_file": None if params_file is None else str(Path(params_file).resolve()),
                 "params_name": params.name,
                 "params_sources": _params_sources(params),

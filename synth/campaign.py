@@ -173,7 +173,7 @@ def _reevaluate(out: Path, approach: str, rep: int, vector: np.ndarray, settings
     variants = {"discrete": complete(discrete), "full": np.asarray(vector, float)}
     skipped = True
     full_costs: list[float] = []
-    for vi, (variant, v) in enumerate(variants.items()):
+    for variant, v in variants.items():
         part = out / layout.reeval_part(approach, rep, variant)
         if part.exists():
             costs = [float(r["cost"]) for r in _read_csv_rows(part)]
@@ -189,7 +189,6 @@ def _reevaluate(out: Path, approach: str, rep: int, vector: np.ndarray, settings
                       [[approach, rep, variant, i, seed, c] for i, c in enumerate(costs)])
         if variant == "full":
             full_costs = costs
-        del vi
     return skipped, full_costs
 
 
@@ -303,7 +302,7 @@ def run_campaign(out: str | Path, settings: CampaignSettings = CampaignSettings(
         shutil.copyfile(settings.params_file, out / layout.CALIBRATION)
     horizon_steps = scenario.horizon_steps
     skipped = 0
-    finals: dict[str, list[tuple[int, np.ndarray, float]]] = {}
+    finals: dict[str, list[tuple[int, np.ndarray]]] = {}
     with open_executor(workers=workers, scheduler=scheduler) as handle:
         executor = handle.executor  # None: serial, in this process
         say(f"episodes run on {handle.description}")
@@ -332,12 +331,12 @@ def run_campaign(out: str | Path, settings: CampaignSettings = CampaignSettings(
                     vector = np.asarray(r.vector, float)
                     say(f"    {a} repetition {k}: cost {r.cost:.4f}, evaluations {r.evaluations}, "
                         f"{r.wall_seconds:.1f} s")
-                finals.setdefault(a, []).append((k, vector, float("nan")))
+                finals.setdefault(a, []).append((k, vector))
         # 2. re-evaluations (Fig. 4), the manual FSM as reference
         say("re-evaluating the final candidates in pymunk (Fig. 4) ...")
         jobs = [(REFERENCE, 0, MANUAL_VECTOR.copy(), (len(APPROACHES), 0))]
         for a in settings.approaches:
-            for k, v, _ in finals[a]:
+            for k, v in finals[a]:
                 jobs.append((a, k, v, (APPROACHES.index(a), k)))
         means: dict[tuple[str, int], float] = {}
         for label, k, v, key in jobs:
@@ -353,7 +352,7 @@ def run_campaign(out: str | Path, settings: CampaignSettings = CampaignSettings(
             if label == REFERENCE:
                 k, v = 0, MANUAL_VECTOR.copy()
             else:
-                k, v, _ = min(finals[label], key=lambda kv: means[(label, kv[0])])
+                k, v = min(finals[label], key=lambda kv: means[(label, kv[0])])
             skipped += _fixed_layout(out, label, v, settings, scenario, executor, i)
             best[label] = {
                 "vector": [float(x) for x in v],

@@ -93,12 +93,6 @@ class VectorMap:
             fixed.setflags(write=False)
         object.__setattr__(self, "fixed", fixed)
 
-    @property
-    def n_dims(self) -> int:
-        """Length of one optimiser row."""
-        return {"full": self.shape.n_vars, "discrete": self.shape.n_discrete,
-                "continuous": self.shape.n_continuous}[self.part]
-
     def full(self, x: np.ndarray) -> np.ndarray:
         """The full validated vector of one row, shape (n_vars,)."""
         x = np.asarray(x, dtype=float)
@@ -107,10 +101,6 @@ class VectorMap:
         if self.part == "discrete":
             return join(x, self.fixed, self.shape)
         return join(self.fixed, x, self.shape)
-
-    def to_dict(self) -> dict:
-        return {"part": self.part, "shape": list(self.shape.as_tuple()),
-                "fixed": None if self.fixed is None else self.fixed.tolist()}
 
 
 def timed_rows(fun, x: np.ndarray, seeds: np.ndarray) -> np.ndarray:

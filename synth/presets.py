@@ -125,11 +125,6 @@ def _positive(name: str, v) -> int:
     return int(v)
 
 
-def _n_dims(part: str, shape: FsmShape) -> int:
-    return {"full": shape.n_vars, "discrete": shape.n_discrete,
-            "continuous": shape.n_continuous}[part]
-
-
 def stage_space(part: str, shape: FsmShape) -> SearchSpace:
     """The search space of a stage that optimises ``part`` (``full``, ``discrete`` or
     ``continuous``) of vectors of ``shape``."""

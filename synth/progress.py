@@ -17,22 +17,19 @@ class StageProgress:
         ``"A3x discrete (micro-exact)"``.
     total : int or None
         The stage's evaluation budget (None: unknown).
-    initial : int
-        Evaluations already done (a resumed stage).
     enabled : bool
     """
 
-    def __init__(self, label: str, total: int | None, initial: int = 0,
-                 enabled: bool = True) -> None:
+    def __init__(self, label: str, total: int | None, enabled: bool = True) -> None:
         self._bar = None
         if enabled:
             from tqdm.auto import tqdm
 
             # Into a log file rather than a terminal, a line every 15 s instead of every tick.
-            self._bar = tqdm(total=total, initial=initial, desc=label, unit="eval",
+            self._bar = tqdm(total=total, desc=label, unit="eval",
                              file=sys.stderr, dynamic_ncols=True, leave=True,
                              mininterval=0.1 if sys.stderr.isatty() else 15.0)
-        self._n = initial
+        self._n = 0
 
     def update(self, evaluations: int, iteration: int, best_cost: float) -> None:
         """Move to ``evaluations`` used in the stage after ``iteration``."""

@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
-from pfsm.grammar import DEFAULT_SHAPE, FsmShape
+from pfsm.grammar import FsmShape
 
 
 @dataclass(frozen=True, eq=False)
@@ -147,8 +147,8 @@ class ApproachResult:
     time_ratio: float
     run_dir: Path | None
     history: tuple = field(repr=False)
-    preset: str = "quick"
-    shape: FsmShape = DEFAULT_SHAPE
+    preset: str
+    shape: FsmShape
 
     def to_dict(self) -> dict:
         """The result file of ``docs/results-format.md`` (:data:`synth.layout.RESULT`), also the

@@ -32,15 +32,12 @@ class Screen:
         Evaluations in all, at least ``n0 m``.
     seed : int
         Sample ``j`` of every candidate is seeded ``evaluation_seeds(seed, j, 1)[0]``.
-    ocba : OcbaSettings, optional
-        ``n0`` (first round, for every candidate) and ``delta`` (each later round).
     """
 
-    def __init__(self, candidates: np.ndarray, fun, budget: int, seed: int,
-                 ocba: OcbaSettings | None = None) -> None:
+    def __init__(self, candidates: np.ndarray, fun, budget: int, seed: int) -> None:
         self.candidates = np.asarray(candidates, dtype=float)
         self.fun, self.budget, self.seed = fun, int(budget), int(seed)
-        self.ocba = OcbaSettings() if ocba is None else ocba
+        self.ocba = OcbaSettings()  # the paper's n0 = 2 and delta = 4, as in the PSO-OCBA stages
         self.samples: list[list[float]] = [[] for _ in range(len(self.candidates))]
         self.nfev = 0
         self.iteration = 0
