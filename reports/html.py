@@ -1,4 +1,4 @@
-"""The self-contained HTML comparison report of a campaign (issue 8).
+"""The self-contained HTML comparison report of a campaign (``docs/report.md``).
 
 One file: every picture is inline SVG, the style sheet and the one small script are inline, and
 nothing refers to the network (no CDN, no web fonts, no external links to resources), so the

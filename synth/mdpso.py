@@ -4,7 +4,7 @@ This module holds what moves a swarm, for any objective: the diversity measures 
 coefficients, and one velocity/position update over a :class:`synth.space.SearchSpace`. What is
 evaluated and how often lives in :mod:`synth.pso_ocba`.
 
-The formulas are those of ``shared/reference/optimizers.md``:
+The formulas, after Chowdhury et al. (2013, Struct. Multidisc. Optim. 47):
 
 - velocity ``v <- a v + bl rl (P_i - x) + bg rg (P_g - x) + gc rc (x - P_g)`` with ``rl, rg,
   rc`` uniform scalars per particle, position ``x <- x + v``;
@@ -19,7 +19,7 @@ The formulas are those of ``shared/reference/optimizers.md``:
   ``j`` with ``M_j`` values ``D_j = a R_j/(U_j-L_j)``, ``gd_j = gd0 exp(-D_j^2/(2 s_j^2))``,
   ``s_j = 1/sqrt(2 ln M_j)``.
 
-Readings where the page leaves a choice (each is the simplest one consistent with it):
+Readings where the method leaves a choice (each is the simplest one consistent with it):
 
 - ``n`` in ``a`` is the number of all variables and ``N_l`` counts particles inside the box in
   every variable; the geometric mean in ``D_c`` runs over the ``n_c`` continuous variables only
@@ -69,7 +69,7 @@ from synth.space import SearchSpace
 
 @dataclass(frozen=True)
 class MdpsoSettings:
-    """Coefficients of MDPSO, defaults from the author's code (``optimizers.md``).
+    """Coefficients of MDPSO (Chowdhury et al. 2013), defaults from its authors' code.
 
     Parameters
     ----------
@@ -86,7 +86,7 @@ class MdpsoSettings:
     gamma_d0 : float
         ``gd0``, largest probability of the random diversity snap of discrete variables.
     initial_velocity_fraction : float
-        Initial velocities are uniform in ``±fraction (U - L)``; the page is silent, a small
+        Initial velocities are uniform in ``±fraction (U - L)``; the method is silent; a small
         random start keeps the first step from collapsing the swarm onto its first best.
     """
 

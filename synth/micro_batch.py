@@ -5,7 +5,7 @@ swarm asks for dozens of different candidates per iteration. :func:`pfsm.monteca
 is vectorised over the runs of *one* FSM; this module is vectorised over the rows of a batch of
 *different* FSMs, one run each, so a whole iteration costs about what one run costs.
 
-How a run goes (the model of ``shared/design/README.md``, on the percept kernels of
+How a run goes (the product chain of ``docs/microscopic-model.md``, on the percept kernels of
 :func:`pfsm.chain.percept_kernels`): the state is ``(q, p)`` with ``p`` the percept index of
 ``(f, c, m)``; the initial floor is drawn from ``P_i`` with ``c = NO``, ``m = [f == BF]``, and the
 FSM reads that first percept (``q_0 = nq[0, p_0]``); each step adds the state reward

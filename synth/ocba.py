@@ -1,8 +1,8 @@
 """Optimal Computing Budget Allocation (OCBA) for minimisation.
 
-The allocation rule of Chen, Lin, Yücesan and Chick (2000), as given in
-``shared/reference/optimizers.md``: for designs with sample means ``m_i`` and standard
-deviations ``s_i``, best design ``b`` (lowest mean) and gaps ``d_i = m_i - m_b``,
+The allocation rule of Chen, Lin, Yücesan and Chick (2000, Discrete Event Dyn. Syst. 10): for
+designs with sample means ``m_i`` and standard deviations ``s_i``, best design ``b`` (lowest
+mean) and gaps ``d_i = m_i - m_b``,
 
     N_i / N_j = (s_i / d_i)^2 / (s_j / d_j)^2        for i, j != b
     N_b       = s_b * sqrt(sum_{i != b} N_i^2 / s_i^2)

@@ -1,6 +1,6 @@
 """Centralised PSO-OCBA (Di Mario et al. 2015) over MDPSO, for any noisy objective.
 
-One iteration, as in ``shared/reference/optimizers.md``:
+One iteration, as in Di Mario et al. (2015), with OCBA after Chen et al. (2000):
 
 1. evaluate each particle's new position ``n0`` times;
 2. spend the rest of the iteration's budget (``4 N_P`` by default) ``Delta`` at a time by OCBA

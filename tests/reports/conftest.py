@@ -179,7 +179,7 @@ def write_campaign(root: Path, *, seed: int = 20261213, approaches=("A1", "A2", 
                        [[round(t[i], 2), round(xy[i, 0], 4), round(xy[i, 1], 4), 0.0, beh[i],
                          int(i >= n // 2)] for i in range(n)])
     if calibration:
-        # A parameter file in the format of cli.md ("Calibrated parameters"); test values.
+        # A parameter file as docs/calibration.md ("The parameter file") describes; test values.
         _write_json(root / "calibration.json", {
             "speeds": {"BB": 0.085, "LF": 0.19},
             "delays": {"T_OS_NO_BB": 4.1, "T_OC_NO_LF": 1.2, "T_WF_GF_BB": 5.0,

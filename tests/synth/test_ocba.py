@@ -21,7 +21,7 @@ from synth.ocba import (
 
 
 def test_textbook_allocation():
-    # Chen et al. (2000) / optimizers.md: means 1..5, variances [1, 1, 9, 9, 4], T = 50.
+    # The rule of Chen et al. (2000) on means 1..5, variances [1, 1, 9, 9, 4], T = 50.
     alloc = ocba_allocation([1, 2, 3, 4, 5], np.sqrt([1, 1, 9, 9, 4]), 50)
     assert alloc.tolist() == [11, 9, 19, 9, 2]
     assert alloc.dtype == np.int64

@@ -1,4 +1,4 @@
-"""``pfsm synth``: the JSON keys of cli.md, readable output, and exit 2 on user errors."""
+"""``pfsm synth``: the JSON keys of docs/synthesis.md, readable output, and exit 2 on user errors."""
 
 from __future__ import annotations
 
