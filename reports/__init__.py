@@ -12,9 +12,6 @@ Names are imported on first use, so ``import reports`` loads neither pandas nor 
 
 from __future__ import annotations
 
-import importlib
-from typing import TYPE_CHECKING
-
 __all__ = [
     "FIGURE_IDS",
     "ReportResult",
@@ -27,6 +24,9 @@ __all__ = [
     "CampaignSummary",
     "summarize",
 ]
+
+import importlib
+from typing import TYPE_CHECKING
 
 # Where each exported name lives; imported by __getattr__ on first access.
 _HOMES = {

@@ -7,17 +7,6 @@ needs is absent.  matplotlib runs on the Agg backend: no display is ever needed.
 
 from __future__ import annotations
 
-import io
-import re
-from collections.abc import Mapping, Sequence
-from typing import Any
-
-import numpy as np
-
-from reports.load import CampaignData, RunData
-from synth import layout
-from synth.layout import REFERENCE
-
 __all__ = [
     "APPROACH_COLORS",
     "VARIANT_COLORS",
@@ -31,6 +20,17 @@ __all__ = [
     "trajectory_figure",
     "calibration_scatter",
 ]
+
+import io
+import re
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import numpy as np
+
+from reports.load import CampaignData, RunData
+from synth import layout
+from synth.layout import REFERENCE
 
 APPROACH_COLORS = {"A1": "#d62728", "A2": "#9467bd", "A3": "#2ca02c", "A3x": "#17becf",
                    REFERENCE: "#444444"}

@@ -8,6 +8,8 @@ report can be mailed and opened anywhere.  :func:`build_report` returns the HTML
 
 from __future__ import annotations
 
+__all__ = ["FIGURE_IDS", "ReportResult", "build_report", "write_report"]
+
 import re
 from dataclasses import dataclass
 from pathlib import Path
@@ -29,8 +31,6 @@ from reports.summary import summarize
 from synth import layout
 from synth.files import atomic_write_text
 from synth.layout import REFERENCE
-
-__all__ = ["FIGURE_IDS", "ReportResult", "build_report", "write_report"]
 
 #: Stable ids of the paper's figures in the page (tests and links rely on them).
 FIGURE_IDS = ("fig4", "fig5", "fig6", "fig7")

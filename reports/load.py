@@ -11,6 +11,14 @@ its documented columns) are errors that name the file and what it should hold.
 
 from __future__ import annotations
 
+__all__ = [
+    "CAMPAIGN_LAYOUT",
+    "RunData",
+    "CampaignData",
+    "load_campaign",
+    "load_run",
+]
+
 import json
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -22,14 +30,6 @@ import pandas as pd
 from pfsm.errors import PfsmError
 from synth import layout
 from synth.layout import REFERENCE
-
-__all__ = [
-    "CAMPAIGN_LAYOUT",
-    "RunData",
-    "CampaignData",
-    "load_campaign",
-    "load_run",
-]
 
 #: What a campaign directory holds, for error messages (see docs/results-format.md).
 CAMPAIGN_LAYOUT = (

@@ -6,6 +6,17 @@ and its :class:`reports.summary.CampaignSummary`; :mod:`reports.html` assembles 
 
 from __future__ import annotations
 
+__all__ = [
+    "figure_block",
+    "summary_table",
+    "verdict_box",
+    "missing_box",
+    "controller_section",
+    "pfsm_section",
+    "provenance_section",
+    "escape",
+]
+
 import html
 import math
 import platform
@@ -24,17 +35,6 @@ from reports.summary import ApproachSummary, CampaignSummary
 from synth import layout
 from synth.layout import REFERENCE
 from synth.provenance import utc_now
-
-__all__ = [
-    "figure_block",
-    "summary_table",
-    "verdict_box",
-    "missing_box",
-    "controller_section",
-    "pfsm_section",
-    "provenance_section",
-    "escape",
-]
 
 
 def escape(x: Any) -> str:

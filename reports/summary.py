@@ -6,15 +6,6 @@ present it.  Costs are eq. 1 costs (lower is better).
 
 from __future__ import annotations
 
-import math
-from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
-
-import numpy as np
-
-from reports.load import CampaignData
-from synth.layout import REFERENCE
-
 __all__ = [
     "PAPER_SAVINGS_PCT",
     "Interval",
@@ -23,6 +14,15 @@ __all__ = [
     "median_interval",
     "summarize",
 ]
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from reports.load import CampaignData
+from synth.layout import REFERENCE
 
 #: The paper's headline savings in computational cost against A1 (Sec. IV-B): A2 ~25 %, A3 ~75 %.
 PAPER_SAVINGS_PCT: Mapping[str, float] = {"A2": 25.0, "A3": 75.0}

@@ -18,9 +18,6 @@ stays cheap: nothing numerical, and neither pymunk nor Dask, is loaded until a v
 
 from __future__ import annotations
 
-import importlib
-from typing import TYPE_CHECKING
-
 __all__ = [
     "run_approach",
     "ApproachResult",
@@ -44,6 +41,9 @@ __all__ = [
     "ocba_increment",
     "sequential_ocba",
 ]
+
+import importlib
+from typing import TYPE_CHECKING
 
 # Where each exported name lives; imported by __getattr__ on first access.
 _HOMES = {

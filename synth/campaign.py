@@ -12,6 +12,12 @@ layout episodes, so every number is reproducible and independent of the number o
 
 from __future__ import annotations
 
+__all__ = [
+    "CampaignSettings",
+    "CampaignResult",
+    "run_campaign",
+]
+
 import csv
 import json
 import shutil
@@ -33,12 +39,6 @@ from synth import layout
 from synth.files import write_csv, write_json
 from synth.layout import REFERENCE
 from synth.provenance import package_versions, utc_now
-
-__all__ = [
-    "CampaignSettings",
-    "CampaignResult",
-    "run_campaign",
-]
 
 # First spawn keys of the campaign's seed streams.
 _SYNTH, _REEVAL, _FIXED = 0, 1, 2
