@@ -2,8 +2,8 @@
 
 A campaign directory follows ``docs/results-format.md`` (names in :mod:`synth.layout`). Work is
 done in units that each end with an atomic write (a synthesis run's result, one re-evaluation
-part file, one fixed-layout part file), so a campaign run again with the same ``out`` skips what finished and
-an interrupted one loses at most the units in flight.
+part file, one fixed-layout part file), so a campaign run again with the same ``out`` skips what
+finished and an interrupted one loses at most the units in flight.
 
 Seeds: the campaign's root seed gives, through :class:`numpy.random.SeedSequence` spawn keys,
 one seed per (approach, repetition) synthesis run, one per re-evaluation and one for the fixed
