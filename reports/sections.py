@@ -6,7 +6,17 @@ and its :class:`reports.summary.CampaignSummary`; :mod:`reports.html` assembles 
 
 from __future__ import annotations
 
-import datetime as _dt
+__all__ = [
+    "figure_block",
+    "summary_table",
+    "verdict_box",
+    "missing_box",
+    "controller_section",
+    "pfsm_section",
+    "provenance_section",
+    "escape",
+]
+
 import html
 import math
 import platform
@@ -21,18 +31,10 @@ import numpy as np
 from pfsm.errors import PfsmError
 from reports import figures
 from reports.load import CampaignData
-from reports.summary import MANUAL, ApproachSummary, CampaignSummary
-
-__all__ = [
-    "figure_block",
-    "summary_table",
-    "verdict_box",
-    "missing_box",
-    "controller_section",
-    "pfsm_section",
-    "provenance_section",
-    "escape",
-]
+from reports.summary import ApproachSummary, CampaignSummary
+from synth import layout
+from synth.layout import REFERENCE
+from synth.provenance import utc_now
 
 
 def escape(x: Any) -> str:
@@ -63,7 +65,7 @@ def figure_block(fid: str, svg: str | None, caption: str, why_missing: str) -> s
 
 
 def _shape_of(data: CampaignData, approach: str, best: Mapping[str, Any]) -> Any:
-    """The FSM shape of a best controller: from its run's final_fsm.json, else the default."""
+    """The FSM shape of a best controller: from its run's final FSM file, else the default."""
     from pfsm.grammar import DEFAULT_SHAPE, FsmShape
 
     for r in data.runs_of(approach):
@@ -76,11 +78,10 @@ def _shape_of(data: CampaignData, approach: str, best: Mapping[str, Any]) -> Any
     return DEFAULT_SHAPE
 
 
-def _fsm_svg(vector: Sequence[float], prefix: str, shape: Any = None) -> tuple[str | None, str]:
+def _fsm_svg(vector: Sequence[float], prefix: str, shape: Any) -> tuple[str | None, str]:
     """(inline SVG of the FSM diagram or None, its description in words or an error message)."""
-    from pfsm.grammar import DEFAULT_SHAPE, decode
+    from pfsm.grammar import decode
 
-    shape = shape or DEFAULT_SHAPE
     try:
         fsm = decode(np.asarray(vector, dtype=float), shape)
     except PfsmError as exc:
@@ -127,7 +128,7 @@ def summary_table(summary: CampaignSummary) -> str:
                  f"<td>{_num(m.full_iqr)}</td><td>{_num(m.discrete_median)}</td>"
                  f"<td>95 % interval {_num(m.full_interval.low)}–{_num(m.full_interval.high)}</td>"
                  + "<td>—</td>" * (max(len(levels), 1) + 1) + "<td>—</td><td>—</td><td>—</td><td>—</td>")
-        body.append(f'<tr class="manual" data-approach="manual">{cells}</tr>')
+        body.append(f'<tr class="manual" data-approach="{REFERENCE}">{cells}</tr>')
     return (f'<div class="scroll"><table id="summary-table"><thead>{head}</thead>'
             f'<tbody>{"".join(body)}</tbody></table></div>')
 
@@ -198,15 +199,15 @@ def missing_box(data: CampaignData) -> str:
 def controller_section(data: CampaignData, approach: str) -> str:
     """One approach's best controller: diagram, vector, verification, a trajectory."""
     best = data.best.get(approach)
-    label = "manual FSM (Fig. 2)" if approach == MANUAL else f"best controller of {approach}"
+    label = "manual FSM (Fig. 2)" if approach == REFERENCE else f"best controller of {approach}"
     out = [f'<section id="controller-{_e(approach)}"><h3>{_e(label)}</h3>']
     if best is None:
-        if approach == MANUAL:
+        if approach == REFERENCE:
             from pfsm.grammar import MANUAL_VECTOR
 
             best = {"vector": MANUAL_VECTOR.tolist()}
         else:
-            out.append("<p class=unavailable>best.json has no entry for this approach: no "
+            out.append(f"<p class=unavailable>{layout.BEST} has no entry for this approach: no "
                        "controller to show.</p></section>")
             return "".join(out)
     vector = best.get("vector") or []
@@ -214,7 +215,7 @@ def controller_section(data: CampaignData, approach: str) -> str:
     if svg is None:  # no picture: the FSM in words stands in its place
         svg = f"<pre>{_e(words)}</pre>"
     facts = [f"<p>Vector: <code>{_e(_vector_text(vector))}</code></p>"]
-    if "repetition" in best and approach != MANUAL:
+    if "repetition" in best and approach != REFERENCE:
         facts.append(f"<p>From repetition {_e(best['repetition'])}"
                      + (f"; mean re-evaluated cost {_num(best.get('reeval_mean'))}"
                         if best.get("reeval_mean") is not None else "") + ".</p>")
@@ -236,16 +237,16 @@ def controller_section(data: CampaignData, approach: str) -> str:
         else:
             facts.append("<p>No structural findings.</p>")
     else:
-        facts.append("<p>No verification summary in best.json.</p>")
+        facts.append(f"<p>No verification summary in {layout.BEST}.</p>")
     facts.append(f"<details><summary>The FSM in words</summary><pre>{_e(words)}</pre></details>")
     traj = data.trajectories.get(approach)
     traj_svg = None
-    why = "trajectories/" + approach + ".csv is missing"
+    why = f"{layout.trajectory_file(approach)} is missing"
     if traj is not None and data.fixed_arena is not None:
         traj_svg = figures.trajectory_figure(data.fixed_arena, traj, title=f"{approach}: one "
                                              "episode on the fixed layout", salt=f"traj-{approach}")
     elif data.fixed_arena is None:
-        why = "fixed_layout_arena.json is missing"
+        why = f"{layout.FIXED_LAYOUT_ARENA} is missing"
     out.append("".join(facts))
     out.append('<div class="controller"><div>'
                + figure_block(f"fsm-{approach}", svg,
@@ -267,29 +268,28 @@ def _scenario_of(data: CampaignData):
 
     base = data.campaign.get("scenario")
     if not isinstance(base, Mapping):
-        return DEFAULT_SCENARIO, "the built-in default scenario (campaign.json records none)"
+        return DEFAULT_SCENARIO, f"the built-in default scenario ({layout.CAMPAIGN} records none)"
     names = {f.name for f in fields(Scenario)}
     try:
-        return Scenario(**{k: v for k, v in base.items() if k in names}), "campaign.json's scenario"
+        return Scenario(**{k: v for k, v in base.items() if k in names}), f"{layout.CAMPAIGN}'s scenario"
     except (PfsmError, TypeError, ValueError) as exc:
-        return DEFAULT_SCENARIO, f"the default scenario (campaign.json's scenario is unusable: {exc})"
+        return DEFAULT_SCENARIO, (f"the default scenario ({layout.CAMPAIGN}'s scenario is unusable: "
+                                  f"{exc})")
 
 
-def _micro_params(data: CampaignData) -> tuple[Any | None, str]:
+def _micro_params(data: CampaignData) -> tuple[Any, str]:
     """The microscopic parameter set the campaign used, and a sentence on where it came from."""
-    try:
-        from pfsm.params import params_from_dict, params_from_scenario
-    except Exception as exc:  # the parameter module may be absent in an older checkout
-        return None, f"pfsm.params is not available ({type(exc).__name__}: {exc})"
+    from pfsm.params import params_from_dict, params_from_scenario
+
     scenario, where = _scenario_of(data)
     if data.calibration is not None:
         try:
             return (params_from_dict(data.calibration, scenario=scenario,
-                                     source="calibration.json", log_name="calibration.json"),
-                    f"calibration.json (the parameter file the campaign used) over {where}")
+                                     source=layout.CALIBRATION, log_name=layout.CALIBRATION),
+                    f"{layout.CALIBRATION} (the parameter file the campaign used) over {where}")
         except (PfsmError, TypeError, ValueError, KeyError) as exc:
             prior = params_from_scenario(scenario)
-            return prior, (f"calibration.json could not be read ({exc}); shown instead: the "
+            return prior, (f"{layout.CALIBRATION} could not be read ({exc}); shown instead: the "
                            f"analytic prior from {where}")
     return params_from_scenario(scenario), f"the analytic prior (eq. 4, Table IV) from {where}"
 
@@ -302,53 +302,50 @@ def pfsm_section(data: CampaignData) -> str:
                "number: <code>geometry</code> (eq. 4 from the arena's geometry), <code>paper</code> "
                "(a figure or rule the paper states), <code>calibrated:&lt;log&gt;</code> "
                "(estimated from logs).</p>")
-    if params is not None:
-        d = params.to_dict()
-        shorts = sorted({p["behavior"] for p in d["probabilities"]},
-                        key=lambda b: ["BB", "LF", "SP"].index(b) if b in ("BB", "LF", "SP") else 9)
-        # One row per transition of Table IV; a collision probability that differs per floor
-        # ("X-Y@F") is shown inside its transition's cell, one line per floor.
-        base_keys = list(dict.fromkeys(p["key"].split("@")[0] for p in d["probabilities"]))
-        cell: dict[tuple[str, str], list[dict[str, Any]]] = {}
-        for p in d["probabilities"]:
-            cell.setdefault((p["behavior"], p["key"].split("@")[0]), []).append(p)
-        floor_keys = [k for k in base_keys if k in ("WF-GF", "GF-WF", "GF-BF", "BF-GF")]
-        coll_keys = [k for k in base_keys if k not in floor_keys]
-        for title, ks in (("Floor-colour PFSM", floor_keys), ("Collision PFSM", coll_keys)):
-            rows = []
-            for k in ks:
-                tds = []
-                for b in shorts:
-                    entries = cell.get((b, k), [])
-                    if not entries:
-                        tds.append("<td>0</td>")
-                        continue
-                    lines = []
-                    for p in sorted(entries, key=lambda p: p["key"]):
-                        floor = p["key"].partition("@")[2]
-                        tip = _e(p.get("rule") or "")
-                        lines.append(f"<span title='{tip}'>{'on ' + _e(floor) + ': ' if floor else ''}"
-                                     f"{p['value']:.4g} <span class=note>{_e(p['source'])}"
-                                     "</span></span>")
-                    tds.append(f"<td>{'<br>'.join(lines)}</td>")
-                rows.append(f"<tr><td class=name>P<sub>{_e(k)}</sub></td>{''.join(tds)}</tr>")
-            head = "".join(f"<th>{_e(b)}</th>" for b in shorts)
-            out.append(f"<h3>{title}</h3><table class=params><tr><th class=name>probability</th>"
-                       f"{head}</tr>{''.join(rows)}</table>")
-        speeds = ", ".join(f"{_e(k)} {v:g} m/s" for k, v in d["speeds"].items())
-        p_i = ", ".join(f"{_e(k)} {v:.4g}" for k, v in d["P_i"].items())
-        out.append(f"<p>Mean speeds: {speeds}. Initial floor probabilities: {p_i}. Step "
-                   f"{d['dt_s']:g} s; horizon {d['horizon_steps']} steps. Sources of these: "
-                   + _e(", ".join(f"{k}: {v}" for k, v in d["sources"].items()) or "—") + ".</p>")
-        out.append(_pfsm_diagrams(params))
-    else:
-        out.append(f"<p class=unavailable>No parameter table: {_e(where)}.</p>")
+    d = params.to_dict()
+    shorts = sorted({p["behavior"] for p in d["probabilities"]},
+                    key=lambda b: ["BB", "LF", "SP"].index(b) if b in ("BB", "LF", "SP") else 9)
+    # One row per transition of Table IV; a collision probability that differs per floor
+    # ("X-Y@F") is shown inside its transition's cell, one line per floor.
+    base_keys = list(dict.fromkeys(p["key"].split("@")[0] for p in d["probabilities"]))
+    cell: dict[tuple[str, str], list[dict[str, Any]]] = {}
+    for p in d["probabilities"]:
+        cell.setdefault((p["behavior"], p["key"].split("@")[0]), []).append(p)
+    floor_keys = [k for k in base_keys if k in ("WF-GF", "GF-WF", "GF-BF", "BF-GF")]
+    coll_keys = [k for k in base_keys if k not in floor_keys]
+    for title, ks in (("Floor-colour PFSM", floor_keys), ("Collision PFSM", coll_keys)):
+        rows = []
+        for k in ks:
+            tds = []
+            for b in shorts:
+                entries = cell.get((b, k), [])
+                if not entries:
+                    tds.append("<td>0</td>")
+                    continue
+                lines = []
+                for p in sorted(entries, key=lambda p: p["key"]):
+                    floor = p["key"].partition("@")[2]
+                    tip = _e(p.get("rule") or "")
+                    lines.append(f"<span title='{tip}'>{'on ' + _e(floor) + ': ' if floor else ''}"
+                                 f"{p['value']:.4g} <span class=note>{_e(p['source'])}"
+                                 "</span></span>")
+                tds.append(f"<td>{'<br>'.join(lines)}</td>")
+            rows.append(f"<tr><td class=name>P<sub>{_e(k)}</sub></td>{''.join(tds)}</tr>")
+        head = "".join(f"<th>{_e(b)}</th>" for b in shorts)
+        out.append(f"<h3>{title}</h3><table class=params><tr><th class=name>probability</th>"
+                   f"{head}</tr>{''.join(rows)}</table>")
+    speeds = ", ".join(f"{_e(k)} {v:g} m/s" for k, v in d["speeds"].items())
+    p_i = ", ".join(f"{_e(k)} {v:.4g}" for k, v in d["P_i"].items())
+    out.append(f"<p>Mean speeds: {speeds}. Initial floor probabilities: {p_i}. Step "
+               f"{d['dt_s']:g} s; horizon {d['horizon_steps']} steps. Sources of these: "
+               + _e(", ".join(f"{k}: {v}" for k, v in d["sources"].items()) or "—") + ".</p>")
+    out.append(_pfsm_diagrams(params))
     cfg = data.first_config
     sources = (cfg or {}).get("params_sources")
     if sources:
         rows = "".join(f"<tr><td class=name>{_e(k)}</td><td class=name>{_e(v)}</td></tr>"
                        for k, v in sources.items())
-        out.append("<h3>Sources recorded by the synthesis runs (config.json)</h3>"
+        out.append(f"<h3>Sources recorded by the synthesis runs ({layout.CONFIG})</h3>"
                    f"<table><tr><th class=name>probability</th><th class=name>source</th></tr>"
                    f"{rows}</table>")
     scatter = figures.calibration_scatter(data)
@@ -358,7 +355,7 @@ def pfsm_section(data: CampaignData) -> str:
                            "calibrated microscopic model's expected cost against the "
                            "submicroscopic mean cost with its 95 % interval; points on the "
                            "dashed line are predicted exactly.",
-                           "calibration_validation.csv is missing (no validation was run)"))
+                           f"{layout.CALIBRATION_VALIDATION} is missing (no validation was run)"))
     return "".join(out)
 
 
@@ -366,19 +363,14 @@ def _pfsm_diagrams(params: Any) -> str:
     """Perceptual PFSM pictures when pfsm.render.chain can draw them (a table is shown anyway)."""
     if shutil.which("dot") is None:
         return ""
-    try:
-        from pfsm.render import chain
-    except Exception:
-        return "<p class=note>PFSM diagrams are not available in this version (pfsm.render.chain).</p>"
-    graph_fn = getattr(chain, "pfsm_graph", None)
-    if graph_fn is None:
-        return "<p class=note>PFSM diagrams are not available in this version.</p>"
+    from pfsm.render.chain import pfsm_graph
+
     parts = []
     for kind in ("floor", "collision"):
         pair = []
         for b in ("BB", "LF"):
             try:
-                g = graph_fn(kind, b, params=params)
+                g = pfsm_graph(kind, b, params=params)
                 svg = figures.strip_svg_preamble(g.pipe(format="svg").decode("utf-8"))
             except Exception as exc:  # drawing is a nicety; the table above holds the numbers
                 return f"<p class=note>PFSM diagrams could not be drawn: {_e(exc)}</p>"
@@ -420,9 +412,9 @@ def provenance_section(data: CampaignData) -> str:
             f"{_e(a)}: {_e(', '.join(str(s) for s in v))}" for a, v in seeds.items()))
     pfile = c.get("params_file")
     if pfile:
-        pfile = f"{pfile}" + (" (copy in calibration.json)" if data.calibration is not None else "")
+        pfile = f"{pfile}" + (f" (copy in {layout.CALIBRATION})" if data.calibration is not None else "")
     elif data.calibration is not None:
-        pfile = "calibration.json (campaign.json names no path)"
+        pfile = f"{layout.CALIBRATION} ({layout.CAMPAIGN} names no path)"
     row("parameter file", _e(pfile or "none (analytic prior)"))
     scen = c.get("scenario")
     if isinstance(scen, Mapping) and scen:
@@ -437,7 +429,7 @@ def provenance_section(data: CampaignData) -> str:
 
     import pfsm
 
-    now = _dt.datetime.now(_dt.UTC).strftime("%Y-%m-%dT%H:%M:%SZ")
+    now = utc_now()
     row("report written", _e(f"{now} by pfsm {pfsm.__version__} (Python {platform.python_version()}, "
                             f"numpy {np.__version__}, matplotlib {matplotlib.__version__})"))
     return f'<h2 id="provenance">Provenance</h2><table id="provenance-table">{"".join(rows)}</table>'

@@ -1,9 +1,9 @@
 """Campaigns: every approach repeated, each final candidate re-evaluated in pymunk (Sec. IV).
 
-A campaign directory follows ``docs/results-format.md``. Work is done in units that each end
-with an atomic write (a synthesis run's ``result.json``, one re-evaluation part file, one
-fixed-layout part file), so a campaign run again with the same ``out`` skips what finished and
-an interrupted one loses at most the units in flight.
+A campaign directory follows ``docs/results-format.md`` (names in :mod:`synth.layout`). Work is
+done in units that each end with an atomic write (a synthesis run's result, one re-evaluation
+part file, one fixed-layout part file), so a campaign run again with the same ``out`` skips what
+finished and an interrupted one loses at most the units in flight.
 
 Seeds: the campaign's root seed gives, through :class:`numpy.random.SeedSequence` spawn keys,
 one seed per (approach, repetition) synthesis run, one per re-evaluation and one for the fixed
@@ -11,6 +11,12 @@ layout episodes, so every number is reproducible and independent of the number o
 """
 
 from __future__ import annotations
+
+__all__ = [
+    "CampaignSettings",
+    "CampaignResult",
+    "run_campaign",
+]
 
 import csv
 import json
@@ -26,20 +32,14 @@ import numpy as np
 
 from pfsm.errors import SynthesisError
 from pfsm.grammar import DEFAULT_SHAPE, MANUAL_VECTOR, complete, decode, split
-from pfsm.jsonable import to_jsonable
+from pfsm.params import MicroParams
 from pfsm.scenario import DEFAULT_SCENARIO, Scenario
 from pfsm.seeding import child_seed
-from synth.rundir import atomic_write_text, csv_text, package_versions, utc_now
+from synth import layout
+from synth.files import write_csv, write_json
+from synth.layout import REFERENCE
+from synth.provenance import package_versions, utc_now
 
-__all__ = [
-    "CampaignSettings",
-    "CampaignResult",
-    "run_campaign",
-    "REFERENCE",
-]
-
-#: Name of the manual FSM of Fig. 2 in every campaign table.
-REFERENCE = "manual"
 # First spawn keys of the campaign's seed streams.
 _SYNTH, _REEVAL, _FIXED = 0, 1, 2
 
@@ -58,7 +58,7 @@ class CampaignSettings:
     horizon_s: float | None = None  # None: the scenario's horizon
 
     def __post_init__(self) -> None:
-        from synth.approaches import APPROACHES, PRESETS
+        from synth.presets import APPROACHES, PRESETS
 
         object.__setattr__(self, "approaches", tuple(self.approaches))
         if self.preset not in PRESETS:
@@ -115,15 +115,6 @@ class CampaignResult:
 # --------------------------------------------------------------------------- files
 
 
-def _write_json(path: Path, data: Any) -> None:
-    atomic_write_text(path, json.dumps(to_jsonable(data), indent=2) + "\n")
-
-
-def _write_csv(path: Path, header: Sequence[str], rows: Sequence[Sequence[Any]]) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    atomic_write_text(path, csv_text(header, rows))
-
-
 def _read_csv_rows(path: Path) -> list[dict[str, str]]:
     with open(path, newline="") as fh:
         return list(csv.DictReader(fh))
@@ -134,10 +125,10 @@ def _read_csv_rows(path: Path) -> list[dict[str, str]]:
 
 def _open_campaign(out: Path, settings: CampaignSettings, scenario: Scenario,
                    command: Sequence[str]) -> dict[str, Any]:
-    """Create ``campaign.json``, or check that an existing one is the same campaign."""
-    from synth.approaches import APPROACHES
+    """Create the campaign file, or check that an existing one is the same campaign."""
+    from synth.presets import APPROACHES
 
-    path = out / "campaign.json"
+    path = out / layout.CAMPAIGN
     seeds = {
         a: [child_seed(settings.seed, _SYNTH, APPROACHES.index(a), k)
             for k in range(settings.repetitions)]
@@ -169,12 +160,8 @@ def _open_campaign(out: Path, settings: CampaignSettings, scenario: Scenario,
             "started": utc_now(),
             "scenario": scenario.base(),
         }
-    _write_json(path, meta)
+    write_json(path, meta)
     return meta
-
-
-def _reeval_part(out: Path, approach: str, rep: int, variant: str) -> Path:
-    return out / "parts" / "reeval" / f"{approach}_rep{rep}_{variant}.csv"
 
 
 def _reevaluate(out: Path, approach: str, rep: int, vector: np.ndarray, settings: CampaignSettings,
@@ -186,8 +173,8 @@ def _reevaluate(out: Path, approach: str, rep: int, vector: np.ndarray, settings
     variants = {"discrete": complete(discrete), "full": np.asarray(vector, float)}
     skipped = True
     full_costs: list[float] = []
-    for vi, (variant, v) in enumerate(variants.items()):
-        part = _reeval_part(out, approach, rep, variant)
+    for variant, v in variants.items():
+        part = out / layout.reeval_part(approach, rep, variant)
         if part.exists():
             costs = [float(r["cost"]) for r in _read_csv_rows(part)]
         else:
@@ -198,16 +185,16 @@ def _reevaluate(out: Path, approach: str, rep: int, vector: np.ndarray, settings
             res = simulate(decode(v), settings.reeval_episodes, seed, scenario=scenario,
                            executor=executor)
             costs = list(res.costs)
-            _write_csv(part, ["approach", "repetition", "variant", "episode", "seed", "cost"],
-                       [[approach, rep, variant, i, seed, c] for i, c in enumerate(costs)])
+            write_csv(part, layout.REEVAL_COLUMNS,
+                      [[approach, rep, variant, i, seed, c] for i, c in enumerate(costs)])
         if variant == "full":
             full_costs = costs
-        del vi
     return skipped, full_costs
 
 
-def _verification(vector: np.ndarray, params: Any, horizon_steps: int | None) -> dict[str, Any]:
-    """Completion probability, exact microscopic cost and structural findings of a candidate."""
+def _verification(vector: np.ndarray, params: MicroParams, horizon_steps: int) -> dict[str, Any]:
+    """Completion probability, exact microscopic cost and structural findings of a candidate,
+    on the campaign's own microscopic parameters (its scenario's prior or its parameter file)."""
     from pfsm.chain import build_chain
     from pfsm.evaluate import completion, expected_cost
     from verify.structure import structural_findings
@@ -231,37 +218,37 @@ def _fixed_layout(out: Path, label: str, vector: np.ndarray, settings: CampaignS
     """Fig. 5 episodes on the fixed layout, and one recorded trajectory. Returns skipped."""
     from pfsm.sim.simulate import simulate
 
-    part = out / "parts" / "fixed" / f"{label}.csv"
-    traj = out / "trajectories" / f"{label}.csv"
+    part = out / layout.fixed_layout_part(label)
+    traj = out / layout.trajectory_file(label)
     if part.exists() and traj.exists():
         return True
     seed = child_seed(settings.seed, _FIXED, index)
     fsm = decode(vector)
     res = simulate(fsm, settings.fixed_layout_episodes, seed, scenario=scenario,
                    fixed_layout=True, executor=executor)
-    _write_csv(part, ["approach", "episode", "seed", "cost"],
-               [[label, i, seed, c] for i, c in enumerate(res.costs)])
+    write_csv(part, layout.FIXED_LAYOUT_COLUMNS,
+              [[label, i, seed, c] for i, c in enumerate(res.costs)])
     one = simulate(fsm, 1, seed, scenario=scenario, fixed_layout=True, record=True)
     tr = one.episode_results[0].trajectory
     n = len(tr.behavior)
     from pfsm.grammar import BEHAVIORS
 
-    _write_csv(traj, ["t", "x", "y", "theta", "behavior", "fsm_state"],
-               [[f"{tr.t_s[k]:.3f}", f"{tr.x_m[k]:.5f}", f"{tr.y_m[k]:.5f}",
-                 f"{tr.theta_rad[k]:.5f}", BEHAVIORS[int(tr.behavior[k])].short,
-                 int(tr.fsm_state[k])] for k in range(n)])
-    if not (out / "fixed_layout_arena.json").exists():
+    write_csv(traj, layout.TRAJECTORY_COLUMNS,
+              [[f"{tr.t_s[k]:.3f}", f"{tr.x_m[k]:.5f}", f"{tr.y_m[k]:.5f}",
+                f"{tr.theta_rad[k]:.5f}", BEHAVIORS[int(tr.behavior[k])].short,
+                int(tr.fsm_state[k])] for k in range(n)])
+    if not (out / layout.FIXED_LAYOUT_ARENA).exists():
         world = one.episode_results[0].world
         arena = world.arena.to_dict()
         arena["start"] = {"x": world.start.x_m, "y": world.start.y_m,
                           "theta": world.start.theta_rad}
-        _write_json(out / "fixed_layout_arena.json", arena)
+        write_json(out / layout.FIXED_LAYOUT_ARENA, arena)
     return False
 
 
 def _gather(out: Path, sub: str, name: str) -> None:
-    """Concatenate the part files of ``parts/sub`` into ``name`` (atomically)."""
-    parts = sorted((out / "parts" / sub).glob("*.csv"))
+    """Concatenate the part files of the part folder ``sub`` into ``name`` (atomically)."""
+    parts = sorted((out / layout.PARTS / sub).glob("*.csv"))
     header: list[str] | None = None
     rows: list[list[str]] = []
     for p in parts:
@@ -273,12 +260,12 @@ def _gather(out: Path, sub: str, name: str) -> None:
             header = header or h
             rows.extend(r)
     if header is not None:
-        _write_csv(out / name, header, rows)
+        write_csv(out / name, header, rows)
 
 
 def run_campaign(out: str | Path, settings: CampaignSettings = CampaignSettings(), *,
                  workers: int | None = None, scheduler: str | None = None,
-                 scenario: Scenario = DEFAULT_SCENARIO, progress: bool = True,
+                 scenario: Scenario | None = None, progress: bool = True,
                  command: Sequence[str] = (),
                  log: Callable[[str], None] | None = None) -> CampaignResult:
     """Run (or resume) a campaign into ``out``; see the module docstring.
@@ -289,25 +276,33 @@ def run_campaign(out: str | Path, settings: CampaignSettings = CampaignSettings(
     settings : approaches, repetitions, preset, seeds and episode counts.
     workers : local processes for pymunk episodes (default: one per core).
     scheduler : address of a Dask scheduler (``tcp://HOST:PORT``) to run episodes on instead.
+    scenario : the world of every run, re-evaluation and verification. None: the built-in
+        default scenario (``pfsm/data/default.toml``), resolved here, once, and recorded in the
+        campaign file with the horizon of ``settings``.
     """
-    from pfsm.params import load_params
-    from synth.approaches import APPROACHES, run_approach
+    from pfsm.params import load_params, params_from_scenario
+    from synth.approaches import run_approach
     from synth.executors import open_executor
+    from synth.presets import APPROACHES
 
     say = log or (lambda msg: print(msg, file=sys.stderr, flush=True))
     t0 = time.perf_counter()
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
+    # The entry point's defaults, resolved once: everything below gets them explicitly.
+    if scenario is None:
+        scenario = DEFAULT_SCENARIO
     if settings.horizon_s is not None:
         # One horizon for every level: synthesis, re-evaluation and the microscopic model.
         scenario = scenario.with_(horizon_s=float(settings.horizon_s))
     meta = _open_campaign(out, settings, scenario, command)
-    params = load_params(settings.params_file, scenario=scenario) if settings.params_file else None
-    if settings.params_file and not (out / "calibration.json").exists():
-        shutil.copyfile(settings.params_file, out / "calibration.json")
+    params = (load_params(settings.params_file, scenario=scenario) if settings.params_file
+              else params_from_scenario(scenario))
+    if settings.params_file and not (out / layout.CALIBRATION).exists():
+        shutil.copyfile(settings.params_file, out / layout.CALIBRATION)
     horizon_steps = scenario.horizon_steps
     skipped = 0
-    finals: dict[str, list[tuple[int, np.ndarray, float]]] = {}
+    finals: dict[str, list[tuple[int, np.ndarray]]] = {}
     with open_executor(workers=workers, scheduler=scheduler) as handle:
         executor = handle.executor  # None: serial, in this process
         say(f"episodes run on {handle.description}")
@@ -316,10 +311,10 @@ def run_campaign(out: str | Path, settings: CampaignSettings = CampaignSettings(
         done_count = 0
         for a in settings.approaches:
             for k in range(settings.repetitions):
-                run_dir = out / "runs" / a / f"rep{k}"
+                run_dir = out / layout.run_subdir(a, k)
                 seed = meta["seeds"][a][k]
                 done_count += 1
-                result_file = run_dir / "result.json"
+                result_file = run_dir / layout.RESULT
                 if result_file.exists():
                     res = json.loads(result_file.read_text())
                     vector = np.asarray(res["vector"], float)
@@ -330,25 +325,25 @@ def run_campaign(out: str | Path, settings: CampaignSettings = CampaignSettings(
                     r = run_approach(a, preset=settings.preset, seed=seed, out=run_dir,
                                      params=params, params_file=settings.params_file,
                                      workers=executor if executor is not None else 1,
-                                     resume=(run_dir / "checkpoint.json").exists(),
+                                     resume=(run_dir / layout.CHECKPOINT).exists(),
                                      progress=progress, scenario=scenario,
                                      horizon_s=settings.horizon_s)
                     vector = np.asarray(r.vector, float)
                     say(f"    {a} repetition {k}: cost {r.cost:.4f}, evaluations {r.evaluations}, "
                         f"{r.wall_seconds:.1f} s")
-                finals.setdefault(a, []).append((k, vector, float("nan")))
+                finals.setdefault(a, []).append((k, vector))
         # 2. re-evaluations (Fig. 4), the manual FSM as reference
         say("re-evaluating the final candidates in pymunk (Fig. 4) ...")
         jobs = [(REFERENCE, 0, MANUAL_VECTOR.copy(), (len(APPROACHES), 0))]
         for a in settings.approaches:
-            for k, v, _ in finals[a]:
+            for k, v in finals[a]:
                 jobs.append((a, k, v, (APPROACHES.index(a), k)))
         means: dict[tuple[str, int], float] = {}
         for label, k, v, key in jobs:
             was, costs = _reevaluate(out, label, k, v, settings, scenario, executor, key)
             skipped += was
             means[(label, k)] = float(np.mean(costs))
-        _gather(out, "reeval", "reeval.csv")
+        _gather(out, layout.REEVAL_PARTS, layout.REEVAL)
         # 3. the best candidate of each approach on the fixed layout (Fig. 5), verified
         say("best candidates on the fixed layout (Fig. 5) and their verification ...")
         best: dict[str, dict[str, Any]] = {}
@@ -357,7 +352,7 @@ def run_campaign(out: str | Path, settings: CampaignSettings = CampaignSettings(
             if label == REFERENCE:
                 k, v = 0, MANUAL_VECTOR.copy()
             else:
-                k, v, _ = min(finals[label], key=lambda kv: means[(label, kv[0])])
+                k, v = min(finals[label], key=lambda kv: means[(label, kv[0])])
             skipped += _fixed_layout(out, label, v, settings, scenario, executor, i)
             best[label] = {
                 "vector": [float(x) for x in v],
@@ -365,11 +360,11 @@ def run_campaign(out: str | Path, settings: CampaignSettings = CampaignSettings(
                 "reeval_mean": means[(label, k)],
                 "verification": _verification(v, params, horizon_steps),
             }
-        _gather(out, "fixed", "fixed_layout.csv")
-        _write_json(out / "best.json", best)
+        _gather(out, layout.FIXED_LAYOUT_PARTS, layout.FIXED_LAYOUT)
+        write_json(out / layout.BEST, best)
     meta["finished"] = utc_now()
     meta["wall_seconds"] = meta.get("wall_seconds", 0.0) + (time.perf_counter() - t0)
-    _write_json(out / "campaign.json", meta)
+    write_json(out / layout.CAMPAIGN, meta)
     wall = time.perf_counter() - t0
     return CampaignResult(out, settings, best, wall, skipped,
                           f"campaign of {len(settings.approaches)} approaches x "

@@ -1,6 +1,6 @@
 """Centralised PSO-OCBA (Di Mario et al. 2015) over MDPSO, for any noisy objective.
 
-One iteration, as in ``shared/reference/optimizers.md``:
+One iteration, as in Di Mario et al. (2015), with OCBA after Chen et al. (2000):
 
 1. evaluate each particle's new position ``n0`` times;
 2. spend the rest of the iteration's budget (``4 N_P`` by default) ``Delta`` at a time by OCBA
@@ -57,15 +57,10 @@ from pfsm.errors import InvalidCheckpoint, SynthesisError
 from pfsm.seeding import child_sequence, resolve_seed
 from synth.checkpoint import read_checkpoint, write_checkpoint
 from synth.evaluation import BatchEvaluator, evaluation_seeds
-from synth.mdpso import (
-    MdpsoSettings,
-    SearchSpace,
-    default_n_particles,
-    initial_swarm,
-    mdpso_move,
-)
+from synth.mdpso import MdpsoSettings, default_n_particles, initial_swarm, mdpso_move
 from synth.ocba import OcbaSettings, ocba_increment
 from synth.result import IterationRecord, OptimizeResult
+from synth.space import SearchSpace
 
 RESAMPLING_MODES = ("ocba", "fixed", "none")
 _METHOD = {"ocba": "pso-ocba", "fixed": "mdpso-fixed", "none": "mdpso"}
@@ -225,13 +220,13 @@ class PsoOcba:
     fun : callable
         ``fun(X, seeds) -> costs``, ``X`` of shape (k, n_dims), ``seeds`` int64 of shape (k,),
         costs of shape (k,), lower is better (contract in :mod:`synth.evaluation`).
-    bounds : scipy.optimize.Bounds, (lower, upper) or synth.mdpso.SearchSpace
+    bounds : scipy.optimize.Bounds, (lower, upper) or synth.space.SearchSpace
         A ready SearchSpace makes ``integrality``, ``values`` and ``categorical`` unused.
     integrality : array_like of bool, shape (n_dims,), optional
         Integer variables.
     values : mapping or sequence, optional
         Explicit allowed values of discrete variables (see
-        :meth:`synth.mdpso.SearchSpace.from_bounds`).
+        :meth:`synth.space.SearchSpace.from_bounds`).
     categorical : array_like of bool, shape (n_dims,), optional
         Discrete variables treated as unordered ids (rule in :mod:`synth.mdpso`).
     settings : PsoOcbaSettings
