@@ -1,4 +1,4 @@
-"""The product DTMC of an FSM with the two perceptual PFSMs (design page, "The microscopic model").
+"""The product DTMC of an FSM with the two perceptual PFSMs (``docs/microscopic-model.md``).
 
 State ``X = (q, f, c, m)``: active FSM slot, floor colour, collision state, black seen so far.
 One step of ``T_muM`` from ``X_k``:
@@ -12,8 +12,10 @@ One step of ``T_muM`` from ``X_k``:
 Initial distribution: floor from ``P_i``, ``c = NO``, ``m = [f == BF]``, then the FSM evaluates
 its transitions once from slot 0 on that percept.  The chain holds only the reachable states.
 
-Percepts are indexed ``p = (f * 5 + c) * 2 + m`` (30 of them), product states ``q * 30 + p``
-before the reduction to the reachable ones.
+The full product matrix, the initial distribution and the step cost come from
+:mod:`pfsm.kernels`; this module adds the FSM's next-slot table, the reduction to the reachable
+states, the labels and the well-formedness check.  Product states are indexed ``q * 30 + p``
+(percept index ``p`` of :func:`pfsm.percepts.percept_index`) before the reduction.
 """
 
 from __future__ import annotations
@@ -26,57 +28,31 @@ import numpy as np
 
 from pfsm.errors import NotStochastic
 from pfsm.grammar import Fsm
+from pfsm.kernels import initial_distribution, percept_kernels, product_matrix, state_reward
 from pfsm.params import MicroParams, params_from_scenario
-from pfsm.percepts import BF, COLLISIONS, CONDITION_TABLE, FLOORS, NO, OC, OS, WC, WF, WS
+from pfsm.percepts import (
+    BF,
+    COLLISIONS,
+    CONDITIONS_BY_PERCEPT,
+    FLOORS,
+    N_PERCEPTS,
+    OC,
+    P_COLL,
+    P_FLOOR,
+    P_SEEN,
+    WC,
+    WF,
+)
 
 __all__ = [
-    "N_PERCEPTS",
     "LABELS",
     "Chain",
-    "percept_index",
-    "percept_kernels",
     "next_state_table",
-    "state_reward",
     "build_chain",
     "check_chain",
 ]
 
-N_PERCEPTS = 30
 LABELS = ("done", "black_seen", "collision")
-#: Percept coordinates of every percept index: ``(30,)`` arrays of f, c, m.
-_P = np.arange(N_PERCEPTS)
-P_FLOOR, P_COLL, P_SEEN = _P // 10, (_P // 2) % 5, _P % 2
-_CT = CONDITION_TABLE.reshape(CONDITION_TABLE.shape[0], N_PERCEPTS)
-
-
-def percept_index(f: int, c: int, m: int) -> int:
-    """Index of percept ``(f, c, m)`` in ``0..29``."""
-    return (f * 5 + c) * 2 + m
-
-
-def percept_kernels(params: MicroParams) -> np.ndarray:
-    """``(3, 30, 30)``: one step of both perceptual PFSMs and of ``m``, per behaviour index ``b-1``.
-
-    ``K[b-1, p, p'] = F^b[f, f'] * C^b[f][c, c'] * [m' == (m or f' == BF)]``: the floor and
-    collision draws are independent given the state; the collision draw reads the floor ``f``
-    at the start of the step.
-    """
-    cache = params.__dict__.get("_percept_kernels")
-    if cache is not None:
-        return cache
-    F, C = params.floor_matrices, params.collision_matrices
-    seen_next = np.zeros((2, 3, 2))  # [m, f', m']
-    for m in range(2):
-        for f2 in range(3):
-            seen_next[m, f2, int(m == 1 or f2 == BF)] = 1.0
-    # K[b, f, c, m, f', c', m']
-    K = (F[:, :, None, None, :, None, None]
-         * C[:, :, :, None, None, :, None]
-         * seen_next[None, None, None, :, :, None, :])
-    K = np.ascontiguousarray(K.reshape(3, N_PERCEPTS, N_PERCEPTS))
-    K.setflags(write=False)
-    params.__dict__["_percept_kernels"] = K  # MicroParams is frozen; this is a cache only
-    return K
 
 
 def next_state_table(fsm: Fsm) -> np.ndarray:
@@ -90,27 +66,10 @@ def next_state_table(fsm: Fsm) -> np.ndarray:
     for q in range(n_s):
         undecided = np.ones(N_PERCEPTS, dtype=bool)
         for t in fsm.transitions_from(q):
-            fires = _CT[[g.id for g in t.conditions]].all(axis=0) & undecided
+            fires = CONDITIONS_BY_PERCEPT[[g.id for g in t.conditions]].all(axis=0) & undecided
             nq[q, fires] = t.destination
             undecided &= ~fires
     return nq
-
-
-def state_reward(behavior: np.ndarray, f: np.ndarray, c: np.ndarray, m: np.ndarray,
-                 params: MicroParams) -> np.ndarray:
-    """Eq. 1 per step as a state reward, ``r = (1 - sigma_mv (1 - sigma_oa)) sigma_F``.
-
-    ``sigma_mv = v^b / V_max`` (0 in a collision state and for stop); ``sigma_oa`` is the
-    proximity: 0 in NO, ``params.sigma_oa_sensing`` in OS/WS, 1 (touching) in OC/WC, so a
-    collision step costs ``sigma_F``; ``sigma_F`` is 0 on white once black was seen, 0.5 once
-    black was seen otherwise, 1 before.  All arrays broadcast; ``behavior`` holds ids 1..3.
-    """
-    c = np.asarray(c)
-    colliding = (c == OC) | (c == WC)
-    sigma_mv = np.where(colliding, 0.0, params.speed_array[np.asarray(behavior) - 1] / params.V_max_m_s)
-    sigma_oa = np.select([c == NO, (c == OS) | (c == WS)], [0.0, params.sigma_oa_sensing], 1.0)
-    sigma_F = np.where(np.asarray(m) == 1, np.where(np.asarray(f) == WF, 0.0, 0.5), 1.0)
-    return (1.0 - sigma_mv * (1.0 - sigma_oa)) * sigma_F
 
 
 @dataclass(frozen=True, eq=False)
@@ -168,20 +127,10 @@ def build_chain(fsm: Fsm, params: MicroParams | None = None) -> Chain:
     """Build the reachable product DTMC of ``fsm`` under ``params`` (the prior by default)."""
     if params is None:
         params = params_from_scenario()
-    n_s = fsm.shape.n_states
-    K = percept_kernels(params)
     nq = next_state_table(fsm)
     B = np.array(fsm.behaviors)
-    n_full = n_s * N_PERCEPTS
-    M = np.zeros((n_full, n_full))
-    rows = np.arange(N_PERCEPTS)[:, None]
-    for q in range(n_s):
-        cols = nq[q] * N_PERCEPTS + _P
-        M[q * N_PERCEPTS + rows, cols[None, :]] = K[B[q] - 1]
-    init = np.zeros(n_full)
-    for f, prob in enumerate(params.P_i):
-        p = percept_index(f, NO, int(f == BF))
-        init[nq[0, p] * N_PERCEPTS + p] += prob
+    M = product_matrix(nq, B, percept_kernels(params))
+    init = initial_distribution(nq, params.P_i, fsm.initial_state)
     # Reachable states: breadth-first over the support of M, from the initial support.
     reach = init > 0
     A = M > 0

@@ -3,8 +3,10 @@
 Written independently of the product chain: every run carries its own ``(q, f, c, m)``; each
 step draws the floor-colour PFSM and the collision PFSM of the active behaviour separately
 (two uniforms per run), updates ``m``, and then runs the FSM transition by transition in vector
-order.  Nothing here reads the chain's matrix, so agreement of the two paths checks the chain's
-construction.  Runs are vectorised with numpy; uniforms are drawn in blocks of steps.
+order.  Nothing here reads the chain's matrix or its percept kernels, so agreement of the two
+paths checks the chain's construction; what a step costs is the one table of eq. 1 both read
+(:func:`pfsm.kernels.step_cost_table`).  Runs are vectorised with numpy; uniforms are drawn in
+blocks of steps.
 """
 
 from __future__ import annotations
@@ -18,6 +20,7 @@ from pfsm.errors import InvalidParams
 from pfsm.evaluate import CostResult, storm_cost_property
 from pfsm.grammar import Fsm
 from pfsm.horizon import resolve_horizon
+from pfsm.kernels import step_cost_table
 from pfsm.params import MicroParams, params_from_scenario
 from pfsm.percepts import BF, CONDITION_TABLE, NO, OC, OS, WC, WF, WS
 from pfsm.seeding import make_generator
@@ -58,28 +61,6 @@ def _cumulative(probs: np.ndarray) -> np.ndarray:
     The next state is the number of thresholds at or below the uniform draw.
     """
     return np.cumsum(probs, axis=-1)[..., :-1].astype(np.float32)
-
-
-def _reward_table(params: MicroParams) -> np.ndarray:
-    """``(3, 3, 5, 2)``: eq. 1's step cost for behaviour index, floor, collision, black seen."""
-    out = np.zeros((3, 3, 5, 2))
-    for b in range(3):
-        v = params.speed_array[b] / params.V_max_m_s
-        for f in range(3):
-            for c in range(5):
-                if c in (OC, WC):
-                    mv, prox = 0.0, 1.0
-                elif c in (OS, WS):
-                    mv, prox = v, params.sigma_oa_sensing
-                else:
-                    mv, prox = v, 0.0
-                for m in range(2):
-                    if m == 0:
-                        sigma_F = 1.0
-                    else:
-                        sigma_F = 0.0 if f == WF else 0.5
-                    out[b, f, c, m] = (1.0 - mv * (1.0 - prox)) * sigma_F
-    return out
 
 
 def simulate(fsm: Fsm, params: MicroParams | None = None, *, runs: int = 10_000,
@@ -172,7 +153,7 @@ def _run_tables(fsm: Fsm, params: MicroParams) -> _RunTables:
     """
     n_s = fsm.shape.n_states
     S = n_s * 30
-    reward_bfcm = _reward_table(params)
+    cost = step_cost_table(params)  # [b, f, c, m]
     reward = np.zeros(S)
     done = np.zeros(S, dtype=bool)
     floor_cum = np.ones((S, 2), dtype=np.float32) * 2.0  # threshold 2: never reached
@@ -188,7 +169,7 @@ def _run_tables(fsm: Fsm, params: MicroParams) -> _RunTables:
             for c in range(5):
                 for m in range(2):
                     s = _state(q, f, c, m)
-                    reward[s] = reward_bfcm[b, f, c, m]
+                    reward[s] = cost[b, f, c, m]
                     done[s] = f == WF and m == 1
                     acc = 0.0
                     for k, f2 in enumerate(_FLOOR_EXITS[f]):

@@ -4,6 +4,9 @@ A percept is ``(f, c, m)``: floor colour ``f`` (GF, BF, WF), collision state ``c
 WS, WC) and ``m``, whether black floor was seen so far.  Both the product chain and the
 structural checks read conditions through :data:`CONDITION_TABLE`, so their meaning is written
 once.  The thresholds of the conditions only matter in the submicroscopic model.
+
+The microscopic model indexes percepts ``p = (f * 5 + c) * 2 + m`` (:func:`percept_index`, 30 of
+them); :data:`P_FLOOR`, :data:`P_COLL` and :data:`P_SEEN` give the coordinates of every index.
 """
 
 from __future__ import annotations
@@ -27,6 +30,12 @@ __all__ = [
     "COLLIDING",
     "IN_RANGE",
     "CONDITION_TABLE",
+    "N_PERCEPTS",
+    "P_FLOOR",
+    "P_COLL",
+    "P_SEEN",
+    "CONDITIONS_BY_PERCEPT",
+    "percept_index",
     "condition_holds",
     "percepts",
 ]
@@ -63,6 +72,20 @@ def _build_table() -> np.ndarray:
 
 
 CONDITION_TABLE = _build_table()
+
+N_PERCEPTS = len(FLOORS) * len(COLLISIONS) * 2
+_P = np.arange(N_PERCEPTS)
+#: ``(30,)`` floor, collision state and black-seen flag of every percept index.
+P_FLOOR, P_COLL, P_SEEN = _P // 10, (_P // 2) % 5, _P % 2
+#: ``(n_conditions, 30)``: :data:`CONDITION_TABLE` over percept indices.
+CONDITIONS_BY_PERCEPT = CONDITION_TABLE.reshape(CONDITION_TABLE.shape[0], N_PERCEPTS)
+for _a in (P_FLOOR, P_COLL, P_SEEN):
+    _a.setflags(write=False)
+
+
+def percept_index(f: int, c: int, m: int) -> int:
+    """Index of percept ``(f, c, m)`` in ``0..29``."""
+    return (f * 5 + c) * 2 + m
 
 
 def condition_holds(cond: int, f: int, c: int, m: int) -> bool:

@@ -26,7 +26,6 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from pfsm.chain import N_PERCEPTS, P_COLL, P_FLOOR, P_SEEN, percept_kernels, state_reward
 from pfsm.errors import InvalidShape
 from pfsm.evaluate import horizon_sums
 from pfsm.grammar import (
@@ -39,12 +38,12 @@ from pfsm.grammar import (
     enumerate_discrete,
 )
 from pfsm.horizon import resolve_horizon
+from pfsm.kernels import START_PERCEPTS, percept_kernels, state_reward
 from pfsm.params import MicroParams, params_from_scenario
-from pfsm.percepts import BF, CONDITION_TABLE, NO
+from pfsm.percepts import BF, CONDITIONS_BY_PERCEPT, N_PERCEPTS, P_COLL, P_FLOOR, P_SEEN
 
 __all__ = ["RankResult", "rank_all", "discrete_key_count"]
 
-_CT = CONDITION_TABLE.reshape(CONDITION_TABLE.shape[0], N_PERCEPTS)
 #: Percepts that can occur: black floor implies black seen.
 _CONSISTENT = ~((P_FLOOR == BF) & (P_SEEN == 0))
 
@@ -139,7 +138,7 @@ def _slot_rows(shape: FsmShape, q: int, settings: np.ndarray) -> np.ndarray:
     rows = np.full((M, N_PERCEPTS), q, dtype=np.int64)
     for j in reversed(range(k)):  # reversed, so that earlier transitions overwrite later ones
         conds = settings[:, k + j * n_c : k + (j + 1) * n_c]
-        fires = _CT[conds].all(axis=1)  # (M, 30)
+        fires = CONDITIONS_BY_PERCEPT[conds].all(axis=1)  # (M, 30)
         rows = np.where(fires, settings[:, j : j + 1], rows)
     return rows
 
@@ -159,8 +158,7 @@ def _reachable(B: np.ndarray, nq: np.ndarray, K_support: np.ndarray, n_s: int
         cols = nq[:, q, :] * N_PERCEPTS + np.arange(N_PERCEPTS)[None, :]  # (N, 30)
         A[rows_idx, q * N_PERCEPTS + np.arange(N_PERCEPTS)[None, :, None], cols[:, None, :]] = \
             K_support[B[:, q] - 1]
-    p0 = np.array([(f * 5 + NO) * 2 + int(f == BF) for f in range(3)])
-    init_cols = nq[:, 0, :][:, p0] * N_PERCEPTS + p0[None, :]  # (N, 3)
+    init_cols = nq[:, 0, :][:, START_PERCEPTS] * N_PERCEPTS + START_PERCEPTS[None, :]  # (N, 3)
     R = np.zeros((N, n_full), dtype=bool)
     R[np.arange(N)[:, None], init_cols] = True
     frontier = R.copy()
@@ -227,8 +225,7 @@ def rank_all(params: MicroParams | None = None, *, shape: FsmShape = DEFAULT_SHA
     for q in range(n_s):
         S = (K[Bc[:, q] - 1] > 0).astype(np.float32)
         succ[:, q, :] = (Rq[:, q, None, :].astype(np.float32) @ S)[:, 0, :] > 0
-    p0 = np.array([(f * 5 + NO) * 2 + int(f == BF) for f in range(3)])
-    succ[:, 0, p0] = True  # the first evaluation reads slot 0's row on the initial percepts
+    succ[:, 0, START_PERCEPTS] = True  # the first evaluation reads slot 0's row on the initial percepts
     active = Rq.any(axis=2)
     key = np.concatenate(
         [R.astype(np.int8), np.where(active, Bc, 0).astype(np.int8),

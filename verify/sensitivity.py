@@ -19,9 +19,9 @@ How: reverse-mode (adjoint) differentiation of the exact finite-horizon evaluati
 
 and likewise for ``p`` with ``u_s = M_d^s 1_done``.  ``G`` is computed once; every parameter
 then costs one inner product with its ``dM``.  The transition matrix is bilinear in the floor and
-collision PFSMs (``M = F (x) C`` on each slot's rows, :func:`pfsm.chain.percept_kernels`) and
-each PFSM is affine in each of its probabilities, so ``dM`` is exact: it is built from the same
-per-behaviour factors with the one differentiated factor replaced by its (0, +1, -1) derivative.
+collision PFSMs (``M = F (x) C`` on each slot's rows, :func:`pfsm.kernels.percept_kernel`) and
+each PFSM is affine in each of its probabilities, so ``dM`` is exact: it is the same kernel with
+the one differentiated factor replaced by its (0, +1, -1) derivative.
 
 The derivatives are taken on the **full** product space ``(q, f, c, m)``, not only the states
 reachable at the current parameters: a probability that is 0 now (e.g. Braitenberg's OS-OC) opens
@@ -36,26 +36,26 @@ against an independent forward-mode propagation.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
-from pfsm.chain import (
-    N_PERCEPTS,
-    P_COLL,
-    P_FLOOR,
-    P_SEEN,
-    Chain,
-    next_state_table,
-    percept_index,
-    state_reward,
-)
+from pfsm.chain import Chain, next_state_table
 from pfsm.grammar import Fsm
 from pfsm.horizon import resolve_horizon
+from pfsm.kernels import (
+    START_PERCEPTS,
+    initial_distribution,
+    percept_kernel,
+    percept_kernels,
+    product_matrix,
+    state_reward,
+    step_cost_terms,
+)
 from pfsm.params import BEHAVIOR_SHORTS, MicroParams, params_from_scenario
 from pfsm.perception import FLOOR_TRANSITIONS, collision_matrix, floor_matrix
-from pfsm.percepts import BF, GF, NO, OC, OS, WC, WF, WS
+from pfsm.percepts import BF, COLLIDING, GF, N_PERCEPTS, P_COLL, P_FLOOR, P_SEEN, SENSING, WF
 
 __all__ = [
     "ParameterSensitivity",
@@ -63,7 +63,6 @@ __all__ = [
     "sensitivities",
     "full_chain",
     "FullChain",
-    "percept_kernel",
 ]
 
 
@@ -155,39 +154,33 @@ class SensitivityResult:
 # --------------------------------------------------------------------------- the full chain
 
 
-def percept_kernel(F: np.ndarray, C: np.ndarray) -> np.ndarray:
-    """``(30, 30)`` one-step percept kernel of one behaviour from its two PFSM factors.
-
-    ``K[p, p'] = F[f, f'] C[f, c, c'] [m' == (m or f' == BF)]``, the formula of
-    :func:`pfsm.chain.percept_kernels`; bilinear in ``(F, C)``, so a derivative factor in place
-    of ``F`` or ``C`` gives the derivative kernel.  ``F``: ``(3, 3)``, ``C``: ``(3, 5, 5)``.
-    """
-    seen_next = np.zeros((2, 3, 2))
-    for m in range(2):
-        for f2 in range(3):
-            seen_next[m, f2, int(m == 1 or f2 == BF)] = 1.0
-    K = F[:, None, None, :, None, None] * C[:, :, None, None, :, None] \
-        * seen_next[None, None, :, :, None, :]
-    return K.reshape(N_PERCEPTS, N_PERCEPTS)
-
-
 @dataclass(frozen=True, eq=False)
 class FullChain:
     """The product chain over every ``(q, f, c, m)``, reachable or not.
 
-    ``index = q * 30 + p`` with ``p = (f * 5 + c) * 2 + m`` (the order of :mod:`pfsm.chain`).
-    Restricted to the reachable states it is :func:`pfsm.chain.build_chain`'s chain.
+    ``index = q * 30 + p`` with the percept index ``p`` of :func:`pfsm.percepts.percept_index`.
+    Restricted to the reachable states it is :func:`pfsm.chain.build_chain`'s chain: both are
+    built by :func:`pfsm.kernels.product_matrix` and :func:`pfsm.kernels.initial_distribution`.
+
+    Attributes
+    ----------
+    M : ndarray, shape (n, n)
+        Transition matrix, ``n = N_S * 30``.
+    x0, reward : ndarray, shape (n,)
+        Initial distribution and eq. 1's state reward.
+    done : ndarray, shape (n,), bool
+        White floor with black seen.
+    next_state : ndarray, shape (N_S, 30), int
+        The FSM's next-slot table.
     """
 
     fsm: Fsm
     params: MicroParams
-    M: np.ndarray  # (n, n)
-    x0: np.ndarray  # (n,)
-    reward: np.ndarray  # (n,)
-    done: np.ndarray  # (n,) bool
-    next_state: np.ndarray  # (N_S, 30)
-    F: np.ndarray = field(repr=False)  # (3, 3, 3) floor factors per behaviour index
-    C: np.ndarray = field(repr=False)  # (3, 3, 5, 5) collision factors
+    M: np.ndarray
+    x0: np.ndarray
+    reward: np.ndarray
+    done: np.ndarray
+    next_state: np.ndarray
 
     @property
     def n(self) -> int:
@@ -195,40 +188,27 @@ class FullChain:
 
     def initial_index(self, f: int) -> int:
         """Full index the FSM starts in on floor ``f`` (after its first evaluation)."""
-        p = percept_index(f, NO, int(f == BF))
+        p = int(START_PERCEPTS[f])
         return int(self.next_state[self.fsm.initial_state, p]) * N_PERCEPTS + p
-
-
-def _expand(fsm: Fsm, next_state: np.ndarray, kernels: np.ndarray) -> np.ndarray:
-    """Full ``(N_S 30, N_S 30)`` matrix from per-behaviour ``(3, 30, 30)`` kernels."""
-    n_s = fsm.shape.n_states
-    M = np.zeros((n_s * N_PERCEPTS, n_s * N_PERCEPTS))
-    rows = np.arange(N_PERCEPTS)[:, None]
-    cols_p = np.arange(N_PERCEPTS)
-    for q in range(n_s):
-        cols = next_state[q] * N_PERCEPTS + cols_p
-        M[q * N_PERCEPTS + rows, cols[None, :]] = kernels[fsm.states[q].behavior - 1]
-    return M
 
 
 def full_chain(fsm: Fsm, params: MicroParams | None = None) -> FullChain:
     """Build the full product chain of ``fsm`` (see :class:`FullChain`)."""
     params = params_from_scenario() if params is None else params
-    F, C = np.array(params.floor_matrices), np.array(params.collision_matrices)
     nq = next_state_table(fsm)
-    kernels = np.stack([percept_kernel(F[b], C[b]) for b in range(3)])
-    M = _expand(fsm, nq, kernels)
-    n_s = fsm.shape.n_states
-    q = np.repeat(np.arange(n_s), N_PERCEPTS)
-    p = np.tile(np.arange(N_PERCEPTS), n_s)
-    f, c, m = P_FLOOR[p], P_COLL[p], P_SEEN[p]
     B = np.array(fsm.behaviors)
+    M = product_matrix(nq, B, percept_kernels(params))
+    x0 = initial_distribution(nq, params.P_i, fsm.initial_state)
+    q, f, c, m = _full_states(fsm.shape.n_states)
     reward = state_reward(B[q], f, c, m, params)
     done = (f == WF) & (m == 1)
-    fc = FullChain(fsm, params, M, np.zeros(n_s * N_PERCEPTS), reward, done, nq, F, C)
-    for floor, prob in enumerate(params.P_i):
-        fc.x0[fc.initial_index(floor)] += prob
-    return fc
+    return FullChain(fsm, params, M, x0, reward, done, nq)
+
+
+def _full_states(n_s: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """``(q, f, c, m)`` of every full index, each ``(n_s * 30,)``."""
+    p = np.tile(np.arange(N_PERCEPTS), n_s)
+    return np.repeat(np.arange(n_s), N_PERCEPTS), P_FLOOR[p], P_COLL[p], P_SEEN[p]
 
 
 # --------------------------------------------------------------------------- derivatives
@@ -332,23 +312,22 @@ def sensitivities(fsm_or_chain: Fsm | Chain, params: MicroParams | None = None,
     for prob in params.probabilities:
         b = BEHAVIOR_SHORTS.index(prob.behavior)
         if prob.key in FLOOR_TRANSITIONS:
-            dK = percept_kernel(_d_floor(prob.key), fc.C[b])
+            dK = percept_kernel(_d_floor(prob.key), params.collision_matrices[b])
         else:
-            dK = percept_kernel(fc.F[b], _d_collision(prob.key, params.by_behavior(prob.behavior)))
+            dK = percept_kernel(params.floor_matrices[b],
+                                _d_collision(prob.key, params.by_behavior(prob.behavior)))
         entries.append(ParameterSensitivity(
             f"{prob.behavior} {prob.key}", "probability", float(prob.value), "per step",
             prob.source, float(np.sum(dK * H[b])) / T, float(np.sum(dK * Hd[b])), prob.rule,
         ))
 
-    # rewards: speeds (sigma_mv) and proximity while sensing (sigma_oa)
-    q = np.repeat(np.arange(n_s), N_PERCEPTS)
-    p = np.tile(np.arange(N_PERCEPTS), n_s)
-    f, c, m = P_FLOOR[p], P_COLL[p], P_SEEN[p]
+    # rewards: speeds (sigma_mv) and proximity while sensing (sigma_oa), from eq. 1's factors
+    q, f, c, m = _full_states(n_s)
     B = np.array(fsm.behaviors)[q]
-    sigma_F = np.where(m == 1, np.where(f == WF, 0.0, 0.5), 1.0)
-    colliding = (c == OC) | (c == WC)
-    sensing = (c == OS) | (c == WS)
-    sigma_oa = np.where(c == NO, 0.0, np.where(sensing, params.sigma_oa_sensing, 1.0))
+    mv, oa, sf = step_cost_terms(params)
+    sigma_mv, sigma_oa, sigma_F = mv[B - 1, c], oa[c], sf[f, m]
+    colliding = np.isin(c, sorted(COLLIDING))
+    sensing = np.isin(c, sorted(SENSING))
     for short in ("BB", "LF"):
         bi = BEHAVIOR_SHORTS.index(short) + 1
         # r = (1 - v/V_max (1 - sigma_oa)) sigma_F off collisions
@@ -358,7 +337,6 @@ def sensitivities(fsm_or_chain: Fsm | Chain, params: MicroParams | None = None,
             params.sources.get("speeds", ""), float(visits @ dr) / T, 0.0,
             "sigma_mv = v / V_max (eq. 1)",
         ))
-    sigma_mv = np.where(colliding, 0.0, params.speed_array[B - 1] / params.V_max_m_s)
     dr = np.where(sensing, sigma_mv * sigma_F, 0.0)
     entries.append(ParameterSensitivity(
         "sigma_oa sensing", "proximity", float(params.sigma_oa_sensing), "",

@@ -5,11 +5,12 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from pfsm.chain import build_chain, check_chain, next_state_table, percept_index, state_reward
+from pfsm.chain import build_chain, check_chain, next_state_table
 from pfsm.errors import NotStochastic
 from pfsm.grammar import MANUAL_FSM, FsmShape, decode
+from pfsm.kernels import state_reward
 from pfsm.params import params_from_scenario
-from pfsm.percepts import BF, GF, NO, OC, OS, WC, WF, WS
+from pfsm.percepts import BF, GF, NO, OC, OS, WC, WF, WS, percept_index
 
 from .helpers import random_fsm
 

@@ -5,11 +5,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from pfsm.chain import N_PERCEPTS, build_chain
+from pfsm.chain import build_chain
 from pfsm.errors import InvalidParams
 from pfsm.evaluate import completion, expected_cost
 from pfsm.grammar import MANUAL_FSM, FsmShape
 from pfsm.params import params_from_scenario
+from pfsm.percepts import N_PERCEPTS
 from tests.pfsm.helpers import random_fsm
 from verify.sensitivity import full_chain, sensitivities
 

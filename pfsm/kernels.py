@@ -1,0 +1,209 @@
+"""One microscopic step, written once: what it does to the percept and to the product state,
+and what it costs (``docs/microscopic-model.md``, "State and step" and "The reward").
+
+- :func:`percept_kernel` / :func:`percept_kernels`: one step of the floor-colour PFSM, the
+  collision PFSM and of ``m`` (black seen so far), per behaviour;
+- :func:`product_matrix`: the ``(N_S * 30, N_S * 30)`` product matrix of an FSM over every
+  ``(q, f, c, m)``, reachable or not, from its next-slot table and the kernels;
+- :func:`initial_distribution`: the ``(N_S * 30,)`` distribution after the FSM's first
+  evaluation of the starting percept;
+- :func:`step_cost_table`: eq. 1's step cost ``r(behaviour, floor, collision, black seen)``.
+
+The product chain (:mod:`pfsm.chain`), the exhaustive ranking (:mod:`pfsm.rank`) and the
+sensitivities (:mod:`verify.sensitivity`) build on these; the Monte-Carlo simulation
+(:mod:`pfsm.montecarlo`) reads only the step cost and draws the two PFSMs itself.  Product
+states are indexed ``q * 30 + p`` with the percept index ``p`` of :func:`pfsm.percepts.percept_index`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+
+import numpy as np
+
+from pfsm.params import MicroParams
+from pfsm.percepts import (
+    BF,
+    COLLIDING,
+    COLLISIONS,
+    FLOORS,
+    N_PERCEPTS,
+    NO,
+    SENSING,
+    WF,
+    percept_index,
+)
+
+__all__ = [
+    "START_PERCEPTS",
+    "percept_kernel",
+    "percept_kernels",
+    "product_matrix",
+    "initial_distribution",
+    "step_cost_terms",
+    "step_cost_table",
+    "state_reward",
+]
+
+#: ``(3,)``: the percept the robot starts on, per initial floor: nothing in range, black seen
+#: only when it starts on black.
+START_PERCEPTS = np.array([percept_index(f, NO, int(f == BF)) for f in range(len(FLOORS))])
+START_PERCEPTS.setflags(write=False)
+
+
+def _seen_next() -> np.ndarray:
+    """``(2, 3, 2)``: ``[m, f', m']`` is 1 where ``m' == (m or f' == BF)``."""
+    out = np.zeros((2, len(FLOORS), 2))
+    for m in range(2):
+        for f2 in range(len(FLOORS)):
+            out[m, f2, int(m == 1 or f2 == BF)] = 1.0
+    out.setflags(write=False)
+    return out
+
+
+_SEEN_NEXT = _seen_next()
+
+
+def _cached(params: MicroParams, key: str, build: Callable[[MicroParams], np.ndarray]) -> np.ndarray:
+    """``build(params)``, computed once per parameter set (read-only)."""
+    hit = params.__dict__.get(key)
+    if hit is None:
+        hit = build(params)
+        hit.setflags(write=False)
+        params.__dict__[key] = hit  # MicroParams is frozen; this is a cache only
+    return hit
+
+
+def percept_kernel(F: np.ndarray, C: np.ndarray) -> np.ndarray:
+    """One step of both perceptual PFSMs and of ``m``, from a floor and a collision factor.
+
+    ``K[p, p'] = F[f, f'] * C[f, c, c'] * [m' == (m or f' == BF)]``: the floor and collision
+    draws are independent given the state, and the collision draw reads the floor ``f`` at the
+    start of the step.  The kernel is bilinear in ``(F, C)``, so a derivative of either factor
+    in its place gives the derivative of the kernel.
+
+    Parameters
+    ----------
+    F : ndarray, shape (..., 3, 3)
+        Floor-colour PFSM ``[f, f']`` (leading axes: behaviours, for example).
+    C : ndarray, shape (..., 3, 5, 5)
+        Collision PFSM ``[f, c, c']`` per floor at the start of the step.
+
+    Returns
+    -------
+    ndarray, shape (..., 30, 30)
+        Row-stochastic when ``F`` and ``C`` are.
+    """
+    # K[..., f, c, m, f', c', m']
+    K = (F[..., :, None, None, :, None, None]
+         * C[..., :, :, None, None, :, None]
+         * _SEEN_NEXT[None, None, :, :, None, :])
+    return K.reshape(K.shape[:-6] + (N_PERCEPTS, N_PERCEPTS))
+
+
+def percept_kernels(params: MicroParams) -> np.ndarray:
+    """``(3, 30, 30)`` read-only: :func:`percept_kernel` of every behaviour index ``b - 1``."""
+    return _cached(params, "_percept_kernels", lambda p: np.ascontiguousarray(
+        percept_kernel(p.floor_matrices, p.collision_matrices)))
+
+
+def product_matrix(next_state: np.ndarray, behaviors: Sequence[int],
+                   kernels: np.ndarray) -> np.ndarray:
+    """The product matrix of an FSM over every state ``(q, f, c, m)``, reachable or not.
+
+    From ``q * 30 + p`` the behaviour of ``q`` moves the percept to ``p'`` and the FSM then
+    switches to ``next_state[q, p']``: ``M[q 30 + p, next_state[q, p'] 30 + p'] = K_b[p, p']``.
+
+    Parameters
+    ----------
+    next_state : ndarray, shape (N_S, 30), int
+        The slot after ``q`` reads percept ``p`` (:func:`pfsm.chain.next_state_table`).
+    behaviors : sequence of int, length N_S
+        Behaviour id (1..3) of each slot.
+    kernels : ndarray, shape (3, 30, 30)
+        Per-behaviour percept kernels (:func:`percept_kernels`, or derivatives of them).
+
+    Returns
+    -------
+    ndarray, shape (N_S * 30, N_S * 30)
+    """
+    n_s = next_state.shape[0]
+    M = np.zeros((n_s * N_PERCEPTS, n_s * N_PERCEPTS))
+    rows = np.arange(N_PERCEPTS)[:, None]
+    cols_p = np.arange(N_PERCEPTS)
+    for q in range(n_s):
+        # distinct p' land in distinct columns, so plain assignment is exact
+        cols = next_state[q] * N_PERCEPTS + cols_p
+        M[q * N_PERCEPTS + rows, cols[None, :]] = kernels[behaviors[q] - 1]
+    return M
+
+
+def initial_distribution(next_state: np.ndarray, P_i: Sequence[float], start: int) -> np.ndarray:
+    """The distribution over every ``(q, f, c, m)`` before the first step.
+
+    The floor is drawn from ``P_i``, the percept is :data:`START_PERCEPTS` of that floor, and
+    the FSM in slot ``start`` evaluates its transitions once on it.
+
+    Parameters
+    ----------
+    next_state : ndarray, shape (N_S, 30), int
+        The FSM's next-slot table.
+    P_i : sequence of 3 float
+        Initial floor probabilities (GF, BF, WF).
+    start : int
+        The FSM's initial slot.
+
+    Returns
+    -------
+    ndarray, shape (N_S * 30,)
+    """
+    x0 = np.zeros(next_state.shape[0] * N_PERCEPTS)
+    for f, prob in enumerate(P_i):
+        p = int(START_PERCEPTS[f])
+        x0[next_state[start, p] * N_PERCEPTS + p] += prob
+    return x0
+
+
+def step_cost_terms(params: MicroParams) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The three factors of eq. 1's step cost ``r = (1 - sigma_mv (1 - sigma_oa)) sigma_F``.
+
+    Returns
+    -------
+    sigma_mv : ndarray, shape (3, 5)
+        ``[b - 1, c]``: ``v^b / V_max``, 0 in a collision state (OC, WC); 0 for stop.
+    sigma_oa : ndarray, shape (5,)
+        ``[c]``: proximity, 0 in NO, ``params.sigma_oa_sensing`` in OS/WS, 1 (touching) in OC/WC.
+    sigma_F : ndarray, shape (3, 2)
+        ``[f, m]``: 1 before black was seen, then 0.5, and 0 on white (done).
+    """
+    c = np.arange(len(COLLISIONS))
+    colliding = np.isin(c, sorted(COLLIDING))
+    sensing = np.isin(c, sorted(SENSING))
+    sigma_mv = np.where(colliding[None, :], 0.0, params.speed_array[:, None] / params.V_max_m_s)
+    sigma_oa = np.select([c == NO, sensing], [0.0, params.sigma_oa_sensing], 1.0)
+    f = np.arange(len(FLOORS))[:, None]
+    m = np.arange(2)[None, :]
+    sigma_F = np.where(m == 1, np.where(f == WF, 0.0, 0.5), 1.0)
+    return sigma_mv, sigma_oa, sigma_F
+
+
+def step_cost_table(params: MicroParams) -> np.ndarray:
+    """``(3, 3, 5, 2)`` read-only: eq. 1's step cost ``r[b - 1, f, c, m]``.
+
+    ``r = (1 - sigma_mv (1 - sigma_oa)) sigma_F`` (:func:`step_cost_terms`), so a collision step
+    costs ``sigma_F``.  Both microscopic paths read this one table: the chain as a state reward,
+    the Monte-Carlo simulation per run state.
+    """
+
+    def build(p: MicroParams) -> np.ndarray:
+        sigma_mv, sigma_oa, sigma_F = step_cost_terms(p)
+        return ((1.0 - sigma_mv[:, None, :, None] * (1.0 - sigma_oa[None, None, :, None]))
+                * sigma_F[None, :, None, :])
+
+    return _cached(params, "_step_cost_table", build)
+
+
+def state_reward(behavior: np.ndarray, f: np.ndarray, c: np.ndarray, m: np.ndarray,
+                 params: MicroParams) -> np.ndarray:
+    """:func:`step_cost_table` read at states: all arrays broadcast, ``behavior`` holds ids 1..3."""
+    return step_cost_table(params)[np.asarray(behavior) - 1, f, c, m]
