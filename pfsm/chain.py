@@ -28,8 +28,14 @@ import numpy as np
 
 from pfsm.errors import NotStochastic
 from pfsm.grammar import Fsm
-from pfsm.kernels import initial_distribution, percept_kernels, product_matrix, state_reward
-from pfsm.params import MicroParams, params_from_scenario
+from pfsm.kernels import (
+    initial_distribution,
+    percept_kernels,
+    product_matrix,
+    require_params,
+    state_reward,
+)
+from pfsm.params import MicroParams
 from pfsm.percepts import (
     BF,
     COLLISIONS,
@@ -123,10 +129,23 @@ class Chain:
         return int(hit[0]) if hit.size else None
 
 
-def build_chain(fsm: Fsm, params: MicroParams | None = None) -> Chain:
-    """Build the reachable product DTMC of ``fsm`` under ``params`` (the prior by default)."""
-    if params is None:
-        params = params_from_scenario()
+def build_chain(fsm: Fsm, params: MicroParams) -> Chain:
+    """Build the reachable product DTMC of ``fsm`` under the microscopic parameters ``params``.
+
+    Parameters
+    ----------
+    fsm : Fsm
+        The FSM (its behaviours and transitions; thresholds do not matter here).
+    params : MicroParams
+        Microscopic parameters (:func:`pfsm.params.params_from_scenario` for the prior,
+        :func:`pfsm.params.load_params` for a calibration file).
+
+    Returns
+    -------
+    Chain
+        The product DTMC over the reachable states ``(q, f, c, m)``.
+    """
+    params = require_params(params, "build_chain")
     nq = next_state_table(fsm)
     B = np.array(fsm.behaviors)
     M = product_matrix(nq, B, percept_kernels(params))

@@ -16,8 +16,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from pfsm.chain import Chain, build_chain
-from pfsm.grammar import Fsm
+from pfsm.chain import Chain
 from pfsm.horizon import check_horizon, resolve_horizon
 
 __all__ = [
@@ -131,15 +130,13 @@ def horizon_sums(P: np.ndarray, x0: np.ndarray, r: np.ndarray, T: int) -> np.nda
         A = A @ A
 
 
-def expected_cost(chain: Chain | Fsm, horizon_steps: int | None = None) -> CostResult:
+def expected_cost(chain: Chain, horizon_steps: int | None = None) -> CostResult:
     """Exact finite-horizon expected cost ``(1/T) sum_{k<T} E[r(X_k)]`` of eq. 1.
 
-    ``chain`` may be an :class:`~pfsm.grammar.Fsm` (built with the prior parameters).
+    ``chain`` is the product chain (:func:`pfsm.chain.build_chain`, which takes the parameters);
     ``horizon_steps`` defaults to the parameters' horizon (1200 steps of 0.1 s).
     """
     t0 = time.perf_counter()
-    if isinstance(chain, Fsm):
-        chain = build_chain(chain)
     T = resolve_horizon(chain.params.horizon_steps, horizon_steps)
     value = float(horizon_sums(chain.P, chain.initial, chain.reward, T)) / T
     return CostResult(

@@ -21,6 +21,7 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 
+from pfsm.errors import InvalidParams
 from pfsm.params import MicroParams
 from pfsm.percepts import (
     BF,
@@ -35,6 +36,7 @@ from pfsm.percepts import (
 )
 
 __all__ = [
+    "require_params",
     "START_PERCEPTS",
     "percept_kernel",
     "percept_kernels",
@@ -49,6 +51,19 @@ __all__ = [
 #: only when it starts on black.
 START_PERCEPTS = np.array([percept_index(f, NO, int(f == BF)) for f in range(len(FLOORS))])
 START_PERCEPTS.setflags(write=False)
+
+
+def require_params(params: object, where: str) -> MicroParams:
+    """``params`` if it is a :class:`~pfsm.params.MicroParams`, else :class:`InvalidParams`.
+
+    The library has no default parameter set: every microscopic path is given one explicitly.
+    """
+    if not isinstance(params, MicroParams):
+        raise InvalidParams(
+            f"{where}: the microscopic parameters are {params!r}; pass a MicroParams "
+            "(pfsm.params.params_from_scenario() for the prior, load_params(path) for a file)"
+        )
+    return params
 
 
 def _seen_next() -> np.ndarray:

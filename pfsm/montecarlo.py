@@ -20,8 +20,8 @@ from pfsm.errors import InvalidParams
 from pfsm.evaluate import CostResult, storm_cost_property
 from pfsm.grammar import Fsm
 from pfsm.horizon import resolve_horizon
-from pfsm.kernels import step_cost_table
-from pfsm.params import MicroParams, params_from_scenario
+from pfsm.kernels import require_params, step_cost_table
+from pfsm.params import MicroParams
 from pfsm.percepts import BF, CONDITION_TABLE, NO, OC, OS, WC, WF, WS
 from pfsm.seeding import make_generator
 
@@ -63,7 +63,7 @@ def _cumulative(probs: np.ndarray) -> np.ndarray:
     return np.cumsum(probs, axis=-1)[..., :-1].astype(np.float32)
 
 
-def simulate(fsm: Fsm, params: MicroParams | None = None, *, runs: int = 10_000,
+def simulate(fsm: Fsm, params: MicroParams, *, runs: int = 10_000,
              horizon_steps: int | None = None,
              rng: np.random.Generator | int | None = None,
              track_done: bool = False) -> MonteCarloRuns:
@@ -72,15 +72,14 @@ def simulate(fsm: Fsm, params: MicroParams | None = None, *, runs: int = 10_000,
     Parameters
     ----------
     fsm : the FSM (its behaviours and transitions; thresholds do not matter here).
-    params : microscopic parameters (the prior by default).
+    params : microscopic parameters.
     runs : number of independent runs, ``>= 1``.
     horizon_steps : steps per run (the parameters' horizon by default).
     rng : numpy Generator, integer seed or None (a fresh seed, recorded in the result).
     track_done : also record each run's first step in a done state (a little slower).
     """
     t0 = time.perf_counter()
-    if params is None:
-        params = params_from_scenario()
+    params = require_params(params, "simulate")
     T = resolve_horizon(params.horizon_steps, horizon_steps)
     if isinstance(runs, bool) or not isinstance(runs, (int, np.integer)) or runs < 1:
         raise InvalidParams(f"runs = {runs!r}; allowed: an integer >= 1")
@@ -195,7 +194,7 @@ def _fsm_step(fsm: Fsm, q: int, f: int, c: int, m: int) -> int:
     return q
 
 
-def mc_expected_cost(fsm: Fsm, params: MicroParams | None = None, *, runs: int = 10_000,
+def mc_expected_cost(fsm: Fsm, params: MicroParams, *, runs: int = 10_000,
                      horizon_steps: int | None = None,
                      rng: np.random.Generator | int | None = None) -> CostResult:
     """Monte-Carlo estimate of the expected cost, as a :class:`~pfsm.evaluate.CostResult`."""

@@ -38,8 +38,8 @@ from pfsm.grammar import (
     enumerate_discrete,
 )
 from pfsm.horizon import resolve_horizon
-from pfsm.kernels import START_PERCEPTS, percept_kernels, state_reward
-from pfsm.params import MicroParams, params_from_scenario
+from pfsm.kernels import START_PERCEPTS, percept_kernels, require_params, state_reward
+from pfsm.params import MicroParams
 from pfsm.percepts import BF, CONDITIONS_BY_PERCEPT, N_PERCEPTS, P_COLL, P_FLOOR, P_SEEN
 
 __all__ = ["RankResult", "rank_all", "discrete_key_count"]
@@ -177,20 +177,19 @@ def _unique_rows(a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return first, inverse.ravel()
 
 
-def rank_all(params: MicroParams | None = None, *, shape: FsmShape = DEFAULT_SHAPE,
+def rank_all(params: MicroParams, *, shape: FsmShape = DEFAULT_SHAPE,
              horizon_steps: int | None = None, max_vectors: int = 5_000_000) -> RankResult:
     """Exact expected cost of every discrete vector of ``shape``.
 
     Parameters
     ----------
-    params : microscopic parameters (the prior by default).
+    params : microscopic parameters.
     shape : FSM shape; its discrete vectors are enumerated (86,436 for the default).
     horizon_steps : horizon ``T`` (the parameters' by default).
     max_vectors : refuse shapes with more discrete vectors than this.
     """
     t0 = time.perf_counter()
-    if params is None:
-        params = params_from_scenario()
+    params = require_params(params, "rank_all")
     T = resolve_horizon(params.horizon_steps, horizon_steps)
     if CONDITIONS.ids != tuple(range(len(CONDITIONS))) or BEHAVIORS.ids != tuple(
             range(1, len(BEHAVIORS) + 1)):

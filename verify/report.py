@@ -18,7 +18,8 @@ from typing import Any
 from pfsm.chain import build_chain
 from pfsm.grammar import Fsm
 from pfsm.horizon import resolve_horizon
-from pfsm.params import MicroParams, params_from_scenario
+from pfsm.kernels import require_params
+from pfsm.params import MicroParams
 from verify.properties import PropertyResult, check_properties
 from verify.sensitivity import SensitivityResult, sensitivities
 from verify.structure import SEVERITIES, Finding, max_severity, structural_findings
@@ -251,7 +252,7 @@ def _sensitivity_text(s: SensitivityResult, top: int) -> list[str]:
     return out
 
 
-def verify_fsm(fsm: Fsm, params: MicroParams | None = None, *,
+def verify_fsm(fsm: Fsm, params: MicroParams, *,
                properties: Sequence[str] = (), sensitivity: bool = False,
                horizon_steps: int | None = None) -> VerificationResult:
     """Verify ``fsm``: structural findings, built-in and user PCTL properties, sensitivities.
@@ -260,8 +261,8 @@ def verify_fsm(fsm: Fsm, params: MicroParams | None = None, *,
     ----------
     fsm : Fsm
         The FSM.
-    params : MicroParams, optional
-        Microscopic parameters (the scenario's analytic prior by default).
+    params : MicroParams
+        Microscopic parameters.
     properties : sequence of str
         User PCTL properties (see :func:`verify.properties.check_properties`).
     sensitivity : bool
@@ -270,12 +271,12 @@ def verify_fsm(fsm: Fsm, params: MicroParams | None = None, *,
         ``T`` (the parameters' horizon by default).
     """
     t0 = time.perf_counter()
-    params = params_from_scenario() if params is None else params
+    params = require_params(params, "verify_fsm")
     T = resolve_horizon(params.horizon_steps, horizon_steps)
     chain = build_chain(fsm, params)
     props = check_properties(chain, properties, horizon_steps=T)
     findings = structural_findings(fsm, chain)
-    sens = sensitivities(chain, horizon_steps=T) if sensitivity else None
+    sens = sensitivities(chain, params, horizon_steps=T) if sensitivity else None
     return VerificationResult(
         fsm=fsm,
         params_name=params.name,

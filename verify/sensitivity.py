@@ -42,6 +42,7 @@ from typing import Any
 import numpy as np
 
 from pfsm.chain import Chain, next_state_table
+from pfsm.errors import InvalidParams
 from pfsm.grammar import Fsm
 from pfsm.horizon import resolve_horizon
 from pfsm.kernels import (
@@ -50,10 +51,11 @@ from pfsm.kernels import (
     percept_kernel,
     percept_kernels,
     product_matrix,
+    require_params,
     state_reward,
     step_cost_terms,
 )
-from pfsm.params import BEHAVIOR_SHORTS, MicroParams, params_from_scenario
+from pfsm.params import BEHAVIOR_SHORTS, MicroParams
 from pfsm.perception import FLOOR_TRANSITIONS, collision_matrix, floor_matrix
 from pfsm.percepts import BF, COLLIDING, GF, N_PERCEPTS, P_COLL, P_FLOOR, P_SEEN, SENSING, WF
 
@@ -192,9 +194,9 @@ class FullChain:
         return int(self.next_state[self.fsm.initial_state, p]) * N_PERCEPTS + p
 
 
-def full_chain(fsm: Fsm, params: MicroParams | None = None) -> FullChain:
-    """Build the full product chain of ``fsm`` (see :class:`FullChain`)."""
-    params = params_from_scenario() if params is None else params
+def full_chain(fsm: Fsm, params: MicroParams) -> FullChain:
+    """Build the full product chain of ``fsm`` under ``params`` (see :class:`FullChain`)."""
+    params = require_params(params, "full_chain")
     nq = next_state_table(fsm)
     B = np.array(fsm.behaviors)
     M = product_matrix(nq, B, percept_kernels(params))
@@ -252,16 +254,17 @@ def _backward(M: np.ndarray, first: np.ndarray, add: np.ndarray | None, steps: i
     return out
 
 
-def sensitivities(fsm_or_chain: Fsm | Chain, params: MicroParams | None = None,
+def sensitivities(fsm_or_chain: Fsm | Chain, params: MicroParams,
                   horizon_steps: int | None = None) -> SensitivityResult:
     """Exact derivatives of the expected cost and completion probability of an FSM.
 
     Parameters
     ----------
     fsm_or_chain : Fsm or Chain
-        The FSM (with ``params``, the prior by default) or a built chain (its parameters).
-    params : MicroParams, optional
-        Parameter set when an FSM is given.
+        The FSM, or a chain built from it with ``params`` (only its FSM is read: the
+        derivatives need the full product space).
+    params : MicroParams
+        The parameter set differentiated; a chain must have been built with this one.
     horizon_steps : int, optional
         ``T``; the parameters' horizon (1200 steps) by default.
 
@@ -271,11 +274,13 @@ def sensitivities(fsm_or_chain: Fsm | Chain, params: MicroParams | None = None,
         One entry per parameter, sorted by ``|d_cost|`` (then ``|d_completion|``), largest first.
     """
     t0 = time.perf_counter()
+    params = require_params(params, "sensitivities")
+    fsm = fsm_or_chain
     if isinstance(fsm_or_chain, Chain):
-        fsm, params = fsm_or_chain.fsm, fsm_or_chain.params
-    else:
-        fsm = fsm_or_chain
-        params = params_from_scenario() if params is None else params
+        if fsm_or_chain.params is not params:
+            raise InvalidParams(f"the chain was built with the parameters {fsm_or_chain.params.name!r}, "
+                                f"not with the {params.name!r} given; pass the FSM, or the same set")
+        fsm = fsm_or_chain.fsm
     T = resolve_horizon(params.horizon_steps, horizon_steps)
     fc = full_chain(fsm, params)
     M, x0, r, done = fc.M, fc.x0, fc.reward, fc.done

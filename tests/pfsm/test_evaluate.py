@@ -65,7 +65,6 @@ def test_fig2_result_fields():
     assert res.method == "exact" and res.horizon_steps == 1200 and res.dt_s == 0.1
     assert res.storm_property == storm_cost_property(1200) == 'R{"cost"}=? [ C<=1201 ]'
     assert 0.0 < res.expected_cost < 1.0
-    assert expected_cost(MANUAL_FSM).expected_cost == res.expected_cost
 
 
 @pytest.mark.parametrize("bad", [0, -5, 1.5, True, "10"])

@@ -110,7 +110,7 @@ def test_check_reads_qualitative_properties():
     from pfsm.grammar import MANUAL_FSM
     from verify.storm import build_from_chain, check
 
-    model = build_from_chain(build_chain(MANUAL_FSM))
+    model = build_from_chain(build_chain(MANUAL_FSM, PARAMS))
     p = check(model, 'P=? [ F<=1201 "done" ]')
     assert 0.8 < p < 0.9  # 0.856 (docs/verification.md)
     assert check(model, 'P>=0.8 [ F<=1201 "done" ]') == 1.0

@@ -1,9 +1,12 @@
 """One microscopic step: percept kernels, the full product matrix, the start, eq. 1's step cost."""
 
+import inspect
+
 import numpy as np
 import pytest
 
 from pfsm.chain import build_chain, next_state_table
+from pfsm.errors import InvalidParams
 from pfsm.grammar import MANUAL_FSM, FsmShape
 from pfsm.kernels import (
     START_PERCEPTS,
@@ -14,8 +17,10 @@ from pfsm.kernels import (
     state_reward,
     step_cost_table,
 )
+from pfsm.montecarlo import mc_expected_cost, simulate
 from pfsm.params import params_from_scenario
 from pfsm.percepts import BF, N_PERCEPTS, NO, OC, OS, P_COLL, P_FLOOR, P_SEEN, WC, WF, WS
+from pfsm.rank import rank_all
 
 from .helpers import random_fsm
 
@@ -92,3 +97,16 @@ def test_product_matrix_and_start_on_the_full_space():
         idx = q * N_PERCEPTS + (f * 5 + cc) * 2 + m
         np.testing.assert_array_equal(M[np.ix_(idx, idx)], c.P)
         np.testing.assert_array_equal(x0[idx], c.initial)
+
+
+@pytest.mark.parametrize("call", [
+    lambda: build_chain(MANUAL_FSM, None),
+    lambda: rank_all(None),
+    lambda: simulate(MANUAL_FSM, None, runs=2, horizon_steps=3),
+    lambda: mc_expected_cost(MANUAL_FSM, None, runs=2, horizon_steps=3),
+])
+def test_no_default_parameters(call):
+    with pytest.raises(InvalidParams, match="microscopic parameters are None"):
+        call()
+    for f in (build_chain, rank_all, simulate, mc_expected_cost):
+        assert inspect.signature(f).parameters["params"].default is inspect.Parameter.empty

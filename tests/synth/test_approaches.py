@@ -8,6 +8,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from pfsm.chain import build_chain
 from pfsm.errors import InvalidCheckpoint, SynthesisError
 from pfsm.evaluate import expected_cost
 from pfsm.grammar import (
@@ -35,6 +36,7 @@ from synth.objectives import (
 from tests.synth.tiny import HORIZON_S, tiny
 
 GOOD = decode(complete([1, 2, 1, 0, 0, 5, 1, 2]))  # a structure the exact ranking likes
+PRIOR = params_from_scenario()
 
 
 # ------------------------------------------------------------------ presets and overrides
@@ -120,17 +122,18 @@ def test_submicro_objective_is_one_seeded_pymunk_episode():
 def test_micro_exact_objective_is_the_chain_cost():
     obj = MicroExactObjective(VectorMap("discrete"))
     got = obj(np.array([MANUAL_VECTOR[:8]]), None)
-    assert got[0] == pytest.approx(expected_cost(MANUAL_FSM).expected_cost, abs=1e-12)
-    rank = rank_all()
+    assert got[0] == pytest.approx(expected_cost(build_chain(MANUAL_FSM, PRIOR)).expected_cost,
+                                   abs=1e-12)
+    rank = rank_all(PRIOR)
     assert got[0] == pytest.approx(rank.cost_of(MANUAL_VECTOR), abs=1e-12)
 
 
 def test_batched_micro_runs_match_the_exact_cost_and_the_other_monte_carlo():
     n = 3000
     for fsm in (MANUAL_FSM, GOOD):
-        exact = expected_cost(fsm, 300).expected_cost
+        exact = expected_cost(build_chain(fsm, PRIOR), 300).expected_cost
         batch = mc_runs_batch([fsm] * n, np.arange(n), horizon_steps=300).costs
-        ref = mc_simulate(fsm, runs=n, horizon_steps=300, rng=1).costs
+        ref = mc_simulate(fsm, PRIOR, runs=n, horizon_steps=300, rng=1).costs
         se = np.hypot(batch.std(), ref.std()) / np.sqrt(n)
         assert abs(batch.mean() - exact) < 4 * batch.std() / np.sqrt(n)
         assert abs(batch.mean() - ref.mean()) < 4 * se
@@ -158,7 +161,7 @@ def test_a3x_stages_hand_on_their_results():
     r = run_approach("A3x", seed=4, **tiny("A3x"))
     assert [s["name"] for s in r.stages] == ["discrete", "screen", "continuous"]
     assert [s["level"] for s in r.stages] == ["micro-exact", "submicro", "submicro"]
-    rank = rank_all(horizon_steps=200)
+    rank = rank_all(PRIOR, horizon_steps=200)
     assert r.evaluations == {"micro-exact": rank.n_distinct, "micro-mc": 0, "submicro": 28}
     # the final discrete part is one of the best six exactly ranked structures
     top = [t["vector"][:8].tolist() for t in rank.top(6)]

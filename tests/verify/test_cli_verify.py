@@ -10,8 +10,11 @@ from pfsm.chain import build_chain
 from pfsm.cli.main import main
 from pfsm.evaluate import completion, expected_cost
 from pfsm.grammar import MANUAL_FSM, complete, decode
+from pfsm.params import params_from_scenario
 from verify.report import ADVICE, verify_fsm
 from verify.structure import KINDS
+
+PRIOR = params_from_scenario()
 
 
 def run_json(capfd, *argv):
@@ -24,7 +27,7 @@ def run_json(capfd, *argv):
 def test_manual_json_has_the_contract_keys(capfd):
     d = run_json(capfd, "--manual")
     assert d["findings"] == [] and d["max_severity"] is None
-    chain = build_chain(MANUAL_FSM)
+    chain = build_chain(MANUAL_FSM, PRIOR)
     props = {p["name"]: p for p in d["properties"]}
     assert all({"property", "value"} <= set(p) for p in d["properties"])
     assert props["expected_cost"]["value"] == pytest.approx(
@@ -57,7 +60,7 @@ def test_user_properties_and_horizon(capfd):
     assert [p["property"] for p in user] == ['P>=0.5 [ F<=101 "done" ]', 'R{"cost"}=? [ C<=101 ]']
     assert user[0]["value"] is False
     assert user[1]["value"] == pytest.approx(
-        expected_cost(build_chain(MANUAL_FSM), 100).expected_cost * 100, abs=1e-9)
+        expected_cost(build_chain(MANUAL_FSM, PRIOR), 100).expected_cost * 100, abs=1e-9)
     assert d["horizon_steps"] == 100
 
 
@@ -89,8 +92,15 @@ def test_three_state_fsm_through_the_cli(capfd):
 
 
 def test_verify_fsm_result_object():
-    res = verify_fsm(decode(complete("1 3 1 0 6 2 1 2")))
+    res = verify_fsm(decode(complete("1 3 1 0 6 2 1 2")), PRIOR)
     assert res.max_severity == "warning"  # the unsatisfiable way back from stop
     assert res.property("completion").reported > 0
     assert {f.kind for f in res.findings} == {"unsatisfiable_transition", "sink"}
     assert "stops once the task is done" in res.summary()
+
+
+def test_verify_fsm_needs_the_parameters():
+    from pfsm.errors import InvalidParams
+
+    with pytest.raises(InvalidParams, match="verify_fsm: the microscopic parameters are None"):
+        verify_fsm(MANUAL_FSM, None)

@@ -12,6 +12,7 @@ from pfsm.errors import InvalidProperty
 from pfsm.evaluate import completion, expected_cost
 from pfsm.export import export_chain
 from pfsm.grammar import MANUAL_FSM, FsmShape, complete, decode
+from pfsm.params import params_from_scenario
 from tests.pfsm.helpers import random_fsm
 from verify import storm
 from verify.properties import (
@@ -21,6 +22,8 @@ from verify.properties import (
     property_names,
     storm_model,
 )
+
+PRIOR = params_from_scenario()
 
 
 def _by_name(results):
@@ -43,7 +46,7 @@ def _assert_builtins_agree(chain, T, tol=1e-9):
 
 
 def test_fig2_storm_equals_exact():
-    chain = build_chain(MANUAL_FSM)
+    chain = build_chain(MANUAL_FSM, PRIOR)
     res = _assert_builtins_agree(chain, 1200)
     assert res["expected_cost"].reported == pytest.approx(expected_cost(chain).expected_cost,
                                                           abs=1e-9)
@@ -60,14 +63,14 @@ def test_random_fsms_storm_equals_exact(seed):
     rng = np.random.default_rng(seed)
     shape = FsmShape(3, 2, 2, 1) if seed % 2 else FsmShape()
     for _ in range(4):
-        chain = build_chain(random_fsm(rng, shape))
+        chain = build_chain(random_fsm(rng, shape), PRIOR)
         _assert_builtins_agree(chain, 300)
 
 
 def test_exported_drn_gives_the_same_numbers(tmp_path):
     rng = np.random.default_rng(7)
     for fsm in (MANUAL_FSM, random_fsm(rng), random_fsm(rng)):
-        chain = build_chain(fsm)
+        chain = build_chain(fsm, PRIOR)
         out = export_chain(chain, tmp_path / "m.drn", "drn", horizon_steps=1200)
         model = storm.build_from_drn(out.path)
         from_file = _by_name(check_properties(chain, model=model))
@@ -85,7 +88,7 @@ def test_builtins_follow_the_horizon():
 
 
 def test_user_properties_quantitative_and_qualitative():
-    chain = build_chain(MANUAL_FSM)
+    chain = build_chain(MANUAL_FSM, PRIOR)
     p = completion(chain).p_done_by_step[1200]
     low, high = f"{p - 0.01:.4f}", f"{p + 0.01:.4f}"
     res = check_properties(chain, [f'P>={low} [ F<=1201 "done" ]', f'P>={high} [ F<=1201 "done" ]',
@@ -101,7 +104,7 @@ def test_user_properties_quantitative_and_qualitative():
     ("", "empty property"),
 ])
 def test_bad_user_properties_have_clear_messages(prop, match):
-    chain = build_chain(MANUAL_FSM)
+    chain = build_chain(MANUAL_FSM, PRIOR)
     with pytest.raises(InvalidProperty, match=match) as info:
         check_properties(chain, [prop], builtin=False)
     assert "\n" not in str(info.value)
@@ -113,7 +116,7 @@ def test_property_names():
 
 
 def test_storm_log_does_not_reach_stdout(capfd):
-    chain = build_chain(decode(complete("1 2 1 0 4 6 3 3")))
+    chain = build_chain(decode(complete("1 2 1 0 4 6 3 3")), PRIOR)
     model = storm_model(chain)
     with pytest.raises(InvalidProperty):
         check_properties(chain, ['P=? [ F<=3 "done"'], builtin=False, model=model)

@@ -75,8 +75,8 @@ def _check_against_fd(fsm, params, T):
 
 
 def test_fig2_value_matches_exact_evaluation():
-    res = sensitivities(MANUAL_FSM)
-    chain = build_chain(MANUAL_FSM)
+    res = sensitivities(MANUAL_FSM, PRIOR)
+    chain = build_chain(MANUAL_FSM, PRIOR)
     assert res.expected_cost == pytest.approx(expected_cost(chain).expected_cost, abs=1e-12)
     assert res.completion_probability == pytest.approx(completion(chain).p_done_by_step[-1],
                                                        abs=1e-12)
@@ -93,7 +93,7 @@ def test_fig2_every_derivative_matches_finite_differences():
 
 
 def test_fig2_ranking_is_largest_first_and_meaningful():
-    res = sensitivities(MANUAL_FSM)
+    res = sensitivities(MANUAL_FSM, PRIOR)
     d = [abs(e.d_cost) for e in res.entries]
     assert d == sorted(d, reverse=True)
     # finding black first is what Fig. 2 waits for: more black patches, lower cost, sooner done
@@ -109,15 +109,15 @@ def test_random_fsms_match_finite_differences(seed):
     fsm = random_fsm(rng, shape)
     res, checked = _check_against_fd(fsm, PRIOR, 200)
     assert checked > 0
-    chain = build_chain(fsm)
+    chain = build_chain(fsm, PRIOR)
     assert res.expected_cost == pytest.approx(expected_cost(chain, 200).expected_cost, abs=1e-12)
 
 
 def test_full_chain_restricts_to_the_built_chain():
     rng = np.random.default_rng(11)
     for fsm in [MANUAL_FSM] + [random_fsm(rng) for _ in range(20)]:
-        fc = full_chain(fsm)
-        chain = build_chain(fsm)
+        fc = full_chain(fsm, PRIOR)
+        chain = build_chain(fsm, PRIOR)
         q, f, c, m = chain.states.T
         idx = q * N_PERCEPTS + (f * 5 + c) * 2 + m
         np.testing.assert_array_equal(fc.M[np.ix_(idx, idx)], chain.P)
@@ -130,9 +130,22 @@ def test_all_stop_fsm_depends_only_on_the_initial_floor():
     from pfsm.grammar import complete, decode
 
     stop = decode(complete("3 3 1 0 0 0 0 0"))
-    res = sensitivities(stop)
+    res = sensitivities(stop, PRIOR)
     moving = [e for e in res.nonzero() if e.kind != "initial" and not e.name.startswith("SP ")]
     assert moving == []
     # cost = P_GF * 1 + P_BF * 0.5 + P_WF * 1: d/dP_BF (GF taking the rest) = -0.5, d/dP_WF = 0
     assert res.by_name("P_i BF").d_cost == pytest.approx(-0.5, abs=1e-12)
     assert res.by_name("P_i WF").d_cost == pytest.approx(0.0, abs=1e-12)
+
+
+def test_parameters_are_given_and_match_the_chain():
+    with pytest.raises(InvalidParams, match="microscopic parameters are None"):
+        sensitivities(MANUAL_FSM, None)
+    with pytest.raises(InvalidParams, match="microscopic parameters are None"):
+        full_chain(MANUAL_FSM, None)
+    other = PRIOR.with_(sigma_oa_sensing=0.3)
+    with pytest.raises(InvalidParams, match="chain was built with"):
+        sensitivities(build_chain(MANUAL_FSM, PRIOR), other)
+    from_chain = sensitivities(build_chain(MANUAL_FSM, other), other, 50)
+    from_fsm = sensitivities(MANUAL_FSM, other, 50)
+    assert [e.to_dict() for e in from_chain.entries] == [e.to_dict() for e in from_fsm.entries]

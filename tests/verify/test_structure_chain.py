@@ -8,9 +8,12 @@ import pytest
 from pfsm.chain import build_chain
 from pfsm.evaluate import completion
 from pfsm.grammar import MANUAL_FSM, FsmShape, complete, decode
+from pfsm.params import params_from_scenario
 from pfsm.percepts import CONDITION_TABLE
 from tests.pfsm.helpers import random_fsm
 from verify.structure import max_severity, structural_findings
+
+PRIOR = params_from_scenario()
 
 
 def fsm(discrete: str):
@@ -18,7 +21,7 @@ def fsm(discrete: str):
 
 
 def findings(f):
-    return structural_findings(f, build_chain(f))
+    return structural_findings(f, build_chain(f, PRIOR))
 
 
 def of_kind(found, kind, scope=None):
@@ -118,7 +121,7 @@ def test_chain_findings_agree_with_linear_algebra_and_brute_force(seed):
     shape = FsmShape(3, 2, 2, 1) if seed % 2 else FsmShape()
     for _ in range(40):
         f = random_fsm(rng, shape)
-        chain = build_chain(f)
+        chain = build_chain(f, PRIOR)
         found = structural_findings(f, chain)
         reach = completion(chain, 10).reach_probability
         impossible = bool(of_kind(found, "task_impossible"))

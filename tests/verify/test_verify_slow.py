@@ -10,11 +10,13 @@ import pytest
 from pfsm.chain import build_chain
 from pfsm.evaluate import completion
 from pfsm.grammar import FsmShape
+from pfsm.params import params_from_scenario
 from tests.pfsm.helpers import random_fsm
 from verify.properties import check_properties
 from verify.structure import structural_findings
 
 pytestmark = pytest.mark.slow
+PRIOR = params_from_scenario()
 
 
 @pytest.mark.parametrize("shape", [FsmShape(), FsmShape(3, 2, 2, 1), FsmShape(4, 1, 2, 1),
@@ -23,7 +25,7 @@ def test_storm_equals_exact_on_many_random_fsms(shape):
     rng = np.random.default_rng(shape.n_states * 10 + shape.n_conditions)
     for _ in range(60):
         fsm = random_fsm(rng, shape)
-        chain = build_chain(fsm)
+        chain = build_chain(fsm, PRIOR)
         res = {r.name: r for r in check_properties(chain)}
         for name, r in res.items():
             if name == "completion_time":
