@@ -20,9 +20,10 @@ from pfsm.grammar import Fsm
 from pfsm.horizon import resolve_horizon
 from pfsm.kernels import require_params
 from pfsm.params import MicroParams
+from verify.findings import SEVERITIES, Finding, max_severity
 from verify.properties import PropertyResult, check_properties
 from verify.sensitivity import SensitivityResult, sensitivities
-from verify.structure import SEVERITIES, Finding, max_severity, structural_findings
+from verify.structure import structural_findings
 
 __all__ = ["ADVICE", "VerificationResult", "verify_fsm"]
 

@@ -11,8 +11,8 @@ from pfsm.cli.main import main
 from pfsm.evaluate import completion, expected_cost
 from pfsm.grammar import MANUAL_FSM, complete, decode
 from pfsm.params import params_from_scenario
+from verify.findings import KINDS
 from verify.report import ADVICE, verify_fsm
-from verify.structure import KINDS
 
 PRIOR = params_from_scenario()
 

@@ -11,7 +11,8 @@ from pfsm.grammar import MANUAL_FSM, FsmShape, complete, decode
 from pfsm.params import params_from_scenario
 from pfsm.percepts import CONDITION_TABLE
 from tests.pfsm.helpers import random_fsm
-from verify.structure import max_severity, structural_findings
+from verify.findings import max_severity
+from verify.structure import structural_findings
 
 PRIOR = params_from_scenario()
 
@@ -154,3 +155,27 @@ def test_initial_state_left_at_the_first_evaluation():
     (u,) = of_kind(found, "unreachable_state", "chain")
     assert u.states == (0,) and "first evaluation" in u.message and u.transitions == (0,)
     assert of_kind(found, "task_impossible")
+
+
+def test_every_kind_has_named_producers_that_make_only_that_kind():
+    from verify.chain_checks import chain_view
+    from verify.findings import KINDS
+    from verify.fsm_checks import fsm_view
+    from verify.structure import PRODUCERS
+
+    assert list(PRODUCERS) == list(KINDS)
+    rng = np.random.default_rng(8)
+    seen = set()
+    for shape in (FsmShape(), FsmShape(3, 2, 2, 1)):
+        for _ in range(80):
+            f = random_fsm(rng, shape)
+            c = build_chain(f, PRIOR)
+            views = {"verify.fsm_checks": fsm_view(f),
+                     "verify.chain_checks": chain_view(f, c.states, c.matrix, c.initial,
+                                                       c.labels["done"])}
+            for kind, producers in PRODUCERS.items():
+                for produce in producers:
+                    made = produce(views[produce.__module__])
+                    assert {x.kind for x in made} <= {kind}, produce.__name__
+                    seen |= {x.kind for x in made}
+    assert seen == set(KINDS)

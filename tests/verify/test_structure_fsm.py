@@ -9,14 +9,8 @@ from hypothesis import strategies as st
 
 from pfsm.grammar import DEFAULT_SHAPE, MANUAL_FSM, FsmShape, complete, decode
 from pfsm.percepts import BF, CONDITION_TABLE, NO, WF, percepts
-from verify.structure import (
-    KINDS,
-    SEVERITIES,
-    Finding,
-    firing_table,
-    fsm_findings,
-    max_severity,
-)
+from verify.findings import KINDS, SEVERITIES, Finding, max_severity
+from verify.fsm_checks import firing_table, fsm_findings
 
 S3 = FsmShape(3, 2, 2, 1)
 
