@@ -59,6 +59,7 @@ __all__ = [
 ]
 
 LABELS = ("done", "black_seen", "collision")
+_ATOL = 1e-12  # rounding a row sum or the initial distribution may show
 
 
 def next_state_table(fsm: Fsm) -> np.ndarray:
@@ -175,10 +176,10 @@ def build_chain(fsm: Fsm, params: MicroParams) -> Chain:
     return Chain(fsm, params, states, P, init[idx], reward, labels)
 
 
-def check_chain(chain: Chain, *, atol: float = 1e-12) -> None:
+def check_chain(chain: Chain) -> None:
     """Check that ``chain`` is a well-formed DTMC; raise :class:`NotStochastic` if not.
 
-    Rows sum to 1 within ``atol``, no entry is negative or non-finite, the initial distribution
+    Rows sum to 1 within 1e-12, no entry is negative or non-finite, the initial distribution
     is non-negative and sums to 1, every label is a boolean array over the states and means what
     its name says (``done`` = white floor with black seen, ``black_seen`` = ``m``, ``collision``
     = OC or WC), ``done`` implies ``black_seen``, rewards lie in [0, 1], and every state is
@@ -193,14 +194,14 @@ def check_chain(chain: Chain, *, atol: float = 1e-12) -> None:
         i, j = np.argwhere(P < 0)[0]
         raise NotStochastic(f"negative probability {P[i, j]!r} from state {i} to {j}")
     sums = P.sum(axis=1)
-    bad = np.flatnonzero(np.abs(sums - 1.0) > atol)
+    bad = np.flatnonzero(np.abs(sums - 1.0) > _ATOL)
     if bad.size:
         i = int(bad[0])
         raise NotStochastic(
-            f"row {i} ({chain.state_names()[i]}) sums to {sums[i]!r}; allowed: 1 within {atol:g}"
+            f"row {i} ({chain.state_names()[i]}) sums to {sums[i]!r}; allowed: 1 within {_ATOL:g}"
         )
     x0 = chain.initial
-    if x0.shape != (n,) or (x0 < 0).any() or abs(x0.sum() - 1.0) > atol:
+    if x0.shape != (n,) or (x0 < 0).any() or abs(x0.sum() - 1.0) > _ATOL:
         raise NotStochastic(f"initial distribution (sum {x0.sum()!r}) is not a distribution")
     s = chain.states
     if s.shape != (n, 4) or len({tuple(r) for r in s.tolist()}) != n:

@@ -50,7 +50,6 @@ class CostResult:
     n_states: int | None = None
     n_transitions: int | None = None
     wall_seconds: float = 0.0
-    message: str = ""
 
     def to_dict(self) -> dict:
         out = {
@@ -148,7 +147,6 @@ def expected_cost(chain: Chain, horizon_steps: int | None = None) -> CostResult:
         n_states=chain.n_states,
         n_transitions=chain.n_transitions,
         wall_seconds=time.perf_counter() - t0,
-        message=f"exact: {chain.n_states} states, binary doubling over {T} steps",
     )
 
 

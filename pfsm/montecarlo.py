@@ -55,14 +55,6 @@ class MonteCarloRuns:
         return float(self.costs.std(ddof=1) / np.sqrt(n)) if n > 1 else float("inf")
 
 
-def _cumulative(probs: np.ndarray) -> np.ndarray:
-    """Inverse-CDF thresholds: ``(..., k)`` row probabilities -> ``(..., k - 1)`` cumulative sums.
-
-    The next state is the number of thresholds at or below the uniform draw.
-    """
-    return np.cumsum(probs, axis=-1)[..., :-1].astype(np.float32)
-
-
 def simulate(fsm: Fsm, params: MicroParams, *, runs: int = 10_000,
              horizon_steps: int | None = None,
              rng: np.random.Generator | int | None = None,
@@ -209,5 +201,4 @@ def mc_expected_cost(fsm: Fsm, params: MicroParams, *, runs: int = 10_000,
         runs=int(runs),
         seed=res.seed,
         wall_seconds=res.wall_seconds,
-        message=f"Monte-Carlo: {runs} runs of {res.horizon_steps} steps",
     )

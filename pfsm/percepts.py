@@ -36,7 +36,6 @@ __all__ = [
     "P_SEEN",
     "CONDITIONS_BY_PERCEPT",
     "percept_index",
-    "condition_holds",
     "percepts",
 ]
 
@@ -88,17 +87,6 @@ def percept_index(f: int, c: int, m: int) -> int:
     return (f * 5 + c) * 2 + m
 
 
-def condition_holds(cond: int, f: int, c: int, m: int) -> bool:
-    """Whether condition ``cond`` (Table II id) holds on percept ``(f, c, m)``."""
-    return bool(CONDITION_TABLE[cond, f, c, m])
-
-
-def percepts(consistent: bool = True) -> list[tuple[int, int, int]]:
-    """All percepts ``(f, c, m)``; with ``consistent``, drop black floor with ``m = 0``."""
-    return [
-        (f, c, m)
-        for f in range(3)
-        for c in range(5)
-        for m in range(2)
-        if not (consistent and f == BF and m == 0)
-    ]
+def percepts() -> list[tuple[int, int, int]]:
+    """The percepts ``(f, c, m)`` that can occur (black floor implies black seen), 28 of them."""
+    return [(f, c, m) for f in range(3) for c in range(5) for m in range(2) if not (f == BF and m == 0)]

@@ -46,6 +46,8 @@ __all__ = ["RankResult", "rank_all", "discrete_key_count"]
 
 #: Percepts that can occur: black floor implies black seen.
 _CONSISTENT = ~((P_FLOOR == BF) & (P_SEEN == 0))
+#: Shapes with more discrete vectors are refused: ranking enumerates every one.
+_MAX_VECTORS = 5_000_000
 
 
 @dataclass(frozen=True)
@@ -178,7 +180,7 @@ def _unique_rows(a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def rank_all(params: MicroParams, *, shape: FsmShape = DEFAULT_SHAPE,
-             horizon_steps: int | None = None, max_vectors: int = 5_000_000) -> RankResult:
+             horizon_steps: int | None = None) -> RankResult:
     """Exact expected cost of every discrete vector of ``shape``.
 
     Parameters
@@ -186,7 +188,6 @@ def rank_all(params: MicroParams, *, shape: FsmShape = DEFAULT_SHAPE,
     params : microscopic parameters.
     shape : FSM shape; its discrete vectors are enumerated (86,436 for the default).
     horizon_steps : horizon ``T`` (the parameters' by default).
-    max_vectors : refuse shapes with more discrete vectors than this.
     """
     t0 = time.perf_counter()
     params = require_params(params, "rank_all")
@@ -195,10 +196,10 @@ def rank_all(params: MicroParams, *, shape: FsmShape = DEFAULT_SHAPE,
             range(1, len(BEHAVIORS) + 1)):
         raise InvalidShape("ranking needs condition ids 0..n-1 and behaviour ids 1..n")
     total = discrete_key_count(shape)
-    if total > max_vectors:
+    if total > _MAX_VECTORS:
         raise InvalidShape(
             f"shape {shape.as_tuple()} has {total} discrete vectors; ranking is limited to "
-            f"{max_vectors} (use synthesis for larger shapes)"
+            f"{_MAX_VECTORS} (use synthesis for larger shapes)"
         )
     n_s, n_b = shape.n_states, len(BEHAVIORS)
     K = percept_kernels(params)

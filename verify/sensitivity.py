@@ -96,7 +96,6 @@ class ParameterSensitivity:
     source: str
     d_cost: float
     d_completion: float
-    rule: str = ""
 
     def effect(self, relative: float = 0.1) -> float:
         """First-order change of the cost when the parameter grows by ``relative`` of itself."""
@@ -129,10 +128,10 @@ class SensitivityResult:
     method: str = "reverse-mode (adjoint) differentiation of the exact finite-horizon evaluation"
     wall_seconds: float = 0.0
 
-    def nonzero(self, atol: float = 1e-15) -> list[ParameterSensitivity]:
-        """Entries whose derivatives are not both zero (parameters this FSM depends on)."""
+    def nonzero(self) -> list[ParameterSensitivity]:
+        """Entries whose derivatives are not both zero beyond 1e-15 (parameters this FSM depends on)."""
         return [e for e in self.entries
-                if abs(e.d_cost) > atol or abs(e.d_completion) > atol]
+                if abs(e.d_cost) > 1e-15 or abs(e.d_completion) > 1e-15]
 
     def by_name(self, name: str) -> ParameterSensitivity:
         for e in self.entries:
@@ -323,7 +322,7 @@ def sensitivities(fsm_or_chain: Fsm | Chain, params: MicroParams,
                                 _d_collision(prob.key, params.by_behavior(prob.behavior)))
         entries.append(ParameterSensitivity(
             f"{prob.behavior} {prob.key}", "probability", float(prob.value), "per step",
-            prob.source, float(np.sum(dK * H[b])) / T, float(np.sum(dK * Hd[b])), prob.rule,
+            prob.source, float(np.sum(dK * H[b])) / T, float(np.sum(dK * Hd[b])),
         ))
 
     # rewards: speeds (sigma_mv) and proximity while sensing (sigma_oa), from eq. 1's factors
@@ -340,13 +339,11 @@ def sensitivities(fsm_or_chain: Fsm | Chain, params: MicroParams,
         entries.append(ParameterSensitivity(
             f"v {short}", "speed", float(params.speeds_m_s[short]), "m/s",
             params.sources.get("speeds", ""), float(visits @ dr) / T, 0.0,
-            "sigma_mv = v / V_max (eq. 1)",
         ))
     dr = np.where(sensing, sigma_mv * sigma_F, 0.0)
     entries.append(ParameterSensitivity(
         "sigma_oa sensing", "proximity", float(params.sigma_oa_sensing), "",
         params.sources.get("sigma_oa_sensing", ""), float(visits @ dr) / T, 0.0,
-        "mean proximity sigma_oa in OS and WS",
     ))
     # initial floor probabilities, P^i_GF taking the rest
     for floor, short in ((BF, "BF"), (WF, "WF")):
@@ -356,7 +353,6 @@ def sensitivities(fsm_or_chain: Fsm | Chain, params: MicroParams,
         entries.append(ParameterSensitivity(
             f"P_i {short}", "initial", float(params.P_i[floor]), "",
             params.sources.get("P_i", ""), float(dx0 @ V[T]) / T, float(dx0 @ U[T]),
-            "initial floor probability, P_i GF takes the rest",
         ))
     entries.sort(key=lambda e: (-abs(e.d_cost), -abs(e.d_completion), e.name))
     return SensitivityResult(

@@ -139,12 +139,11 @@ def build_from_chain(chain: Any) -> Any:
                       initial=0)
 
 
-def parse_property(prop: str, model_or_program: Any = None) -> Any:
+def parse_property(prop: str) -> Any:
     """Parse one PCTL property (PRISM syntax); :class:`InvalidProperty` if it does not parse."""
     sp = stormpy_module()
     try:
-        props = sp.parse_properties(prop) if model_or_program is None else \
-            sp.parse_properties(prop, model_or_program)
+        props = sp.parse_properties(prop)
     except RuntimeError as exc:
         raise InvalidProperty(f"property {prop!r} does not parse: {exc}") from None
     if len(props) != 1:
@@ -175,46 +174,35 @@ def check_all_states(model: Any, prop: str) -> np.ndarray:
     return np.array([float(result.get_value(i)) for i in range(model.nr_states)])
 
 
-# --------------------------------------------------------------------------- additions (verify)
-# Added by the verification work (issue 6): quiet logging, a precise environment for unbounded
-# properties, the label and reward names of a model, and a check that also reads qualitative
-# results and takes an environment.  The functions above are unchanged.
+# --------------------------------------------------------------------------- checking for verify
+# Quiet logging, a precise environment for unbounded properties, the label and reward names of a
+# model, and a check that also reads qualitative results and takes an environment.
 
 
-def set_quiet(quiet: bool = True) -> None:
+def set_quiet() -> None:
     """Silence Storm's own log (it writes ``ERROR (...)`` lines to **stdout**, which would break
     ``--json``); the errors still reach Python as exceptions with the same text."""
-    sp = stormpy_module()
+    stormpy_module()
     from stormpy import developer
 
-    del sp
-    developer.set_log_level(developer.LogLevel.OFF if quiet else developer.LogLevel.WARN)
+    developer.set_log_level(developer.LogLevel.OFF)
 
 
-def precise_environment(precision: float = 1e-12, *, sound: bool = False) -> Any:
+def precise_environment() -> Any:
     """An environment precise enough to compare unbounded properties with exact linear solves.
 
     Storm's default (:func:`stormpy.environments.default`) is sound value iteration to a
     relative 1e-6, too coarse for ``P=? [ F "done" ]`` or ``T=? [ F "done" ]`` against a linear
-    solve.  By default this returns a **direct** solver, Storm's state elimination, exact up to
-    rounding (on random product chains within 1e-13 of numpy's solve, where Eigen's and gmm's
-    default iterative solvers were off by 1e-7).  With ``sound=True`` it is sound value
-    iteration to a relative ``precision`` instead (guaranteed bounds, but on slowly mixing
-    chains it can take very long: a 3-slot FSM with an expected completion time of 3,000 steps
-    did not finish in minutes).
+    solve.  This is a **direct** solver, Storm's state elimination, exact up to rounding (on
+    random product chains within 1e-13 of numpy's solve, where Eigen's and gmm's default
+    iterative solvers were off by 1e-7; sound value iteration to a relative 1e-12 did not finish
+    in minutes on a 3-slot FSM with an expected completion time of 3,000 steps).
     """
     sp = stormpy_module()
     from stormpy import environments
 
-    if not sound:
-        env = sp.Environment()
-        env.solver().set_linear_equation_solver_type(environments.EquationSolverType.ELIMINATION)
-        return env
-    from fractions import Fraction
-
-    env = environments.sound()
-    frac = Fraction(precision).limit_denominator(10**18)
-    env.solver().native().precision = sp.Rational(f"{frac.numerator}/{frac.denominator}")
+    env = sp.Environment()
+    env.solver().set_linear_equation_solver_type(environments.EquationSolverType.ELIMINATION)
     return env
 
 
