@@ -3,7 +3,7 @@
 :func:`verify_fsm` runs everything ``pfsm verify`` prints and returns a frozen
 :class:`VerificationResult`; :meth:`VerificationResult.summary` is the text a roboticist reads
 (what is wrong, what to change, what the numbers say, which calibration figures matter), and
-:meth:`VerificationResult.to_dict` the ``--json`` object of ``cli.md`` (``findings``,
+:meth:`VerificationResult.to_dict` the ``--json`` object of ``docs/cli.md`` (``findings``,
 ``properties``, and more).
 """
 
@@ -98,7 +98,7 @@ class VerificationResult:
         raise KeyError(name)
 
     def to_dict(self) -> dict[str, Any]:
-        """The ``pfsm verify --json`` object: ``findings`` and ``properties`` (cli.md) and more."""
+        """The ``pfsm verify --json`` object: ``findings`` and ``properties`` (``docs/cli.md``) and more."""
         out = {
             "vector": [float(x) for x in self.fsm.vector],
             "params": self.params_name,

@@ -177,7 +177,8 @@ def random_fsms(draw):
 
 
 def _step(fsm_, q, p):
-    """The design page's FSM step, written out independently of the firing table."""
+    """The FSM's step (the first transition whose conditions all hold fires), written out
+    independently of the firing table."""
     f, c, m = p
     for tr in fsm_.transitions_from(q):
         if all(CONDITION_TABLE[g.id, f, c, m] for g in tr.conditions):
