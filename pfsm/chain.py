@@ -50,6 +50,8 @@ from pfsm.percepts import (
     WF,
 )
 
+# percept_kernels, state_reward, N_PERCEPTS and P_FLOOR/P_COLL/P_SEEN live in pfsm.kernels and
+# pfsm.percepts; synth.micro_batch still imports them through this module.
 __all__ = [
     "LABELS",
     "Chain",
