@@ -78,8 +78,9 @@ _P = np.arange(N_PERCEPTS)
 P_FLOOR, P_COLL, P_SEEN = _P // 10, (_P // 2) % 5, _P % 2
 #: ``(n_conditions, 30)``: :data:`CONDITION_TABLE` over percept indices.
 CONDITIONS_BY_PERCEPT = CONDITION_TABLE.reshape(CONDITION_TABLE.shape[0], N_PERCEPTS)
-for _a in (P_FLOOR, P_COLL, P_SEEN):
+for _a in (P_FLOOR, P_COLL, P_SEEN):  # shared by every module that indexes percepts
     _a.setflags(write=False)
+del _a
 
 
 def percept_index(f: int, c: int, m: int) -> int:
@@ -88,5 +89,5 @@ def percept_index(f: int, c: int, m: int) -> int:
 
 
 def percepts() -> list[tuple[int, int, int]]:
-    """The percepts ``(f, c, m)`` that can occur (black floor implies black seen), 28 of them."""
+    """The percepts ``(f, c, m)`` that can occur (black floor implies black seen), 25 of them."""
     return [(f, c, m) for f in range(3) for c in range(5) for m in range(2) if not (f == BF and m == 0)]

@@ -46,7 +46,6 @@ from pfsm.errors import InvalidParams
 from pfsm.grammar import Fsm
 from pfsm.horizon import resolve_horizon
 from pfsm.kernels import (
-    START_PERCEPTS,
     initial_distribution,
     percept_kernel,
     percept_kernels,
@@ -186,11 +185,6 @@ class FullChain:
     @property
     def n(self) -> int:
         return int(self.M.shape[0])
-
-    def initial_index(self, f: int) -> int:
-        """Full index the FSM starts in on floor ``f`` (after its first evaluation)."""
-        p = int(START_PERCEPTS[f])
-        return int(self.next_state[self.fsm.initial_state, p]) * N_PERCEPTS + p
 
 
 def full_chain(fsm: Fsm, params: MicroParams) -> FullChain:
@@ -347,9 +341,10 @@ def sensitivities(fsm_or_chain: Fsm | Chain, params: MicroParams,
     ))
     # initial floor probabilities, P^i_GF taking the rest
     for floor, short in ((BF, "BF"), (WF, "WF")):
-        dx0 = np.zeros_like(x0)
-        dx0[fc.initial_index(floor)] += 1.0
-        dx0[fc.initial_index(GF)] -= 1.0
+        # x_0 is linear in P_i: its derivative is the initial distribution of the direction
+        dP_i = np.zeros(3)
+        dP_i[floor], dP_i[GF] = 1.0, -1.0
+        dx0 = initial_distribution(fc.next_state, dP_i, fsm.initial_state)
         entries.append(ParameterSensitivity(
             f"P_i {short}", "initial", float(params.P_i[floor]), "",
             params.sources.get("P_i", ""), float(dx0 @ V[T]) / T, float(dx0 @ U[T]),
