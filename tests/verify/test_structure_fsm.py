@@ -9,14 +9,8 @@ from hypothesis import strategies as st
 
 from pfsm.grammar import DEFAULT_SHAPE, MANUAL_FSM, FsmShape, complete, decode
 from pfsm.percepts import BF, CONDITION_TABLE, NO, WF, percepts
-from verify.structure import (
-    KINDS,
-    SEVERITIES,
-    Finding,
-    firing_table,
-    fsm_findings,
-    max_severity,
-)
+from verify.findings import KINDS, SEVERITIES, Finding, max_severity
+from verify.fsm_checks import firing_table, fsm_findings
 
 S3 = FsmShape(3, 2, 2, 1)
 
@@ -183,7 +177,8 @@ def random_fsms(draw):
 
 
 def _step(fsm_, q, p):
-    """The design page's FSM step, written out independently of the firing table."""
+    """The FSM's step (the first transition whose conditions all hold fires), written out
+    independently of the firing table."""
     f, c, m = p
     for tr in fsm_.transitions_from(q):
         if all(CONDITION_TABLE[g.id, f, c, m] for g in tr.conditions):
