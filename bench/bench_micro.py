@@ -27,8 +27,9 @@ from pfsm.grammar import MANUAL_FSM, complete, decode
 from pfsm.montecarlo import simulate
 from pfsm.params import params_from_scenario
 from pfsm.rank import rank_all
+from pfsm.scenario import DEFAULT_SCENARIO
 
-PARAMS = params_from_scenario()
+PARAMS = params_from_scenario(DEFAULT_SCENARIO)
 T = 1200
 PROP = storm_cost_property(T)
 

@@ -58,11 +58,12 @@ def _bare_pymunk_episode(seed: int) -> float:
 
 @pytest.mark.bench
 def test_episode_speed_against_bare_pymunk():
-    run_episode(MANUAL_FSM, episode_seed(0, 0), horizon_s=HORIZON_S)  # warm up imports
+    run_episode(MANUAL_FSM, episode_seed(0, 0), horizon_s=HORIZON_S,
+            scenario=DEFAULT_SCENARIO)  # warm up imports
     walls, cpus, bare = [], [], []
     for i in range(REPEATS):
         t0, c0 = time.perf_counter(), time.process_time()
-        run_episode(MANUAL_FSM, episode_seed(i, 0), horizon_s=HORIZON_S)
+        run_episode(MANUAL_FSM, episode_seed(i, 0), horizon_s=HORIZON_S, scenario=DEFAULT_SCENARIO)
         walls.append(time.perf_counter() - t0)
         cpus.append(time.process_time() - c0)
         bare.append(_bare_pymunk_episode(i))
@@ -91,10 +92,10 @@ def test_two_workers_scale():
     if (os.cpu_count() or 1) < 2:
         pytest.skip("one CPU")
     n = 24
-    simulate(MANUAL_FSM, 2, 1, workers=2, horizon_s=5.0)  # warm the pool's imports
+    simulate(MANUAL_FSM, 2, 1, workers=2, horizon_s=5.0, scenario=DEFAULT_SCENARIO)  # warm the pool's imports
     load_before = os.getloadavg()[0]
-    one = simulate(MANUAL_FSM, n, 7, workers=1)
-    two = simulate(MANUAL_FSM, n, 7, workers=2)
+    one = simulate(MANUAL_FSM, n, 7, workers=1, scenario=DEFAULT_SCENARIO)
+    two = simulate(MANUAL_FSM, n, 7, workers=2, scenario=DEFAULT_SCENARIO)
     assert one.costs == two.costs
     t1 = n / one.wall_seconds
     t2 = n / two.wall_seconds

@@ -15,13 +15,13 @@ import numpy as np
 import pandas as pd
 
 from pfsm.arena import Arena
-from pfsm.scenario import DEFAULT_SCENARIO, Scenario
+from pfsm.scenario import Scenario
 
 __all__ = ["classify"]
 
 
 def classify(samples: pd.DataFrame, arenas: Mapping[str, Arena],
-             scenario: Scenario = DEFAULT_SCENARIO) -> pd.DataFrame:
+             scenario: Scenario) -> pd.DataFrame:
     """Add the columns ``f`` (floor code), ``c`` (collision code) and ``sigma_oa`` (proximity).
 
     Parameters

@@ -50,6 +50,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--first-black", action="store_true",
                    help="estimate GF-BF on the steps before black was first seen only (the "
                         "arrival that sets the chain's m and sigma_F)")
+    p.add_argument("--scenario", metavar="F",
+                   help="scenario file (TOML or JSON): robot radius and sensor range for the "
+                        "classification, the world of --from-sim (default: the built-in one)")
     p.add_argument("--bootstrap", type=int, default=1000, metavar="B",
                    help="bootstrap replicates for the intervals (default 1000)")
     add_json_option(p)
@@ -74,6 +77,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     v.add_argument("--episodes", type=int, default=20, metavar="E",
                    help="pymunk episodes per FSM (default 20)")
     v.add_argument("--seed", type=int, default=0, metavar="S")
+    v.add_argument("--scenario", metavar="F", help="scenario file (default: the built-in one)")
     v.add_argument("--workers", type=int, default=1, metavar="W")
     v.add_argument("--picture", metavar="F.png", help="scatter plot (png, svg or pdf)")
     v.add_argument("--initial", action="store_true",
@@ -93,7 +97,9 @@ def run(args: argparse.Namespace) -> int:
     from calibrate.fromsim import calibrate_from_sim
     from calibrate.pipeline import calibrate_logs
     from calibrate.result import format_result
+    from pfsm.scenario import load_scenario
 
+    scenario = load_scenario(args.scenario)
     if args.from_sim and args.log:
         raise InvalidLog("give either --log FILE ... or --from-sim, not both")
     if args.bootstrap < 10:
@@ -103,14 +109,14 @@ def run(args: argparse.Namespace) -> int:
             raise InvalidLog(f"--episodes {args.episodes}; allowed: an integer >= 1")
         bar = CallbackBar("pymunk episodes")
         try:
-            result = calibrate_from_sim(episodes=args.episodes, seed=args.seed,
+            result = calibrate_from_sim(episodes=args.episodes, seed=args.seed, scenario=scenario,
                                         workers=max(1, args.workers), log_dir=args.log_dir,
                                         progress=bar, replicates=args.bootstrap,
                                         first_black=args.first_black)
         finally:
             bar.close()
     elif args.log:
-        result = calibrate_logs(args.log, args.arena,
+        result = calibrate_logs(args.log, args.arena, scenario=scenario,
                                 policy="drop" if args.drop_bad_rows else "stop",
                                 rng=args.seed, replicates=args.bootstrap,
                                 first_black=args.first_black)
@@ -140,7 +146,9 @@ def run_convert(args: argparse.Namespace) -> int:
 
 def run_validate(args: argparse.Namespace) -> int:
     from calibrate.validate import rescore, save_scatter, validate
+    from pfsm.scenario import load_scenario
 
+    scenario = load_scenario(args.scenario)
     if args.panel < 0:
         raise InvalidLog(f"--panel {args.panel}; allowed: an integer >= 0")
     if args.episodes < 2:
@@ -148,6 +156,7 @@ def run_validate(args: argparse.Namespace) -> int:
     bar = CallbackBar("panel FSMs")
     try:
         result = validate(args.params, panel=args.panel, episodes=args.episodes, seed=args.seed,
+                          scenario=scenario,
                           workers=max(1, args.workers), continuous=args.continuous,
                           initial=args.initial, progress=bar)
     finally:
@@ -155,7 +164,7 @@ def run_validate(args: argparse.Namespace) -> int:
     payload = result.to_dict()
     compared = []
     for other in args.compare:
-        r = rescore(result, other, initial=args.initial)
+        r = rescore(result, other, initial=args.initial, scenario=scenario)
         compared.append({"params": other, "spearman": r.spearman, "mae": r.mae,
                          "micro_costs": [e.micro_cost for e in r.entries]})
     payload["compared"] = compared

@@ -50,7 +50,7 @@ from pfsm.errors import InvalidParams, SimulationError
 from pfsm.grammar import BEHAVIORS, DEFAULT_SHAPE, Fsm, complete, decode, parse_vector
 from pfsm.params import MicroParams
 from pfsm.percepts import BF, COLLISIONS, FLOORS
-from pfsm.scenario import DEFAULT_SCENARIO, Scenario
+from pfsm.scenario import Scenario
 
 from .controllers import matched_vector
 
@@ -607,7 +607,7 @@ def _check_count(name: str, value: object, low: int) -> int:
 
 def explain(params: MicroParams | str | Path, vectors: Sequence[Any], *, episodes: int = 100,
             seed: int | Sequence[int] = 0, workers: int = 1,
-            scenario: Scenario = DEFAULT_SCENARIO, horizon_s: float | None = None,
+            scenario: Scenario, horizon_s: float | None = None,
             grid_s: float = 0.5, continuous: str = "matched",
             progress: Callable[[int, int], None] | None = None) -> ExplainResult:
     """Put the microscopic chain and pymunk side by side for each FSM (module docstring).

@@ -25,7 +25,7 @@ import pandas as pd
 
 from pfsm.errors import InvalidLog
 from pfsm.grammar import BEHAVIORS, MANUAL_VECTOR, decode
-from pfsm.scenario import DEFAULT_SCENARIO, Scenario
+from pfsm.scenario import Scenario
 from pfsm.seeding import child_seed, resolve_seed
 
 from .controllers import matched_vector
@@ -78,7 +78,7 @@ def _episode(task: tuple):
 
 
 def simulated_log(folder: str | Path, *, episodes: int = 20, seed: int = 0,
-                  scenario: Scenario = DEFAULT_SCENARIO, workers: int = 1,
+                  scenario: Scenario, workers: int = 1,
                   controllers: Mapping[str, str] = CONTROLLERS,
                   progress: Callable[[int, int], None] | None = None) -> tuple[Path, dict]:
     """Simulate the controllers and write one Parquet log with its arena files into ``folder``.
@@ -127,7 +127,7 @@ def simulated_log(folder: str | Path, *, episodes: int = 20, seed: int = 0,
 
 
 def calibrate_from_sim(*, episodes: int = 20, seed: int = 0,
-                       scenario: Scenario = DEFAULT_SCENARIO, workers: int = 1,
+                       scenario: Scenario, workers: int = 1,
                        log_dir: str | Path | None = None,
                        progress: Callable[[int, int], None] | None = None,
                        replicates: int = 1000, first_black: bool = False) -> CalibrationResult:

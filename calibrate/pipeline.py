@@ -10,7 +10,7 @@ from typing import Any
 import numpy as np
 
 from pfsm.arena import Arena
-from pfsm.scenario import DEFAULT_SCENARIO, Scenario
+from pfsm.scenario import Scenario
 
 from .classify import classify
 from .estimate import estimate
@@ -21,7 +21,7 @@ from .result import CalibrationResult
 __all__ = ["calibrate_logs", "calibrate_logset"]
 
 
-def calibrate_logset(logset: LogSet, *, scenario: Scenario = DEFAULT_SCENARIO,
+def calibrate_logset(logset: LogSet, *, scenario: Scenario,
                      dt_s: float | None = None, rng: np.random.Generator | int | None = None,
                      replicates: int = 1000, max_gap_s: float = 1.0,
                      logs: tuple[str, ...] | None = None,
@@ -49,7 +49,7 @@ def calibrate_logset(logset: LogSet, *, scenario: Scenario = DEFAULT_SCENARIO,
 
 
 def calibrate_logs(paths: str | Path | Iterable[str | Path], arena: Arena | str | Path | None = None,
-                   *, policy: str = "stop", scenario: Scenario = DEFAULT_SCENARIO,
+                   *, policy: str = "stop", scenario: Scenario,
                    dt_s: float | None = None, rng: np.random.Generator | int | None = 0,
                    replicates: int = 1000, max_gap_s: float = 1.0,
                    first_black: bool = False) -> CalibrationResult:

@@ -31,7 +31,7 @@ from pfsm.grammar import (
     discrete_bounds,
 )
 from pfsm.params import MicroParams, load_params, params_from_scenario
-from pfsm.scenario import DEFAULT_SCENARIO, Scenario
+from pfsm.scenario import Scenario
 from pfsm.seeding import child_seed, resolve_seed
 
 from .controllers import matched_vector
@@ -40,7 +40,7 @@ __all__ = ["PanelEntry", "ValidationResult", "load_calibrated", "panel_vectors",
            "rescore", "save_scatter"]
 
 
-def load_calibrated(path: str | Path, scenario: Scenario = DEFAULT_SCENARIO, *,
+def load_calibrated(path: str | Path, scenario: Scenario, *,
                     initial: bool = True) -> MicroParams:
     """:func:`pfsm.params.load_params`, plus (``initial``) the calibrated start distribution.
 
@@ -171,7 +171,7 @@ def _t_interval(costs: np.ndarray) -> tuple[float, float]:
 
 
 def validate(params: MicroParams | str | Path, *, panel: int = 30, episodes: int = 20,
-             seed: int = 0, workers: int = 1, scenario: Scenario = DEFAULT_SCENARIO,
+             seed: int = 0, workers: int = 1, scenario: Scenario,
              continuous: str = "matched", initial: bool = False,
              progress: Callable[[int, int], None] | None = None) -> ValidationResult:
     """Compare the microscopic model under ``params`` with pymunk on a panel of FSMs.
@@ -237,7 +237,7 @@ def validate(params: MicroParams | str | Path, *, panel: int = 30, episodes: int
 
 
 def rescore(result: ValidationResult, params: MicroParams | str | Path, *,
-            scenario: Scenario = DEFAULT_SCENARIO, initial: bool = False) -> ValidationResult:
+            scenario: Scenario, initial: bool = False) -> ValidationResult:
     """The same panel and pymunk means, with the microscopic costs under other ``params``.
 
     Compares parameter sets against one (expensive) pymunk panel; the Table V column and the

@@ -18,7 +18,7 @@ import numpy as np
 
 from pfsm.errors import InvalidArena
 from pfsm.percepts import BF, GF, NO, OC, OS, WC, WF, WS
-from pfsm.scenario import DEFAULT_SCENARIO, Scenario
+from pfsm.scenario import Scenario
 
 __all__ = ["Disc", "Arena", "load_arena", "default_arena"]
 
@@ -205,7 +205,7 @@ def load_arena(path: str | Path) -> Arena:
     return Arena.from_dict(data, source=f"arena file {str(p)!r}")
 
 
-def default_arena(scenario: Scenario = DEFAULT_SCENARIO,
+def default_arena(scenario: Scenario,
                   obstacles: Sequence[Disc] = ()) -> Arena:
     """The scenario's fixed floor and light, with the given obstacles."""
     r = scenario.black_patch_radius_m

@@ -18,6 +18,7 @@ import numpy as np
 from pfsm.chain import LABELS, Chain
 from pfsm.errors import PfsmError
 from pfsm.evaluate import storm_cost_property
+from pfsm.files import atomic_write_text
 from pfsm.grammar import encode
 from pfsm.horizon import resolve_horizon
 from pfsm.percepts import COLLISIONS, FLOORS
@@ -147,8 +148,7 @@ def export_chain(chain: Chain, path: str | Path, fmt: str = "drn", *,
     if fmt not in FORMATS:
         raise PfsmError(f"export format {fmt!r}; allowed: {', '.join(FORMATS)}")
     T = resolve_horizon(chain.params.horizon_steps, horizon_steps)
-    p = Path(path)
-    p.parent.mkdir(parents=True, exist_ok=True)
-    p.write_text(drn_text(chain) if fmt == "drn" else prism_text(chain))
+    p = atomic_write_text(path, drn_text(chain) if fmt == "drn" else prism_text(chain),
+                          what=f"{fmt} file")
     transitions = chain.n_transitions + int(np.count_nonzero(chain.initial))
     return ExportResult(p, fmt, chain.n_states + 1, transitions, storm_cost_property(T))

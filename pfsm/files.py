@@ -1,9 +1,10 @@
 """Writing result files: whole or not at all, and a clear error when the place is wrong.
 
 Every file the toolkit writes for a user (parameter files, logs, exported chains, run and
-campaign records) goes through :func:`atomic_write_text` or :func:`output_path`: a missing
-folder or a path that is a directory is one :class:`~pfsm.errors.InvalidOutput` naming the path,
-never a traceback, and a write interrupted at any moment leaves the old file or none.
+campaign records) goes through :func:`atomic_write_text` or :func:`output_path`: missing folders
+are made, and a path that is a directory or a folder that cannot be made or written is one
+:class:`~pfsm.errors.InvalidOutput` naming the path, never a traceback; a write interrupted at
+any moment leaves the old file or none.
 """
 
 from __future__ import annotations
@@ -18,13 +19,16 @@ __all__ = ["output_path", "atomic_write_text"]
 
 
 def output_path(path: str | os.PathLike, *, what: str = "output file") -> Path:
-    """``path`` as a :class:`~pathlib.Path` once it is checked to be writable as a file."""
+    """``path`` as a :class:`~pathlib.Path`, its folder made, once it is writable as a file."""
     p = Path(path)
     if p.is_dir():
         raise InvalidOutput(f"{what} {str(p)!r} is a directory; give a file name")
     parent = p.parent if str(p.parent) else Path(".")
-    if not parent.is_dir():
-        raise InvalidOutput(f"{what} {str(p)!r}: folder {str(parent)!r} does not exist")
+    try:
+        parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise InvalidOutput(f"{what} {str(p)!r}: folder {str(parent)!r} cannot be made: "
+                            f"{exc.strerror}") from None
     if not os.access(parent, os.W_OK):
         raise InvalidOutput(f"{what} {str(p)!r}: folder {str(parent)!r} is not writable")
     return p

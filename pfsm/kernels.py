@@ -61,7 +61,8 @@ def require_params(params: object, where: str) -> MicroParams:
     if not isinstance(params, MicroParams):
         raise InvalidParams(
             f"{where}: the microscopic parameters are {params!r}; pass a MicroParams "
-            "(pfsm.params.params_from_scenario() for the prior, load_params(path) for a file)"
+            "(pfsm.params.params_from_scenario(scenario) for the prior, "
+            "load_params(path, scenario=scenario) for a file)"
         )
     return params
 

@@ -36,7 +36,7 @@ from pfsm.perception import (
     table_iv,
 )
 from pfsm.percepts import FLOORS
-from pfsm.scenario import DEFAULT_SCENARIO, Scenario
+from pfsm.scenario import Scenario
 
 __all__ = [
     "Probability",
@@ -289,7 +289,7 @@ def _geometric_delays(scenario: Scenario, v_BB: float) -> dict[str, float]:
     }
 
 
-def params_from_scenario(scenario: Scenario = DEFAULT_SCENARIO, *,
+def params_from_scenario(scenario: Scenario, *,
                          sigma_oa_sensing: float = DEFAULT_SIGMA_OA_SENSING) -> MicroParams:
     """The analytic prior: Table IV's probabilities from the scenario's geometry and figures."""
     return _prior(scenario, sigma_oa_sensing)
@@ -366,7 +366,7 @@ def _behavior_short(key: Any, where: str) -> str:
     raise InvalidParams(f"{where}: behaviour {key!r}; allowed: {', '.join(BEHAVIOR_SHORTS)}")
 
 
-def params_from_dict(data: Any, *, scenario: Scenario = DEFAULT_SCENARIO,
+def params_from_dict(data: Any, *, scenario: Scenario,
                      source: str = "calibration", log_name: str | None = None) -> MicroParams:
     """Parameters from a parameter file's object (:mod:`pfsm.paramfile`) over the scenario's prior.
 
@@ -445,7 +445,7 @@ def params_from_dict(data: Any, *, scenario: Scenario = DEFAULT_SCENARIO,
 
 
 def load_params(path: str | Path | None = None, *,
-                scenario: Scenario = DEFAULT_SCENARIO) -> MicroParams:
+                scenario: Scenario) -> MicroParams:
     """Load a calibration file (``pfsm calibrate -o P.json``); ``None`` gives the prior."""
     if path is None:
         return params_from_scenario(scenario)

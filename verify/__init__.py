@@ -6,8 +6,9 @@ The verbs are here::
     import verify
     from pfsm.grammar import MANUAL_FSM
     from pfsm.params import params_from_scenario
+    from pfsm.scenario import DEFAULT_SCENARIO
 
-    res = verify.verify(MANUAL_FSM, params_from_scenario(), sensitivity=True)
+    res = verify.verify(MANUAL_FSM, params_from_scenario(DEFAULT_SCENARIO), sensitivity=True)
     print(res.summary())
 
 ``verify`` is :func:`verify.report.verify_fsm`, what ``pfsm verify`` runs.  Names are imported on

@@ -27,12 +27,6 @@ _COLL_LONG = {"NO": "no obstacle", "OS": "obstacle sensed", "OC": "obstacle coll
               "WS": "wall sensed", "WC": "wall collision"}
 
 
-def _params(params_file: str | Path | None) -> Any:
-    from pfsm.params import load_params
-
-    return load_params(params_file)
-
-
 def _behavior(behavior: str | int) -> Any:
     text = str(behavior).strip()
     for b in BEHAVIORS.values():
@@ -107,10 +101,9 @@ def pfsm_graph(kind: str, behavior: str | int, params: Any) -> Any:
     return g
 
 
-def render_pfsm(kind: str, behavior: str | int, path: str | Path,
-                params_file: str | Path | None = None) -> Path:
-    """Draw the ``floor`` or ``collision`` PFSM of ``behavior`` (BB, LF, SP) to ``path``."""
-    return save_graph(pfsm_graph(kind, behavior, _params(params_file)), path)
+def render_pfsm(kind: str, behavior: str | int, path: str | Path, params: Any) -> Path:
+    """Draw the ``floor`` or ``collision`` PFSM of ``behavior`` (BB, LF, SP) under ``params``."""
+    return save_graph(pfsm_graph(kind, behavior, params), path)
 
 
 def product_graph(chain: Any, *, max_states: int = 400) -> Any:
@@ -155,8 +148,8 @@ def product_graph(chain: Any, *, max_states: int = 400) -> Any:
     return g
 
 
-def render_product(fsm: Fsm, path: str | Path, params_file: str | Path | None = None) -> Path:
-    """Draw the product chain of ``fsm`` (reachable states only) to ``path``."""
+def render_product(fsm: Fsm, path: str | Path, params: Any) -> Path:
+    """Draw the product chain of ``fsm`` under ``params`` (reachable states only) to ``path``."""
     from pfsm.chain import build_chain
 
-    return save_graph(product_graph(build_chain(fsm, _params(params_file))), path)
+    return save_graph(product_graph(build_chain(fsm, params)), path)

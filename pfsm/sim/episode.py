@@ -26,7 +26,7 @@ from pfsm import horizon
 from pfsm.arena import Arena
 from pfsm.grammar import Fsm
 from pfsm.percepts import BF, WF
-from pfsm.scenario import DEFAULT_SCENARIO, Scenario
+from pfsm.scenario import Scenario
 from pfsm.sim.controller import Controller
 from pfsm.sim.robot import KHEPERA4, Khepera4
 from pfsm.sim.sensors import SensorModel
@@ -117,7 +117,7 @@ def sigma_F_series(floor: np.ndarray) -> np.ndarray:
 
 
 def step_costs(arena: Arena, x: np.ndarray, y: np.ndarray, *, dt_s: float,
-               scenario: Scenario = DEFAULT_SCENARIO,
+               scenario: Scenario,
                robot: Khepera4 = KHEPERA4) -> np.ndarray:
     """Eq. 1's summand per step over poses ``x, y`` of shape ``(T + 1,)``.
 
@@ -138,7 +138,7 @@ def step_costs(arena: Arena, x: np.ndarray, y: np.ndarray, *, dt_s: float,
 
 
 def episode_cost(arena: Arena, x: np.ndarray, y: np.ndarray, *, dt_s: float,
-                 scenario: Scenario = DEFAULT_SCENARIO,
+                 scenario: Scenario,
                  robot: Khepera4 = KHEPERA4) -> float:
     """Eq. 1 over poses ``x, y`` of shape ``(T + 1,)``: the mean of :func:`step_costs`."""
     return float(np.mean(step_costs(arena, x, y, dt_s=dt_s, scenario=scenario, robot=robot)))
@@ -187,7 +187,7 @@ def build_space(arena: Arena, start: Pose, robot: Khepera4 = KHEPERA4
 
 
 def run_episode(fsm: Fsm, seed: int | np.random.SeedSequence | None = None, *,
-                scenario: Scenario = DEFAULT_SCENARIO, robot: Khepera4 = KHEPERA4,
+                scenario: Scenario, robot: Khepera4 = KHEPERA4,
                 world: World | None = None, fixed_layout: bool = False,
                 horizon_s: float | None = None, record: bool = False) -> EpisodeResult:
     """Simulate one episode of ``fsm``.

@@ -23,7 +23,7 @@ import numpy as np
 
 from pfsm.errors import SimulationError
 from pfsm.grammar import DEFAULT_SHAPE, Fsm, FsmShape, complete, decode
-from pfsm.scenario import DEFAULT_SCENARIO, Scenario
+from pfsm.scenario import Scenario
 from pfsm.seeding import child_sequence, resolve_seed
 from pfsm.sim.episode import EpisodeResult, run_episode
 from pfsm.sim.robot import KHEPERA4, Khepera4
@@ -122,7 +122,7 @@ def _run_task(task: tuple) -> EpisodeResult:
 
 
 def simulate(fsm: Fsm, episodes: int = 10, rng: np.random.Generator | int | None = None, *,
-             workers: int | None = 1, scenario: Scenario = DEFAULT_SCENARIO,
+             workers: int | None = 1, scenario: Scenario,
              robot: Khepera4 = KHEPERA4, fixed_layout: bool = False,
              horizon_s: float | None = None, record: bool = False,
              executor: Executor | None = None) -> SimulationResult:
@@ -178,7 +178,7 @@ def simulate(fsm: Fsm, episodes: int = 10, rng: np.random.Generator | int | None
 
 def evaluate_cost(vector: str | Sequence[float] | np.ndarray | Fsm, seed: int, *,
                   episodes: int = 1, shape: FsmShape = DEFAULT_SHAPE,
-                  scenario: Scenario = DEFAULT_SCENARIO, fixed_layout: bool = False,
+                  scenario: Scenario, fixed_layout: bool = False,
                   executor: Executor | None = None) -> float:
     """Mean eq.-1 cost of an FSM vector over ``episodes`` episodes seeded by ``seed``.
 
@@ -204,7 +204,7 @@ class DeterminismCheck:
 
 
 def check_simulator_determinism(fsm: Fsm, episodes: int = 4, seed: int = 0, *,
-                                workers: int = 2, scenario: Scenario = DEFAULT_SCENARIO,
+                                workers: int = 2, scenario: Scenario,
                                 horizon_s: float | None = None) -> DeterminismCheck:
     """Run the same episodes serially twice and on ``workers`` processes; compare bit for bit."""
     a = simulate(fsm, episodes, seed, workers=1, scenario=scenario, horizon_s=horizon_s).costs

@@ -16,7 +16,7 @@ import numpy as np
 
 from pfsm.arena import Arena, Disc, default_arena
 from pfsm.errors import SimulationError
-from pfsm.scenario import DEFAULT_SCENARIO, Scenario
+from pfsm.scenario import Scenario
 from pfsm.sim.robot import KHEPERA4, Khepera4
 
 __all__ = [
@@ -111,7 +111,7 @@ def random_pose(arena: Arena, rng: np.random.Generator, robot: Khepera4 = KHEPER
     raise SimulationError("no free start pose found in the arena")
 
 
-def random_world(scenario: Scenario = DEFAULT_SCENARIO,
+def random_world(scenario: Scenario,
                  rng: np.random.Generator | int | None = None,
                  robot: Khepera4 = KHEPERA4) -> World:
     """Random obstacles (5..7 by default) and a random free start pose."""
@@ -120,7 +120,7 @@ def random_world(scenario: Scenario = DEFAULT_SCENARIO,
     return World(arena, random_pose(arena, rng, robot))
 
 
-def fixed_world(scenario: Scenario = DEFAULT_SCENARIO, robot: Khepera4 = KHEPERA4) -> World:
+def fixed_world(scenario: Scenario, robot: Khepera4 = KHEPERA4) -> World:
     """The fixed layout: :data:`FIXED_OBSTACLES_XY_M` and :data:`FIXED_START_POSE`."""
     r = scenario.obstacle_radius_m
     arena = default_arena(scenario, [Disc(x, y, r) for x, y in FIXED_OBSTACLES_XY_M])

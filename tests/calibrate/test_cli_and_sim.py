@@ -36,7 +36,7 @@ def test_calibrate_log_json_and_output(passes_log, tmp_path, capsys):
     payload = json.loads(capsys.readouterr().out)
     assert json.loads(out.read_text())["probabilities"] == payload["probabilities"]
     assert payload["dt_s"] == 0.1 and payload["speeds"]["BB"] == pytest.approx(0.08)
-    load_params(out)  # the model's loader (pfsm cost --params) reads it
+    load_params(out, scenario=DEFAULT_SCENARIO)  # the model's loader (pfsm cost --params) reads it
 
 
 def test_calibrate_several_logs_and_text_output(passes_log, tmp_path, capsys):
@@ -119,10 +119,10 @@ def test_from_sim_and_validate_on_short_episodes(tmp_path):
 @pytest.fixture(scope="module")
 def panel_validation(tmp_path_factory):
     """The issue's panel: >= 30 FSMs, calibrated from pymunk, 50 episodes per FSM."""
-    result = calibrate_from_sim(episodes=30, seed=21, workers=2)
+    result = calibrate_from_sim(episodes=30, seed=21, workers=2, scenario=DEFAULT_SCENARIO)
     path = tmp_path_factory.mktemp("panel") / "P.json"
     result.to_json(path)
-    v = validate(path, panel=30, episodes=50, seed=22, workers=2)
+    v = validate(path, panel=30, episodes=50, seed=22, workers=2, scenario=DEFAULT_SCENARIO)
     print(f"calibrated: Spearman {v.spearman:.3f} MAE {v.mae:.4f}; "
           f"Table V: Spearman {v.spearman_prior:.3f} MAE {v.mae_prior:.4f}")
     return v

@@ -30,7 +30,7 @@ from pfsm.scenario import DEFAULT_SCENARIO
 from pfsm.sim.episode import run_episode
 from pfsm.sim.simulate import episode_seed, simulate
 
-PARAMS = params_from_scenario()
+PARAMS = params_from_scenario(DEFAULT_SCENARIO)
 HORIZON = 20.0
 EPISODES = 3
 STOP = "[3 3 1 0 3 4 3 4]"
@@ -40,7 +40,8 @@ SEED = 5
 
 @pytest.fixture(scope="module")
 def serial():
-    return explain(PARAMS, PANEL, episodes=EPISODES, seed=SEED, workers=1, horizon_s=HORIZON)
+    return explain(PARAMS, PANEL, episodes=EPISODES, seed=SEED, workers=1, horizon_s=HORIZON,
+            scenario=DEFAULT_SCENARIO)
 
 
 def _strip(d: dict) -> dict:
@@ -110,7 +111,7 @@ def test_decomposition_sums_to_the_error(serial):
 def test_pymunk_side_is_simulate(serial):
     for (_, v), e in zip(PANEL, serial.entries):
         fsm = decode(v if not isinstance(v, str) else matched_vector(v))
-        sim = simulate(fsm, EPISODES, e.seed, horizon_s=HORIZON)
+        sim = simulate(fsm, EPISODES, e.seed, horizon_s=HORIZON, scenario=DEFAULT_SCENARIO)
         assert e.seed == SEED
         assert e.sim.mean_cost == sim.mean
         assert tuple(e.sim_costs) == sim.costs
@@ -119,22 +120,23 @@ def test_pymunk_side_is_simulate(serial):
 
 
 def test_workers_do_not_change_the_result(serial):
-    parallel = explain(PARAMS, PANEL, episodes=EPISODES, seed=SEED, workers=2, horizon_s=HORIZON)
+    parallel = explain(PARAMS, PANEL, episodes=EPISODES, seed=SEED, workers=2, horizon_s=HORIZON,
+            scenario=DEFAULT_SCENARIO)
     assert json.dumps(_strip(parallel.to_dict())) == json.dumps(_strip(serial.to_dict()))
 
 
 def test_seed_per_fsm():
-    res = explain(PARAMS, [STOP, STOP], episodes=2, seed=[1, 2], horizon_s=2.0)
+    res = explain(PARAMS, [STOP, STOP], episodes=2, seed=[1, 2], horizon_s=2.0, scenario=DEFAULT_SCENARIO)
     assert [e.seed for e in res.entries] == [1, 2]
     for e in res.entries:
         assert e.sim.mean_cost == simulate(decode(matched_vector(STOP)), 2, e.seed,
-                                           horizon_s=2.0).mean
+                                           horizon_s=2.0, scenario=DEFAULT_SCENARIO).mean
     with pytest.raises(SimulationError, match="one per FSM"):
-        explain(PARAMS, [STOP, STOP], episodes=1, seed=[1], horizon_s=2.0)
+        explain(PARAMS, [STOP, STOP], episodes=1, seed=[1], horizon_s=2.0, scenario=DEFAULT_SCENARIO)
     with pytest.raises(SimulationError, match="episodes"):
-        explain(PARAMS, [STOP], episodes=0, horizon_s=2.0)
+        explain(PARAMS, [STOP], episodes=0, horizon_s=2.0, scenario=DEFAULT_SCENARIO)
     with pytest.raises(InvalidParams, match="at least one FSM"):
-        explain(PARAMS, [], episodes=1, horizon_s=2.0)
+        explain(PARAMS, [], episodes=1, horizon_s=2.0, scenario=DEFAULT_SCENARIO)
 
 
 def test_stop_has_closed_form_curves(serial):
@@ -155,7 +157,8 @@ def test_stop_has_closed_form_curves(serial):
     # pymunk: the robot never moves, so each episode's cost is sigma_F of its start
     sF0 = []
     for i in range(EPISODES):
-        ep = run_episode(decode(matched_vector(STOP)), episode_seed(SEED, i), horizon_s=HORIZON)
+        ep = run_episode(decode(matched_vector(STOP)), episode_seed(SEED, i), horizon_s=HORIZON,
+                scenario=DEFAULT_SCENARIO)
         f0 = int(ep.world.arena.floor_at(ep.world.start.x_m, ep.world.start.y_m))
         sF0.append(0.5 if f0 == BF else 1.0)
         assert ep.cost == sF0[-1]
@@ -170,7 +173,7 @@ def test_stop_has_closed_form_curves(serial):
 
 def test_summarize_episode_counts_every_step():
     fsm = decode(MANUAL_VECTOR)
-    ep = run_episode(fsm, episode_seed(3, 0), horizon_s=4.0, record=True)
+    ep = run_episode(fsm, episode_seed(3, 0), horizon_s=4.0, record=True, scenario=DEFAULT_SCENARIO)
     grid = np.array([0, 10, 50, ep.steps])
     s = summarize_episode(ep, DEFAULT_SCENARIO, grid)
     assert s.cell_steps.sum() == ep.steps
@@ -181,7 +184,8 @@ def test_summarize_episode_counts_every_step():
     assert set(used[:, 0]) <= {1, 2}
     assert not ((used[:, 1] == BF) & (used[:, 3] == 0)).any()
     with pytest.raises(SimulationError, match="record=True"):
-        summarize_episode(run_episode(fsm, 1, horizon_s=0.5), DEFAULT_SCENARIO, grid[:1])
+        summarize_episode(run_episode(fsm, 1, horizon_s=0.5,
+                scenario=DEFAULT_SCENARIO), DEFAULT_SCENARIO, grid[:1])
 
 
 def test_to_dict_and_figure(serial, tmp_path):

@@ -29,7 +29,7 @@ def passes(tmp_path_factory):
     rng = np.random.default_rng(11)
     frame = syn.straight_passes(60, 0.08, 0.032, rng)
     log, arena = syn.write_log(frame, tmp_path_factory.mktemp("passes"))
-    return calibrate_logs(log, arena, rng=1, replicates=300)
+    return calibrate_logs(log, arena, rng=1, replicates=300, scenario=DEFAULT_SCENARIO)
 
 
 def test_speed_of_straight_passes(passes):
@@ -89,7 +89,7 @@ def test_the_microscopic_model_loads_the_file(passes, tmp_path):
 
     path = tmp_path / "P.json"
     passes.to_json(path)
-    params = load_params(path)
+    params = load_params(path, scenario=DEFAULT_SCENARIO)
     assert params.speeds_m_s["BB"] == pytest.approx(passes.estimates.speeds["BB"].value)
     p = params.get("BB", "OS-NO")
     assert p.value == pytest.approx(passes.estimates.probabilities["BB"]["OS-NO"].value)
@@ -103,7 +103,7 @@ def test_same_answers_whatever_the_log_rate(tmp_path):
     for dt_log in (0.032, 0.1, 0.5):
         frame = syn.straight_passes(40, 0.08, dt_log, np.random.default_rng(5))
         log, arena = syn.write_log(frame, tmp_path / str(dt_log))
-        e = calibrate_logs(log, arena, replicates=50).estimates
+        e = calibrate_logs(log, arena, replicates=50, scenario=DEFAULT_SCENARIO).estimates
         values[dt_log] = (e.speeds["BB"].value, e.delays["T_OS_NO_BB"].value,
                           e.delays["T_BF_GF_BB"].value)
     for dt_log in (0.1, 0.5):
@@ -115,7 +115,7 @@ def test_same_answers_whatever_the_log_rate(tmp_path):
 def test_light_following_path_length(tmp_path):
     frame, true_mean = syn.light_runs(50, 0.2, 0.032, np.random.default_rng(3))
     log, arena = syn.write_log(frame, tmp_path)
-    e = calibrate_logs(log, arena, replicates=50).estimates
+    e = calibrate_logs(log, arena, replicates=50, scenario=DEFAULT_SCENARIO).estimates
     est = e.delays["E_dist_LF"]
     assert est.events == 50
     assert est.value == pytest.approx(true_mean, abs=0.02)  # within one grid step of path
@@ -133,7 +133,7 @@ def test_known_transition_probabilities(tmp_path, hold):
     """A chain with known per-step probabilities, logged on the grid or 4x faster."""
     frame = syn.markov_runs(40, 500, P_TRUE, np.random.default_rng(7), hold=hold)
     log, arena = syn.write_log(frame, tmp_path)
-    e = calibrate_logs(log, arena, replicates=50).estimates
+    e = calibrate_logs(log, arena, replicates=50, scenario=DEFAULT_SCENARIO).estimates
     probs = e.probabilities["LF"]
     for lab, p in P_TRUE.items():
         est = probs[lab]
@@ -252,7 +252,7 @@ def test_initial_state_shares(passes, tmp_path):
 
     path = tmp_path / "P.json"
     passes.to_json(path)
-    assert load_calibrated(path).P_i == (1.0, 0.0, 0.0)
+    assert load_calibrated(path, scenario=DEFAULT_SCENARIO).P_i == (1.0, 0.0, 0.0)
 
 
 @settings(max_examples=10, deadline=None)
@@ -296,11 +296,11 @@ def test_rescore_with_the_same_parameters_changes_nothing(tmp_path):
     from pfsm.grammar import MANUAL_FSM, MANUAL_VECTOR
     from pfsm.params import params_from_scenario
 
-    prior = params_from_scenario()
+    prior = params_from_scenario(DEFAULT_SCENARIO)
     c = expected_cost(build_chain(MANUAL_FSM, prior)).expected_cost
     entry = PanelEntry("manual", tuple(MANUAL_VECTOR), c, c, 0.4, (0.3, 0.5), 0.1, 10)
     other = PanelEntry("manual", tuple(MANUAL_VECTOR), c, c, 0.6, (0.5, 0.7), 0.1, 10)
     v = ValidationResult((entry, other), 1.0, 0.1, 1.0, 0.1, 0.0, "prior", "matched", 10, 0, 0.0)
-    r = rescore(v, prior)
+    r = rescore(v, prior, scenario=DEFAULT_SCENARIO)
     assert [e.micro_cost for e in r.entries] == [c, c]
     assert r.mae == pytest.approx(abs(c - 0.4) / 2 + abs(c - 0.6) / 2)

@@ -10,10 +10,11 @@ import pytest
 from pfsm.arena import Arena, Disc, default_arena, load_arena
 from pfsm.errors import InvalidArena
 from pfsm.percepts import BF, GF, NO, OC, OS, WC, WF, WS
+from pfsm.scenario import DEFAULT_SCENARIO
 
 
 def test_json_round_trip(tmp_path):
-    a = default_arena(obstacles=[Disc(1.0, 1.0, 0.106), Disc(0.3, 0.3, 0.106)])
+    a = default_arena(obstacles=[Disc(1.0, 1.0, 0.106), Disc(0.3, 0.3, 0.106)], scenario=DEFAULT_SCENARIO)
     p = tmp_path / "arena.json"
     a.to_json(p)
     assert load_arena(p) == a
@@ -23,7 +24,7 @@ def test_json_round_trip(tmp_path):
 
 
 def test_floor_classification():
-    a = default_arena()
+    a = default_arena(scenario=DEFAULT_SCENARIO)
     assert a.floor_at(0.55, 1.40) == BF
     assert a.floor_at(1.95, 1.95) == WF
     assert a.floor_at(1.0, 1.0) == GF
@@ -32,7 +33,7 @@ def test_floor_classification():
 
 
 def test_collision_classification():
-    a = default_arena(obstacles=[Disc(1.0, 1.0, 0.106)])
+    a = default_arena(obstacles=[Disc(1.0, 1.0, 0.106)], scenario=DEFAULT_SCENARIO)
     r, rs = 0.07, 0.09
     # Gaps rim-to-surface: 0 (touch), 0.05 (sensing), 0.2 (free); and the same against a wall.
     x = np.array([1.0 + 0.106 + r, 1.0 + 0.106 + r + 0.05, 1.0 + 0.106 + r + 0.2, r, r + 0.05])
@@ -68,4 +69,4 @@ def test_unparsable_arena(tmp_path):
         load_arena(p)
     with pytest.raises(InvalidArena, match="does not exist"):
         load_arena(tmp_path / "none.json")
-    assert isinstance(Arena.from_dict(default_arena().to_dict()), Arena)
+    assert isinstance(Arena.from_dict(default_arena(scenario=DEFAULT_SCENARIO).to_dict()), Arena)

@@ -11,10 +11,11 @@ from pfsm.grammar import MANUAL_FSM, FsmShape, decode
 from pfsm.kernels import state_reward
 from pfsm.params import params_from_scenario
 from pfsm.percepts import BF, GF, NO, OC, OS, WC, WF, WS, percept_index
+from pfsm.scenario import DEFAULT_SCENARIO
 
 from .helpers import random_fsm
 
-PARAMS = params_from_scenario()
+PARAMS = params_from_scenario(DEFAULT_SCENARIO)
 
 
 def test_fig2_chain():

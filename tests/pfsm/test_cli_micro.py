@@ -10,8 +10,9 @@ from pfsm.cli.main import main
 from pfsm.evaluate import expected_cost
 from pfsm.grammar import MANUAL_FSM
 from pfsm.params import params_from_scenario
+from pfsm.scenario import DEFAULT_SCENARIO
 
-MANUAL_COST = expected_cost(build_chain(MANUAL_FSM, params_from_scenario())).expected_cost
+MANUAL_COST = expected_cost(build_chain(MANUAL_FSM, params_from_scenario(DEFAULT_SCENARIO))).expected_cost
 
 
 def run_json(capsys, *argv):

@@ -11,10 +11,11 @@ from pfsm.evaluate import completion, expected_cost, horizon_sums, storm_cost_pr
 from pfsm.grammar import MANUAL_FSM, FsmShape, decode
 from pfsm.params import params_from_scenario
 from pfsm.percepts import BF
+from pfsm.scenario import DEFAULT_SCENARIO
 
 from .helpers import random_fsm
 
-PARAMS = params_from_scenario()
+PARAMS = params_from_scenario(DEFAULT_SCENARIO)
 
 
 def forward(chain, T):

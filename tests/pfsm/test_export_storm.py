@@ -13,9 +13,10 @@ from pfsm.params import params_from_scenario
 from .helpers import random_fsm
 
 pytest.importorskip("stormpy")
+from pfsm.scenario import DEFAULT_SCENARIO
 from verify import storm  # noqa: E402
 
-PARAMS = params_from_scenario()
+PARAMS = params_from_scenario(DEFAULT_SCENARIO)
 
 
 def test_drn_has_17_digits_and_one_initial_state(tmp_path):

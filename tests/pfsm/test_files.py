@@ -16,13 +16,19 @@ def test_atomic_write_replaces_whole_files(tmp_path):
     assert p.read_text() == "two" and sorted(os.listdir(tmp_path)) == ["a.txt"]
 
 
-@pytest.mark.parametrize("where", ["dir", "missing"])
+@pytest.mark.parametrize("where", ["dir", "under a file"])
 def test_bad_places_name_the_path(tmp_path, where):
-    target = tmp_path if where == "dir" else tmp_path / "nope" / "a.json"
-    with pytest.raises(InvalidOutput, match="directory|does not exist"):
+    (tmp_path / "f").write_text("a file")
+    target = tmp_path if where == "dir" else tmp_path / "f" / "a.json"
+    with pytest.raises(InvalidOutput, match="is a directory|cannot be made"):
         output_path(target, what="parameter file")
     with pytest.raises(InvalidOutput, match=str(target.name)):
         atomic_write_text(target, "x")
+
+
+def test_missing_folders_are_made(tmp_path):
+    p = atomic_write_text(tmp_path / "a" / "b" / "c.txt", "x")
+    assert p.read_text() == "x"
 
 
 def test_parameter_file_round_trip_and_refusals(tmp_path):

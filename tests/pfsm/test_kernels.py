@@ -21,10 +21,11 @@ from pfsm.montecarlo import mc_expected_cost, simulate
 from pfsm.params import params_from_scenario
 from pfsm.percepts import BF, N_PERCEPTS, NO, OC, OS, P_COLL, P_FLOOR, P_SEEN, WC, WF, WS
 from pfsm.rank import rank_all
+from pfsm.scenario import DEFAULT_SCENARIO
 
 from .helpers import random_fsm
 
-PARAMS = params_from_scenario()
+PARAMS = params_from_scenario(DEFAULT_SCENARIO)
 OTHER = PARAMS.with_(speeds_m_s={"BB": 0.2, "LF": 0.3, "SP": 0.0}, sigma_oa_sensing=0.25)
 
 

@@ -9,10 +9,11 @@ from pfsm.evaluate import completion, expected_cost
 from pfsm.grammar import MANUAL_FSM, FsmShape, decode
 from pfsm.montecarlo import mc_expected_cost, simulate
 from pfsm.params import params_from_scenario
+from pfsm.scenario import DEFAULT_SCENARIO
 
 from .helpers import random_fsm
 
-PARAMS = params_from_scenario()
+PARAMS = params_from_scenario(DEFAULT_SCENARIO)
 Z_999 = 3.2905  # two-sided 99.9 % normal quantile
 
 

@@ -43,7 +43,7 @@ def test_fast_quantities_match_sympy_derived():
 
 
 def test_prior_sources():
-    p = params_from_scenario()
+    p = params_from_scenario(DEFAULT_SCENARIO)
     sources = {pr.source for pr in p.probabilities}
     assert sources <= {"geometry", "paper"}
     assert p.get("BB", "GF-BF").source == "geometry"
@@ -57,7 +57,7 @@ def test_prior_sources():
 def test_calibration_file_overrides(tmp_path):
     path = tmp_path / "P.json"
     path.write_text(json.dumps(calibration()))
-    p = load_params(path)
+    p = load_params(path, scenario=DEFAULT_SCENARIO)
     assert p.speeds_m_s["BB"] == 0.07
     bb = p.get("BB", "GF-BF")
     assert bb.value == 0.003 and bb.source == "calibrated:sim.csv"
@@ -67,13 +67,13 @@ def test_calibration_file_overrides(tmp_path):
     # the other floors keep the manual rule
     assert p.get("LF", "NO-WS@GF").value == 0.0
     # a plain key replaces every floor's entry
-    p2 = params_from_dict(calibration(probabilities={"LF": {"NO-WS": 0.01}}))
+    p2 = params_from_dict(calibration(probabilities={"LF": {"NO-WS": 0.01}}), scenario=DEFAULT_SCENARIO)
     assert p2.get("LF", "NO-WS").value == 0.01 and p2.get("LF", "NO-WS@WF") is None
     assert p2.collision_matrices[1, 2, 0, 3] == 0.01
 
 
 def test_calibrated_sigma_oa():
-    p = params_from_dict(calibration(sigma_oa_sensing=0.3))
+    p = params_from_dict(calibration(sigma_oa_sensing=0.3), scenario=DEFAULT_SCENARIO)
     assert p.sigma_oa_sensing == 0.3 and p.sources["sigma_oa_sensing"].startswith("calibrated:")
 
 
@@ -97,21 +97,21 @@ def test_calibrated_sigma_oa():
 )
 def test_bad_calibration_data(data, words):
     with pytest.raises(InvalidParams) as err:
-        params_from_dict(data)
+        params_from_dict(data, scenario=DEFAULT_SCENARIO)
     assert words in str(err.value)
 
 
 def test_bad_files(tmp_path):
     with pytest.raises(InvalidParams, match="does not exist"):
-        load_params(tmp_path / "nope.json")
+        load_params(tmp_path / "nope.json", scenario=DEFAULT_SCENARIO)
     bad = tmp_path / "bad.json"
     bad.write_text("{not json")
     with pytest.raises(InvalidParams, match="not valid JSON"):
-        load_params(bad)
+        load_params(bad, scenario=DEFAULT_SCENARIO)
 
 
 def test_params_validation():
-    p = params_from_scenario()
+    p = params_from_scenario(DEFAULT_SCENARIO)
     with pytest.raises(InvalidParams, match="sigma_oa_sensing"):
         p.with_(sigma_oa_sensing=1.5)
     with pytest.raises(InvalidParams, match="initial floor"):

@@ -42,7 +42,7 @@ def test_manual_wall_rule():
 
 
 def test_table_iv_default_values():
-    p = params_from_scenario()
+    p = params_from_scenario(DEFAULT_SCENARIO)
     bb, lf = p.by_behavior("BB"), p.by_behavior("LF")
     # Table IV, Braitenberg: P_delay with 2 R_WF / (v T) = 0.8 / 0.008 = 100 steps
     assert bb["WF-GF"] == pytest.approx(0.01)
@@ -76,7 +76,7 @@ def test_every_choice_is_used_in_table_iv():
 
 @pytest.mark.parametrize("b", [1, 2, 3])
 def test_matrices_are_stochastic_and_follow_fig_3(b):
-    p = params_from_scenario()
+    p = params_from_scenario(DEFAULT_SCENARIO)
     F, C = p.floor_matrices[b - 1], p.collision_matrices[b - 1]
     assert np.allclose(F.sum(axis=1), 1) and (F >= 0).all()
     assert np.allclose(C.sum(axis=2), 1) and (C >= 0).all()
@@ -90,7 +90,7 @@ def test_matrices_are_stochastic_and_follow_fig_3(b):
 
 
 def test_stop_is_identity():
-    p = params_from_scenario()
+    p = params_from_scenario(DEFAULT_SCENARIO)
     assert np.array_equal(p.floor_matrices[2], np.eye(3))
     assert np.array_equal(p.collision_matrices[2], np.broadcast_to(np.eye(5), (3, 5, 5)))
 

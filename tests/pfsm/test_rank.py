@@ -9,8 +9,9 @@ from pfsm.evaluate import expected_cost
 from pfsm.grammar import DEFAULT_SHAPE, MANUAL_FSM, MANUAL_VECTOR, FsmShape, complete, decode
 from pfsm.params import params_from_scenario
 from pfsm.rank import rank_all
+from pfsm.scenario import DEFAULT_SCENARIO
 
-PARAMS = params_from_scenario()
+PARAMS = params_from_scenario(DEFAULT_SCENARIO)
 
 
 @pytest.fixture(scope="module")

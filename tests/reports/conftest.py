@@ -15,6 +15,7 @@ import pytest
 
 from pfsm.arena import Disc, default_arena
 from pfsm.grammar import MANUAL_VECTOR, decode
+from pfsm.scenario import DEFAULT_SCENARIO
 
 STAGES = {
     "A1": [("full", "submicro")],
@@ -164,7 +165,7 @@ def write_campaign(root: Path, *, seed: int = 20261213, approaches=("A1", "A2", 
         _write_json(root / "best.json", best)
     arena = default_arena(obstacles=[Disc(0.5, 0.5, 0.106), Disc(1.0, 1.2, 0.106),
                                      Disc(1.6, 0.9, 0.106), Disc(0.3, 1.8, 0.106),
-                                     Disc(1.2, 1.7, 0.106)]).to_dict()
+                                     Disc(1.2, 1.7, 0.106)], scenario=DEFAULT_SCENARIO).to_dict()
     arena["start"] = {"x": 0.3, "y": 0.3, "theta": 0.5}
     if "fixed_layout_arena.json" not in skip:
         _write_json(root / "fixed_layout_arena.json", arena)

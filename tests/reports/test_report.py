@@ -13,6 +13,7 @@ from hypothesis import strategies as st
 
 from pfsm.cli.main import main
 from pfsm.errors import PfsmError
+from pfsm.scenario import DEFAULT_SCENARIO
 from reports.figures import learning_curve
 from reports.html import FIGURE_IDS, write_report
 from reports.load import RunData, load_campaign
@@ -186,7 +187,7 @@ def test_pfsm_tables_show_the_calibrated_probabilities_and_their_sources(written
     root, _, _, text = written_report
     section = text[text.index('id="pfsms"'):text.index('id="provenance"')]
     assert "from calibration.json" in section
-    params = params_from_dict(json.loads((root / "calibration.json").read_text()))
+    params = params_from_dict(json.loads((root / "calibration.json").read_text()), scenario=DEFAULT_SCENARIO)
     p = params.get("BB", "GF-BF")
     assert p.value == pytest.approx(0.0021) and p.source == "calibrated:fixture-log.csv"
     row = re.search(r"P<sub>GF-BF</sub></td><td>(.*?)</td>", section, flags=re.S).group(1)

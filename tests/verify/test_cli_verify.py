@@ -11,10 +11,11 @@ from pfsm.cli.main import main
 from pfsm.evaluate import completion, expected_cost
 from pfsm.grammar import MANUAL_FSM, complete, decode
 from pfsm.params import params_from_scenario
+from pfsm.scenario import DEFAULT_SCENARIO
 from verify.findings import KINDS
 from verify.report import ADVICE, verify_fsm
 
-PRIOR = params_from_scenario()
+PRIOR = params_from_scenario(DEFAULT_SCENARIO)
 
 
 def run_json(capfd, *argv):

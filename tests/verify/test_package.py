@@ -10,6 +10,7 @@ import pytest
 import verify
 from pfsm.grammar import MANUAL_FSM
 from pfsm.params import params_from_scenario
+from pfsm.scenario import DEFAULT_SCENARIO
 
 
 def _loaded(code: str) -> str:
@@ -44,5 +45,5 @@ def test_the_verbs_are_the_modules_functions():
 
 
 def test_verify_runs_what_pfsm_verify_runs():
-    res = verify.verify(MANUAL_FSM, params_from_scenario())
+    res = verify.verify(MANUAL_FSM, params_from_scenario(DEFAULT_SCENARIO))
     assert res.findings == () and res.property("completion").reported > 0.8

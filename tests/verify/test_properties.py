@@ -13,6 +13,7 @@ from pfsm.evaluate import completion, expected_cost
 from pfsm.export import export_chain
 from pfsm.grammar import MANUAL_FSM, FsmShape, complete, decode
 from pfsm.params import params_from_scenario
+from pfsm.scenario import DEFAULT_SCENARIO
 from tests.pfsm.helpers import random_fsm
 from verify import storm
 from verify.properties import (
@@ -23,7 +24,7 @@ from verify.properties import (
     storm_model,
 )
 
-PRIOR = params_from_scenario()
+PRIOR = params_from_scenario(DEFAULT_SCENARIO)
 
 
 def _by_name(results):

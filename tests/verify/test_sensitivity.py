@@ -11,10 +11,11 @@ from pfsm.evaluate import completion, expected_cost
 from pfsm.grammar import MANUAL_FSM, FsmShape
 from pfsm.params import params_from_scenario
 from pfsm.percepts import N_PERCEPTS
+from pfsm.scenario import DEFAULT_SCENARIO
 from tests.pfsm.helpers import random_fsm
 from verify.sensitivity import full_chain, sensitivities
 
-PRIOR = params_from_scenario()
+PRIOR = params_from_scenario(DEFAULT_SCENARIO)
 
 
 def _both(fsm, params, T):

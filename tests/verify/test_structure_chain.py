@@ -10,11 +10,12 @@ from pfsm.evaluate import completion
 from pfsm.grammar import MANUAL_FSM, FsmShape, complete, decode
 from pfsm.params import params_from_scenario
 from pfsm.percepts import CONDITION_TABLE
+from pfsm.scenario import DEFAULT_SCENARIO
 from tests.pfsm.helpers import random_fsm
 from verify.findings import max_severity
 from verify.structure import structural_findings
 
-PRIOR = params_from_scenario()
+PRIOR = params_from_scenario(DEFAULT_SCENARIO)
 
 
 def fsm(discrete: str):

@@ -11,12 +11,13 @@ from pfsm.chain import build_chain
 from pfsm.evaluate import completion
 from pfsm.grammar import FsmShape
 from pfsm.params import params_from_scenario
+from pfsm.scenario import DEFAULT_SCENARIO
 from tests.pfsm.helpers import random_fsm
 from verify.properties import check_properties
 from verify.structure import structural_findings
 
 pytestmark = pytest.mark.slow
-PRIOR = params_from_scenario()
+PRIOR = params_from_scenario(DEFAULT_SCENARIO)
 
 
 @pytest.mark.parametrize("shape", [FsmShape(), FsmShape(3, 2, 2, 1), FsmShape(4, 1, 2, 1),

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from pfsm.cli.common import add_json_option, add_vector_argument, emit, fsm_from_args
+from pfsm.cli.common import add_json_option, add_vector_argument, emit, fsm_from_args, params_from_args
 from pfsm.errors import InvalidVector
 
 
@@ -27,7 +27,7 @@ def run(args: argparse.Namespace) -> int:
     if args.pfsm:
         from pfsm.render.chain import render_pfsm
 
-        path = render_pfsm(args.pfsm, args.behavior, args.output, params_file=args.params)
+        path = render_pfsm(args.pfsm, args.behavior, args.output, params_from_args(args))
     else:
         fsm = fsm_from_args(args)
         if fsm is None:
@@ -35,7 +35,7 @@ def run(args: argparse.Namespace) -> int:
         if args.product:
             from pfsm.render.chain import render_product
 
-            path = render_product(fsm, args.output, params_file=args.params)
+            path = render_product(fsm, args.output, params_from_args(args))
         else:
             from pfsm.render import render_fsm
 

@@ -26,10 +26,10 @@ def test_episode_cost_closed_form():
     x = 0.8 + np.arange(4) * V_MAX * 0.032
     y = np.full(4, 0.2 + 0.07 + 0.09 + 0.01)
     assert arena.floor_at(x, y).tolist() == [GF] * 4
-    assert episode_cost(arena, x, y, dt_s=0.032) == pytest.approx(0.0, abs=1e-12)
+    assert episode_cost(arena, x, y, dt_s=0.032, scenario=DEFAULT_SCENARIO) == pytest.approx(0.0, abs=1e-12)
     # half speed: each step costs 1 - 0.5
     x2 = 0.8 + np.arange(4) * V_MAX * 0.016
-    assert episode_cost(arena, x2, y, dt_s=0.032) == pytest.approx(0.5)
+    assert episode_cost(arena, x2, y, dt_s=0.032, scenario=DEFAULT_SCENARIO) == pytest.approx(0.5)
 
 
 def test_control_steps():
@@ -40,7 +40,7 @@ def test_control_steps():
 
 @pytest.mark.parametrize("seed", range(6))
 def test_all_stop_costs_its_initial_sigma_F_exactly(seed):
-    r = run_episode(SP_ALONE, seed, horizon_s=20.0)
+    r = run_episode(SP_ALONE, seed, horizon_s=20.0, scenario=DEFAULT_SCENARIO)
     s = r.world.start
     f0 = int(r.world.arena.floor_at(s.x_m, s.y_m))
     assert r.cost == (0.5 if f0 == BF else 1.0)
@@ -51,25 +51,26 @@ def test_all_stop_on_black_costs_one_half():
     w = random_world(DEFAULT_SCENARIO, 0)
     bx, by = DEFAULT_SCENARIO.black_patches_xy_m[0]
     arena = w.arena.with_obstacles([])
-    r = run_episode(SP_ALONE, 1, world=World(arena, Pose(bx, by, 0.3)), horizon_s=10.0)
+    r = run_episode(SP_ALONE, 1, world=World(arena, Pose(bx, by, 0.3)), horizon_s=10.0,
+            scenario=DEFAULT_SCENARIO)
     assert r.cost == 0.5 and r.black_step == 0 and not r.completed
 
 
 def test_same_seed_same_episode_bit_for_bit():
-    a = run_episode(MANUAL_FSM, 11, horizon_s=30.0, record=True)
-    b = run_episode(MANUAL_FSM, 11, horizon_s=30.0, record=True)
+    a = run_episode(MANUAL_FSM, 11, horizon_s=30.0, record=True, scenario=DEFAULT_SCENARIO)
+    b = run_episode(MANUAL_FSM, 11, horizon_s=30.0, record=True, scenario=DEFAULT_SCENARIO)
     assert a.cost == b.cost
     assert np.array_equal(a.trajectory.x_m, b.trajectory.x_m)
     assert np.array_equal(a.trajectory.ir, b.trajectory.ir)
-    assert run_episode(MANUAL_FSM, 12, horizon_s=30.0).cost != a.cost
+    assert run_episode(MANUAL_FSM, 12, horizon_s=30.0, scenario=DEFAULT_SCENARIO).cost != a.cost
 
 
 def test_recorded_cost_matches_recomputation():
-    r = run_episode(MANUAL_FSM, 5, horizon_s=30.0, record=True)
+    r = run_episode(MANUAL_FSM, 5, horizon_s=30.0, record=True, scenario=DEFAULT_SCENARIO)
     t = r.trajectory
     assert t.x_m.shape == (r.steps + 1,) and t.behavior.shape == (r.steps,)
     assert t.ir.shape == (r.steps, 8) and t.ground.shape == (r.steps, 4)
-    assert r.cost == episode_cost(r.world.arena, t.x_m, t.y_m, dt_s=r.dt_s)
+    assert r.cost == episode_cost(r.world.arena, t.x_m, t.y_m, dt_s=r.dt_s, scenario=DEFAULT_SCENARIO)
     assert np.all(np.abs(t.theta_rad) <= math.pi)
 
 
@@ -77,7 +78,7 @@ def test_recorded_cost_matches_recomputation():
 def test_physics_sanity(fsm):
     """Inside the arena, no overlap beyond 3 mm, never faster than the top speed."""
     for seed in range(8):
-        r = run_episode(fsm, 1000 + seed, horizon_s=40.0, record=True)
+        r = run_episode(fsm, 1000 + seed, horizon_s=40.0, record=True, scenario=DEFAULT_SCENARIO)
         t = r.trajectory
         a = r.world.arena
         assert r.max_overlap_m <= 0.003, (seed, r.max_overlap_m)
@@ -89,7 +90,7 @@ def test_physics_sanity(fsm):
 def test_braitenberg_rarely_collides_and_keeps_moving():
     touching, speeds = [], []
     for seed in range(8):
-        r = run_episode(BB_ALONE, 200 + seed, horizon_s=60.0, record=True)
+        r = run_episode(BB_ALONE, 200 + seed, horizon_s=60.0, record=True, scenario=DEFAULT_SCENARIO)
         t, a = r.trajectory, r.world.arena
         gap = np.minimum(a.obstacle_distance(t.x_m, t.y_m), a.wall_distance(t.x_m, t.y_m)) - 0.07
         touching.append(np.mean(gap <= 0.003))
@@ -101,7 +102,7 @@ def test_braitenberg_rarely_collides_and_keeps_moving():
 def test_light_following_reaches_the_white_zone_from_most_starts():
     reached = 0
     for seed in range(10):
-        r = run_episode(LF_ALONE, 100 + seed, horizon_s=60.0, record=True)
+        r = run_episode(LF_ALONE, 100 + seed, horizon_s=60.0, record=True, scenario=DEFAULT_SCENARIO)
         t = r.trajectory
         reached += bool(np.any(r.world.arena.floor_at(t.x_m, t.y_m) == WF))
     assert reached >= 8

@@ -36,7 +36,7 @@ def _check_physics(r):
 @settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(fsm_vectors(), st.integers(0, 2**31))
 def test_any_fsm_stays_physical(vector, seed):
-    r = run_episode(decode(vector), seed, horizon_s=8.0, record=True)
+    r = run_episode(decode(vector), seed, horizon_s=8.0, record=True, scenario=DEFAULT_SCENARIO)
     _check_physics(r)
     # the behaviour log only names behaviours of the FSM's states
     assert set(np.unique(r.trajectory.behavior)) <= set(int(b) for b in vector[sl["B"]])
@@ -45,7 +45,7 @@ def test_any_fsm_stays_physical(vector, seed):
 @pytest.mark.slow
 @pytest.mark.parametrize("fsm", [BB_ALONE, LF_ALONE, MANUAL_FSM], ids=["BB", "LF", "manual"])
 def test_physics_sanity_many_episodes(fsm):
-    res = simulate(fsm, 60, 77, workers=2, record=True)
+    res = simulate(fsm, 60, 77, workers=2, record=True, scenario=DEFAULT_SCENARIO)
     for r in res.episode_results:
         _check_physics(r)
 
@@ -54,10 +54,10 @@ def test_physics_sanity_many_episodes(fsm):
 def test_manual_fsm_many_episodes():
     from tests.pfsm.sim.fsms import SP_ALONE
 
-    manual = simulate(MANUAL_FSM, 100, 99, workers=2)
+    manual = simulate(MANUAL_FSM, 100, 99, workers=2, scenario=DEFAULT_SCENARIO)
     assert manual.completed_fraction >= 0.75
     for alone in (BB_ALONE, LF_ALONE, SP_ALONE):
-        other = simulate(alone, 100, 99, workers=2)
+        other = simulate(alone, 100, 99, workers=2, scenario=DEFAULT_SCENARIO)
         # a clear margin: more than three standard errors of the difference
         se = np.hypot(manual.std, other.std) / np.sqrt(100)
         assert manual.mean + 3 * se < other.mean

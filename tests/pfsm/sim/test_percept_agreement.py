@@ -16,7 +16,7 @@ from pfsm.sim.robot import KHEPERA4
 from pfsm.sim.sensors import SensorModel
 
 ARENA = default_arena(obstacles=[Disc(1.0, 1.0, 0.106), Disc(0.5, 0.6, 0.106),
-                                 Disc(1.7, 1.2, 0.106)])
+                                 Disc(1.7, 1.2, 0.106)], scenario=DEFAULT_SCENARIO)
 MODEL = SensorModel(ARENA)
 R = KHEPERA4.body_radius_m
 

@@ -5,10 +5,11 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from pfsm.arena import Disc, default_arena
+from pfsm.scenario import DEFAULT_SCENARIO
 from pfsm.sim.robot import IR_LOOKUP_DISTANCE_M, IR_LOOKUP_VALUE, KHEPERA4
 from pfsm.sim.sensors import SensorModel, ir_distances_reference, ir_value
 
-ARENA = default_arena(obstacles=[Disc(1.0, 1.0, 0.106), Disc(0.4, 1.7, 0.106)])
+ARENA = default_arena(obstacles=[Disc(1.0, 1.0, 0.106), Disc(0.4, 1.7, 0.106)], scenario=DEFAULT_SCENARIO)
 ZERO8 = [0.0] * 8
 
 
@@ -61,13 +62,13 @@ def test_ground_levels_and_noise_free_reading():
 
 
 def test_light_points_at_the_source_and_is_shadowed():
-    m = SensorModel(default_arena())
+    m = SensorModel(default_arena(scenario=DEFAULT_SCENARIO))
     lx, ly = m.light_xy
     x, y = 1.0, 1.0
     heading = math.atan2(ly - y, lx - x)
     free = m.light(x, y, math.cos(heading), math.sin(heading), ZERO8)
     assert free[0] == max(free) and free[4] == 0.0
     assert free[1] == pytest.approx(free[7])
-    blocker = default_arena(obstacles=[Disc(1.5, 1.5, 0.106)])
+    blocker = default_arena(obstacles=[Disc(1.5, 1.5, 0.106)], scenario=DEFAULT_SCENARIO)
     shadowed = SensorModel(blocker).light(x, y, math.cos(heading), math.sin(heading), ZERO8)
     assert shadowed[0] == pytest.approx(free[0] * KHEPERA4.light_shadow_factor)

@@ -52,8 +52,8 @@ def test_random_world_is_seeded():
 
 
 def test_fixed_world_and_black_patches():
-    w = fixed_world()
-    assert w == fixed_world()
+    w = fixed_world(scenario=DEFAULT_SCENARIO)
+    assert w == fixed_world(scenario=DEFAULT_SCENARIO)
     assert len(w.arena.obstacles) == 5
     xy = [(d.x, d.y) for d in w.arena.black_patches]
     assert xy == list(DEFAULT_SCENARIO.black_patches_xy_m)
