@@ -32,6 +32,7 @@ import numpy as np
 
 from pfsm.errors import SynthesisError
 from pfsm.grammar import DEFAULT_SHAPE, MANUAL_VECTOR, complete, decode, split
+from pfsm.jsonable import to_jsonable
 from pfsm.params import MicroParams
 from pfsm.scenario import DEFAULT_SCENARIO, Scenario
 from pfsm.seeding import child_seed
@@ -142,6 +143,11 @@ def _open_campaign(out: Path, settings: CampaignSettings, scenario: Scenario,
         recorded = meta.get("settings", {})
         wanted = settings.to_dict()
         diff = [k for k in wanted if recorded.get(k) != wanted[k]]
+        # A campaign is also its world: another scenario must not reuse finished runs.
+        if "scenario" in meta and to_jsonable(meta["scenario"]) != to_jsonable(scenario.base()):
+            recorded, wanted = ({**recorded, "scenario": "recorded"},
+                                {**wanted, "scenario": "another scenario"})
+            diff.append("scenario")
         if diff:
             details = "; ".join(f"{k}: {recorded.get(k)!r} there, {wanted[k]!r} asked" for k in diff)
             raise SynthesisError(

@@ -154,4 +154,8 @@ def test_a_campaign_verifies_and_reevaluates_on_its_own_scenario(tmp_path):
     manual = reeval[(reeval.approach == REFERENCE) & (reeval.variant == "full")]
     seed = int(manual.seed.iloc[0])
     assert manual.cost.tolist() == list(simulate(MANUAL_FSM, 2, seed, scenario=here).costs)
+    # the same directory with another scenario is another campaign, not a resumption
+    with pytest.raises(SynthesisError, match="scenario"):
+        run_campaign(tmp_path, settings, workers=1, scenario=DEFAULT_SCENARIO, progress=False,
+                     log=lambda _msg: None)
     assert json.loads((tmp_path / "campaign.json").read_text())["scenario"] == here.base()
