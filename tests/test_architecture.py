@@ -55,3 +55,16 @@ def test_the_committed_drawings_are_drawn_from_todays_code():
     out = subprocess.run([sys.executable, str(ROOT / "tools" / "import_graph.py"), "--check"],
                          cwd=ROOT, capture_output=True, text=True)
     assert out.returncode == 0, out.stderr
+
+
+def test_every_module_is_described_in_the_architecture_page():
+    page = (ROOT / "docs" / "architecture.md").read_text()
+    missing = []
+    for pkg in PACKAGES:
+        for path in sorted((ROOT / pkg).rglob("*.py")):
+            rel = path.relative_to(ROOT).as_posix()
+            if path.name == "__init__.py" or rel.startswith("pfsm/cli/commands/"):
+                continue  # package faces, and the models' subcommands listed as one row
+            if rel not in page:
+                missing.append(rel)
+    assert missing == []
