@@ -85,10 +85,11 @@ def register(sub: argparse._SubParsersAction) -> None:
                         "geometric one (pfsm cost --params does not read it)")
     v.add_argument("--compare", action="append", default=[], metavar="P2.json",
                    help="also score these parameter files on the same pymunk panel")
-    v.add_argument("--continuous", choices=("matched", "default"), default="matched",
-                   help="continuous part of the panel's FSMs: each behaviour with its calibrated "
-                        "parameters and conditions at the sensor range (matched, default), or "
-                        "the grammar's default (Fig. 2's values slot by slot)")
+    v.add_argument("--continuous", choices=("matched", "default", "fig2-slots"), default="matched",
+                   help="continuous part of the panel's FSMs: each behaviour with its defaults and "
+                        "every condition at the sensor range (matched, or default: the grammar's "
+                        "completion, the same), or Fig. 2's values slot by slot (fig2-slots, the "
+                        "rule before completion by behaviour)")
     add_json_option(v)
     v.set_defaults(func=run_validate)
 

@@ -47,12 +47,12 @@ from typing import Any
 import numpy as np
 
 from pfsm.errors import InvalidParams, SimulationError
-from pfsm.grammar import BEHAVIORS, DEFAULT_SHAPE, Fsm, complete, decode, parse_vector
+from pfsm.grammar import BEHAVIORS, DEFAULT_SHAPE, Fsm, decode, parse_vector
 from pfsm.params import MicroParams
 from pfsm.percepts import BF, COLLISIONS, FLOORS
 from pfsm.scenario import Scenario
 
-from .controllers import matched_vector
+from .controllers import CONTINUOUS_RULES, panel_vector
 
 __all__ = [
     "CELLS",
@@ -590,7 +590,7 @@ def _as_named_fsm(item: Any, continuous: str) -> tuple[str, Fsm]:
     else:
         v = parse_vector(item) if isinstance(item, str) else np.asarray(item, dtype=float)
         if v.ndim == 1 and v.size == DEFAULT_SHAPE.n_discrete:
-            v = matched_vector(v) if continuous == "matched" else complete(v)
+            v = panel_vector(v, continuous)
         fsm = decode(v)
     if name is None:
         d = fsm.vector[: fsm.shape.n_discrete]
@@ -619,7 +619,7 @@ def explain(params: MicroParams | str | Path, vectors: Sequence[Any], *, episode
     vectors : sequence
         FSMs: decoded :class:`~pfsm.grammar.Fsm`, full vectors, or discrete parts (text or
         numbers), each optionally as a ``(name, fsm)`` pair.  A discrete part gets the matched
-        continuous part (:func:`calibrate.controllers.matched_vector`) or, with
+        continuous part (:func:`calibrate.controllers.panel_vector`) or, with
         ``continuous="default"``, the grammar's default.
     episodes : int
         pymunk episodes per FSM.
@@ -655,8 +655,8 @@ def explain(params: MicroParams | str | Path, vectors: Sequence[Any], *, episode
         from pfsm.params import load_params
 
         params = load_params(params, scenario=scenario)
-    if continuous not in ("matched", "default"):
-        raise InvalidParams(f"continuous = {continuous!r}; allowed: matched or default")
+    if continuous not in CONTINUOUS_RULES:
+        raise InvalidParams(f"continuous = {continuous!r}; allowed: {', '.join(CONTINUOUS_RULES)}")
     named = [_as_named_fsm(item, continuous) for item in vectors]
     if not named:
         raise InvalidParams("explain needs at least one FSM")

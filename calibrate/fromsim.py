@@ -24,18 +24,17 @@ import numpy as np
 import pandas as pd
 
 from pfsm.errors import InvalidLog
-from pfsm.grammar import BEHAVIORS, MANUAL_VECTOR, decode
+from pfsm.grammar import BEHAVIORS, MANUAL_VECTOR, complete, decode
 from pfsm.scenario import Scenario
 from pfsm.seeding import child_seed, resolve_seed
 
-from .controllers import matched_vector
 from .pipeline import calibrate_logs
 from .result import CalibrationResult
 
 __all__ = ["CONTROLLERS", "simulated_log", "calibrate_from_sim"]
 
 #: Controllers of ``--from-sim``: name -> discrete part (default shape).  The continuous part is
-#: :func:`calibrate.controllers.matched_vector`'s, except for the manual FSM (Fig. 2 in full).
+#: the grammar's completion by behaviour, except for the manual FSM (Fig. 2 in full).
 #: Conditions 3 and 4 ("in range" and "not in range") with the same threshold never hold
 #: together, so ``C = 3 4 3 4`` is a transition that never fires: a single-behaviour FSM.
 CONTROLLERS: Mapping[str, str] = {
@@ -48,11 +47,8 @@ CONTROLLERS: Mapping[str, str] = {
 
 
 def controller_vector(text: str) -> np.ndarray:
-    """A controller's full vector: Fig. 2's for the manual FSM, matched parameters otherwise."""
-    from pfsm.grammar import DEFAULT_SHAPE, parse_vector
-
-    v = parse_vector(text)
-    return v if v.size > DEFAULT_SHAPE.n_discrete else matched_vector(v)
+    """A controller's full vector: Fig. 2's for the manual FSM, completion by behaviour otherwise."""
+    return complete(text)
 #: Episodes of each controller relative to ``episodes`` (stop needs few: nothing changes).
 _SHARE = {"BB": 1.0, "LF": 1.0, "SP": 0.2, "LF->BB": 1.0, "manual": 1.0}
 

@@ -21,12 +21,10 @@ from typing import Any
 import numpy as np
 from scipy import stats
 
-from pfsm.errors import InvalidParams
 from pfsm.grammar import (
     DEFAULT_SHAPE,
     MANUAL_VECTOR,
     canonical,
-    complete,
     decode,
     discrete_bounds,
 )
@@ -34,7 +32,7 @@ from pfsm.params import MicroParams, load_params, params_from_scenario
 from pfsm.scenario import Scenario
 from pfsm.seeding import child_seed, resolve_seed
 
-from .controllers import matched_vector
+from .controllers import panel_vector
 
 __all__ = ["PanelEntry", "ValidationResult", "load_calibrated", "panel_vectors", "validate",
            "rescore", "save_scatter"]
@@ -129,14 +127,15 @@ def panel_vectors(n_random: int, rng: np.random.Generator | int | None = 0, *,
     """The manual FSM, the three single-behaviour ones and ``n_random`` distinct random ones.
 
     Random FSMs draw every discrete entry uniformly within the grammar's bounds; FSMs equal
-    after :func:`pfsm.grammar.canonical` are drawn again.  ``continuous`` is ``"matched"``
-    (:func:`calibrate.controllers.matched_vector`: each behaviour with its calibrated parameters,
-    conditions at the model's sensor range) or ``"default"`` (the grammar's default, Fig. 2's
-    values slot by slot).  The manual FSM always keeps Fig. 2's continuous part.
+    after :func:`pfsm.grammar.canonical` are drawn again.  ``continuous`` is a rule of
+    :func:`calibrate.controllers.panel_vector` (``"matched"``: each behaviour with its defaults,
+    conditions at the model's sensor range).  The manual FSM always keeps Fig. 2's continuous
+    part.
     """
-    if continuous not in ("matched", "default"):
-        raise InvalidParams(f"continuous = {continuous!r}; allowed: matched or default")
-    fill = matched_vector if continuous == "matched" else complete
+    def fill(d):
+        return panel_vector(d, continuous)
+
+    fill("[1 1 1 0 3 4 3 4]")  # refuses an unknown rule before anything runs
     rng = np.random.default_rng(rng)
     out = [("manual", MANUAL_VECTOR.copy())]
     for b, name in ((1, "BB only"), (2, "LF only"), (3, "SP only")):

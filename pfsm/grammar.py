@@ -63,22 +63,25 @@ __all__ = [
 
 @dataclass(frozen=True)
 class Behavior:
-    """A basic behaviour of Table I."""
+    """A basic behaviour of Table I; ``defaults`` are its parameters when a vector gives none."""
 
     id: int
     short: str
     name: str
     params: tuple[str, ...]
+    defaults: tuple[float, ...] = ()
 
 
 @dataclass(frozen=True)
 class Condition:
-    """A transition condition of Table II; ``short`` names it by meaning."""
+    """A transition condition of Table II; ``short`` names it by meaning; ``defaults`` are its
+    parameters when a vector gives none."""
 
     id: int
     short: str
     description: str
     params: tuple[str, ...]
+    defaults: tuple[float, ...] = ()
 
 
 class Registry(Mapping[int, Any]):
@@ -125,22 +128,29 @@ class Registry(Mapping[int, Any]):
 BEHAVIORS = Registry(
     "behavior",
     [
-        Behavior(1, "BB", "Braitenberg obstacle avoidance", ("aggressivity", "distance threshold")),
-        Behavior(2, "LF", "light following", ("aggressivity", "unused")),
-        Behavior(3, "SP", "stop", ("unused", "unused")),
+        # Fig. 2's parameters of each behaviour: Braitenberg cruises at 0.10 m/s and reacts
+        # from 0.088 m (Table V's sensor range); light following runs at 0.20 m/s (Table V's v^LF).
+        Behavior(1, "BB", "Braitenberg obstacle avoidance", ("aggressivity", "distance threshold"),
+                 (0.5, 0.25)),
+        Behavior(2, "LF", "light following", ("aggressivity", "unused"), (0.5, 0.0)),
+        Behavior(3, "SP", "stop", ("unused", "unused"), (0.5, 0.0)),
     ],
 )
 
 CONDITIONS = Registry(
     "condition",
     [
-        Condition(0, "always", "always true", ("unused",)),
-        Condition(1, "grey_floor", "above grey floor", ("sensor threshold",)),
-        Condition(2, "white_floor", "above white floor", ("sensor threshold",)),
-        Condition(3, "obstacle", "obstacles in range", ("sensor threshold",)),
-        Condition(4, "no_obstacle", "no obstacles in range", ("sensor threshold",)),
-        Condition(5, "black_floor", "above black floor", ("sensor threshold",)),
-        Condition(6, "black_seen", "above black floor at any time so far", ("sensor threshold",)),
+        # Threshold 0.25: infrared 256 of 1023 is the reading at Table V's 0.09 m sensor range,
+        # so "in range" on the robot is "in range" on the chain; on the ground sensors it is a
+        # band of +-0.125 around black (0), grey (0.5) and white (1), far outside their noise.
+        Condition(0, "always", "always true", ("unused",), (0.25,)),
+        Condition(1, "grey_floor", "above grey floor", ("sensor threshold",), (0.25,)),
+        Condition(2, "white_floor", "above white floor", ("sensor threshold",), (0.25,)),
+        Condition(3, "obstacle", "obstacles in range", ("sensor threshold",), (0.25,)),
+        Condition(4, "no_obstacle", "no obstacles in range", ("sensor threshold",), (0.25,)),
+        Condition(5, "black_floor", "above black floor", ("sensor threshold",), (0.25,)),
+        Condition(6, "black_seen", "above black floor at any time so far", ("sensor threshold",),
+                  (0.25,)),
     ],
 )
 
@@ -543,20 +553,36 @@ def join(discrete: Sequence[float] | np.ndarray, continuous: Sequence[float] | n
     return validate(np.concatenate([d, c]), shape)
 
 
-def default_continuous(shape: FsmShape = DEFAULT_SHAPE) -> np.ndarray:
-    """The manual FSM's continuous part for the default shape, 0.5 everywhere otherwise."""
-    if shape == DEFAULT_SHAPE:
-        return MANUAL_VECTOR[DEFAULT_SHAPE.n_discrete :].copy()
-    return np.full(shape.n_continuous, 0.5)
+def _padded(values: Sequence[float], n: int) -> list[float]:
+    return (list(values) + [0.5] * n)[:n]
+
+
+def default_continuous(discrete: Sequence[float] | np.ndarray, shape: FsmShape = DEFAULT_SHAPE
+                       ) -> np.ndarray:
+    """The continuous part a discrete part gets: every slot its behaviour's defaults, every
+    condition its kind's default threshold (0.5 where a registry gives no default).
+
+    Defaults follow the behaviour, not the slot: a Braitenberg in slot 1 keeps Braitenberg's
+    distance threshold instead of inheriting light following's, so a discrete part means the
+    same robot behaviour wherever a behaviour sits (``docs/cli.md``, "FSM vectors").
+    """
+    d = validate(discrete, shape, discrete_only=True) if np.size(discrete) == shape.n_discrete \
+        else validate(discrete, shape)[: shape.n_discrete]
+    sl = shape.slices
+    a_b = [x for b in d[sl["B"]] for x in _padded(BEHAVIORS[int(b)].defaults,
+                                                  shape.n_behavior_params)]
+    a_c = [x for c in d[sl["C"]] for x in _padded(CONDITIONS[int(c)].defaults,
+                                                  shape.n_condition_params)]
+    return np.array(a_b + a_c, dtype=float)
 
 
 def complete(vector: str | Sequence[float] | np.ndarray, shape: FsmShape = DEFAULT_SHAPE
              ) -> np.ndarray:
-    """Return a full vector: a discrete-only one gets the default continuous part."""
+    """Return a full vector: a discrete-only one gets :func:`default_continuous`."""
     v = parse_vector(vector) if isinstance(vector, str) else np.asarray(vector, dtype=float)
     if v.ndim == 1 and v.size == shape.n_discrete and shape.n_continuous > 0:
         validate(v, shape, discrete_only=True)
-        return join(v, default_continuous(shape), shape)
+        return join(v, default_continuous(v, shape), shape)
     return validate(v, shape)
 
 

@@ -8,8 +8,8 @@ previous one found. After every iteration the whole state of the run goes to the
 the tables of the run directory are rewritten (:mod:`synth.rundir`, names in
 :mod:`synth.layout`), so an interrupted run resumes exactly where it stopped.
 
-Every continuous stage starts one particle at the manual FSM's continuous values (``x0``), so
-the tuned parameters compete against the defaults. Each stage has its own seed, derived from the
+Every continuous stage starts one particle at the frozen discrete part's defaults by behaviour
+(``x0``), so the tuned parameters compete against the defaults. Each stage has its own seed, derived from the
 run seed with :class:`numpy.random.SeedSequence`, and evaluation seeds follow
 :mod:`synth.evaluation`: a run's result depends on its seed, preset and overrides only, not on
 where the evaluations ran, nor on interruptions (:func:`run_approach` with ``resume=True``).
@@ -196,7 +196,8 @@ class _Run:
                 max_evaluations=spec.budget, n_particles=spec.particles,
                 resampling="ocba" if spec.kind == "pso" else "none",
                 std_prior_weight=STD_PRIOR_WEIGHT if spec.kind == "pso" else 0.0)
-            x0 = default_continuous(self.shape) if spec.part == "continuous" else None
+            x0 = (default_continuous(vmap.fixed, self.shape) if spec.part == "continuous"
+                  else None)
             opt = PsoOcba(fun, stage_space(spec.part, self.shape), settings=settings,
                           rng=_stage_seed(self.seed, self.approach, index), x0=x0,
                           problem_id=f"{self.approach}:{spec.name}:{self.config['params_digest']}")

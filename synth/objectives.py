@@ -61,9 +61,9 @@ class VectorMap:
     part : {"full", "discrete", "continuous"}
     shape : FsmShape
     fixed : numpy.ndarray, optional
-        The other part: the continuous part for ``"discrete"`` (default: the manual FSM's,
-        :func:`pfsm.grammar.default_continuous`), the frozen discrete part for
-        ``"continuous"`` (required); unused for ``"full"``.
+        The other part: the continuous part for ``"discrete"`` (default: each row's own
+        defaults by behaviour and condition, :func:`pfsm.grammar.default_continuous`), the
+        frozen discrete part for ``"continuous"`` (required); unused for ``"full"``.
     """
 
     part: str = "full"
@@ -75,7 +75,6 @@ class VectorMap:
             raise SynthesisError(f"part = {self.part!r}; allowed: {', '.join(PARTS)}")
         fixed = self.fixed
         if self.part == "discrete":
-            fixed = default_continuous(self.shape) if fixed is None else fixed
             n = self.shape.n_continuous
         elif self.part == "continuous":
             if fixed is None:
@@ -99,7 +98,8 @@ class VectorMap:
         if self.part == "full":
             return join(x[: self.shape.n_discrete], x[self.shape.n_discrete:], self.shape)
         if self.part == "discrete":
-            return join(x, self.fixed, self.shape)
+            rest = default_continuous(x, self.shape) if self.fixed is None else self.fixed
+            return join(x, rest, self.shape)
         return join(self.fixed, x, self.shape)
 
 

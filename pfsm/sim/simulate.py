@@ -183,7 +183,7 @@ def evaluate_cost(vector: str | Sequence[float] | np.ndarray | Fsm, seed: int, *
     """Mean eq.-1 cost of an FSM vector over ``episodes`` episodes seeded by ``seed``.
 
     The synthesis's submicroscopic objective: the same ``(vector, seed, episodes)`` always
-    gives the same number.  A discrete-only vector gets the default continuous part.
+    gives the same number.  A discrete-only vector is completed by behaviour (:func:`pfsm.grammar.complete`).
     """
     fsm = vector if isinstance(vector, Fsm) else decode(complete(vector, shape), shape)
     return simulate(fsm, episodes, seed, scenario=scenario, fixed_layout=fixed_layout,

@@ -7,7 +7,6 @@ import json
 import numpy as np
 import pytest
 
-from calibrate.controllers import matched_vector
 from calibrate.explain import (
     CELLS,
     COARSE,
@@ -23,7 +22,7 @@ from calibrate.explain import (
 from pfsm.chain import build_chain
 from pfsm.errors import InvalidParams, SimulationError
 from pfsm.evaluate import completion, expected_cost
-from pfsm.grammar import MANUAL_VECTOR, decode
+from pfsm.grammar import MANUAL_VECTOR, complete, decode
 from pfsm.params import params_from_scenario
 from pfsm.percepts import BF, GF, NO, WF
 from pfsm.scenario import DEFAULT_SCENARIO
@@ -61,7 +60,7 @@ def test_cells_and_names():
 @pytest.mark.parametrize("vector", [MANUAL_VECTOR, "[2 1 1 0 2 2 6 6]", "[1 2 1 0 6 6 3 3]",
                                     "[2 1 1 0 3 0 4 0]"])
 def test_micro_end_values_are_expected_cost_and_completion(vector):
-    v = matched_vector(vector) if isinstance(vector, str) else vector
+    v = complete(vector) if isinstance(vector, str) else vector
     chain = build_chain(decode(v), PARAMS)
     T = PARAMS.horizon_steps
     side = micro_side(chain, T, time_grid(T * PARAMS.dt_s, 0.5))
@@ -82,7 +81,7 @@ def test_micro_and_pymunk_ends(serial):
     T = serial.micro_steps
     assert T == round(HORIZON / PARAMS.dt_s) and serial.times_s[-1] == HORIZON
     for (_, v), e in zip(PANEL, serial.entries):
-        chain = build_chain(decode(v if not isinstance(v, str) else matched_vector(v)), PARAMS)
+        chain = build_chain(decode(v if not isinstance(v, str) else complete(v)), PARAMS)
         assert e.micro.mean_cost == pytest.approx(expected_cost(chain, T).expected_cost,
                                                   rel=1e-12, abs=1e-14)
         assert e.micro.done[-1] == completion(chain, T).p_done_by_step[-1]
@@ -110,7 +109,7 @@ def test_decomposition_sums_to_the_error(serial):
 
 def test_pymunk_side_is_simulate(serial):
     for (_, v), e in zip(PANEL, serial.entries):
-        fsm = decode(v if not isinstance(v, str) else matched_vector(v))
+        fsm = decode(v if not isinstance(v, str) else complete(v))
         sim = simulate(fsm, EPISODES, e.seed, horizon_s=HORIZON, scenario=DEFAULT_SCENARIO)
         assert e.seed == SEED
         assert e.sim.mean_cost == sim.mean
@@ -129,7 +128,7 @@ def test_seed_per_fsm():
     res = explain(PARAMS, [STOP, STOP], episodes=2, seed=[1, 2], horizon_s=2.0, scenario=DEFAULT_SCENARIO)
     assert [e.seed for e in res.entries] == [1, 2]
     for e in res.entries:
-        assert e.sim.mean_cost == simulate(decode(matched_vector(STOP)), 2, e.seed,
+        assert e.sim.mean_cost == simulate(decode(complete(STOP)), 2, e.seed,
                                            horizon_s=2.0, scenario=DEFAULT_SCENARIO).mean
     with pytest.raises(SimulationError, match="one per FSM"):
         explain(PARAMS, [STOP, STOP], episodes=1, seed=[1], horizon_s=2.0, scenario=DEFAULT_SCENARIO)
@@ -157,7 +156,7 @@ def test_stop_has_closed_form_curves(serial):
     # pymunk: the robot never moves, so each episode's cost is sigma_F of its start
     sF0 = []
     for i in range(EPISODES):
-        ep = run_episode(decode(matched_vector(STOP)), episode_seed(SEED, i), horizon_s=HORIZON,
+        ep = run_episode(decode(complete(STOP)), episode_seed(SEED, i), horizon_s=HORIZON,
                 scenario=DEFAULT_SCENARIO)
         f0 = int(ep.world.arena.floor_at(ep.world.start.x_m, ep.world.start.y_m))
         sF0.append(0.5 if f0 == BF else 1.0)

@@ -42,7 +42,7 @@ def test_decode_vector_text_and_pieces(capsys):
     code, out2, _ = run(capsys, "decode", *FIG2.strip("[]").split())
     assert out2 == out
     code, out3, _ = run(capsys, "decode", "[1 2 1 0 4 6 3 3]")  # discrete part only
-    assert out3 == out
+    assert out3 == out.replace("(threshold 0.35)", "(threshold 0.25)")  # defaults by condition
 
 
 def test_encode_inverts_decode(capsys, tmp_path):
@@ -74,7 +74,8 @@ def test_other_shape_on_the_command_line(capsys):
     code, out, _ = run(capsys, "decode", v, "--states", "3", "--conditions", "1", "--json")
     data = json.loads(out)
     assert code == 0 and len(data["states"]) == 3 and len(data["transitions"]) == 6
-    assert all(s["params"] == [0.5, 0.5] for s in data["states"])
+    assert [s["params"] for s in data["states"]] == [[0.5, 0.25], [0.5, 0.0], [0.5, 0.0]]
+    assert all(g["param"] == 0.25 for t in data["transitions"] for g in t["conditions"])
 
 
 def test_scenario_show_keys(capsys):

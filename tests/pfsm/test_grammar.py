@@ -162,14 +162,23 @@ def test_parse_vector_forms():
         parse_vector("[]")
 
 
-def test_complete_with_the_default_continuous_part():
+def test_complete_gives_defaults_by_behaviour_and_condition():
+    # Fig. 2's discrete part: its behaviours' parameters are Fig. 2's; its conditions all get
+    # the default threshold 0.25 (Fig. 2 itself uses 0.35 on "black seen", kept in full)
     full = complete(MANUAL_VECTOR[:8])
-    assert np.array_equal(full, MANUAL_VECTOR)
-    assert np.array_equal(default_continuous(), MANUAL_VECTOR[8:])
-    shape = FsmShape(3, 2, 2, 1)
-    disc = np.array([1, 2, 3] + [0, 1, 2, 0, 1, 2] + [0] * 12, dtype=float)
+    assert np.array_equal(full[8:12], MANUAL_VECTOR[8:12]) and np.all(full[12:] == 0.25)
+    assert np.array_equal(complete(MANUAL_VECTOR), MANUAL_VECTOR)  # a full vector keeps its own
+    # a Braitenberg in slot 1 keeps Braitenberg's distance threshold, not light following's 0
+    v = complete("[2 1 1 0 0 0 0 0]")
+    assert list(v[8:12]) == [0.5, 0.0, 0.5, 0.25]
+    assert np.array_equal(default_continuous(v[:8]), v[8:])
+    # wider shapes: registry defaults where they exist, 0.5 beyond them
+    shape = FsmShape(3, 2, 3, 2)
+    disc = np.array([1, 2, 3] + [0, 1, 2, 0, 1, 2] + [3] * 12, dtype=float)
     v = complete(disc, shape)
-    assert v.size == shape.n_vars and np.all(v[shape.n_discrete:] == 0.5)
+    a_b = v[shape.slices["A_B"]].reshape(3, 3)
+    assert a_b.tolist() == [[0.5, 0.25, 0.5], [0.5, 0.0, 0.5], [0.5, 0.0, 0.5]]
+    assert np.all(v[shape.slices["A_C"]].reshape(12, 2) == [0.25, 0.5])
     with pytest.raises(InvalidVector):
         complete(np.array([1, 2, 9, 0, 0, 0, 0, 0.0]))
 

@@ -11,7 +11,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from pfsm.errors import SynthesisError
-from pfsm.grammar import MANUAL_VECTOR, parse_vector
+from pfsm.grammar import MANUAL_VECTOR, complete, parse_vector
 from pfsm.scenario import DEFAULT_SCENARIO
 from synth.accounting import (
     EVALUATION_COLUMNS,
@@ -83,5 +83,5 @@ def test_accounted_objective_records_every_row_the_same_wherever_it_runs():
     assert cols(led_a) == cols(led_b)
     assert [r[5] for r in led_a.rows] == seeds.tolist()
     assert {r[3] for r in led_a.rows} == {3}
-    assert led_a.rows[0][4] == vector_text(MANUAL_VECTOR)
+    assert led_a.rows[0][4] == vector_text(complete(MANUAL_VECTOR[:8]))  # completed by behaviour
     assert all(r[7] > 0 for r in led_a.rows)

@@ -106,9 +106,12 @@ def test_a3x_runs_mdpso_on_the_exact_evaluator_for_large_shapes():
 def test_vector_map_parts():
     d, c = MANUAL_VECTOR[:8], MANUAL_VECTOR[8:]
     assert np.array_equal(VectorMap("full").full(MANUAL_VECTOR), MANUAL_VECTOR)
-    assert np.array_equal(VectorMap("discrete").full(d), MANUAL_VECTOR)
+    assert np.array_equal(VectorMap("discrete", fixed=c).full(d), MANUAL_VECTOR)
     assert np.array_equal(VectorMap("continuous", fixed=d).full(c), MANUAL_VECTOR)
-    assert np.array_equal(VectorMap("discrete").fixed, default_continuous(DEFAULT_SHAPE))
+    # without a fixed continuous part every row gets its own defaults by behaviour
+    bb_in_slot_1 = np.array([2, 1, 1, 0, 0, 0, 0, 0.0])
+    assert np.array_equal(VectorMap("discrete").full(bb_in_slot_1)[8:],
+                          default_continuous(bb_in_slot_1, DEFAULT_SHAPE))
     with pytest.raises(SynthesisError, match="frozen discrete part"):
         VectorMap("continuous")
     with pytest.raises(SynthesisError, match="needs 8"):

@@ -61,9 +61,9 @@ def test_tables(a2_run):
     assert (ev["wall_seconds"] > 0).all() and ev["seed"].notna().all()
     for text in ev["candidate"]:
         assert parse_vector(text).size == 16
-    # the continuous stage's first candidate is the manual FSM's continuous part
+    # the continuous stage's first candidate is the frozen discrete part's defaults
     first = parse_vector(ev[ev["stage"] == "continuous"]["candidate"].iloc[0])
-    assert np.array_equal(first[8:], default_continuous())
+    assert np.array_equal(first[8:], default_continuous(first[:8]))
     hist = pd.read_csv(out / "history.csv")
     assert list(hist.columns[:8]) == HISTORY
     assert hist["evaluations"].is_monotonic_increasing
