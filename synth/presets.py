@@ -3,7 +3,8 @@
 - **A1** — the whole vector (16 values for the default shape) with PSO-OCBA in the
   submicroscopic model (pymunk), one stage ``full``.
 - **A2** — stage ``discrete``: the discrete part ``B D C`` in the submicroscopic model, each
-  candidate completed by behaviour (:func:`pfsm.grammar.default_continuous`); stage ``continuous``: the continuous part ``A_B A_C`` in the
+  candidate completed by behaviour (:func:`pfsm.grammar.default_continuous`); stage
+  ``continuous``: the continuous part ``A_B A_C`` in the
   submicroscopic model with that discrete part frozen.
 - **A3** — stage ``discrete``: the discrete part with PSO-OCBA on the Monte-Carlo microscopic
   model, one run per evaluation (level ``micro-mc``); stage ``continuous`` as in A2.
