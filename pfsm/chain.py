@@ -12,10 +12,16 @@ One step of ``T_muM`` from ``X_k``:
 Initial distribution: floor from ``P_i``, ``c = NO``, ``m = [f == BF]``, then the FSM evaluates
 its transitions once from slot 0 on that percept.  The chain holds only the reachable states.
 
+A calibrated rate model (:mod:`pfsm.ratemodel`) replaces step 1 by its own exact step over a
+richer percept space (hidden states such as a contact that will not end, and a context: how the
+current collision stay began); when the FSM changes behaviour the percept moves to the context
+"switched".  The FSM still reads ``(f, c, m)`` only.
+
 The full product matrix, the initial distribution and the step cost come from
 :mod:`pfsm.kernels`; this module adds the FSM's next-slot table, the reduction to the reachable
-states, the labels and the well-formedness check.  Product states are indexed ``q * 30 + p``
-(percept index ``p`` of :func:`pfsm.percepts.percept_index`) before the reduction.
+states, the labels and the well-formedness check.  Product states are indexed ``q * n + p``
+(percept index ``p`` of the parameters' :class:`~pfsm.percepts.PerceptSpace`, ``n = 30`` for the
+paper's model) before the reduction.
 """
 
 from __future__ import annotations
@@ -43,11 +49,10 @@ from pfsm.percepts import (
     FLOORS,
     N_PERCEPTS,
     OC,
-    P_COLL,
-    P_FLOOR,
-    P_SEEN,
+    PAPER_SPACE,
     WC,
     WF,
+    PerceptSpace,
 )
 
 # percept_kernels, state_reward, N_PERCEPTS and P_FLOOR/P_COLL/P_SEEN live in pfsm.kernels and
@@ -64,11 +69,11 @@ LABELS = ("done", "black_seen", "collision")
 _ATOL = 1e-12  # rounding a row sum or the initial distribution may show
 
 
-def next_state_table(fsm: Fsm) -> np.ndarray:
-    """``(N_S, 30)`` int: the slot the FSM switches to from ``q`` on percept ``p``.
+def next_state_table(fsm: Fsm, space: PerceptSpace = PAPER_SPACE) -> np.ndarray:
+    """``(N_S, n)`` int: the slot the FSM switches to from ``q`` on percept ``p`` of ``space``.
 
-    Transitions of ``q`` are tried in vector order; the first whose conditions all hold
-    fires, otherwise the FSM stays in ``q``.
+    Transitions of ``q`` are tried in vector order; the first whose conditions all hold (on
+    what the percept shows, ``(f, c, m)``) fires, otherwise the FSM stays in ``q``.
     """
     n_s = fsm.shape.n_states
     nq = np.repeat(np.arange(n_s)[:, None], N_PERCEPTS, axis=1)
@@ -78,7 +83,7 @@ def next_state_table(fsm: Fsm) -> np.ndarray:
             fires = CONDITIONS_BY_PERCEPT[[g.id for g in t.conditions]].all(axis=0) & undecided
             nq[q, fires] = t.destination
             undecided &= ~fires
-    return nq
+    return nq if space is PAPER_SPACE else nq[:, space.observable]
 
 
 @dataclass(frozen=True, eq=False)
@@ -93,6 +98,9 @@ class Chain:
     initial : ``(n,)`` initial distribution (after the FSM's first evaluation).
     reward : ``(n,)`` state reward ``r(X)`` of eq. 1.
     labels : ``{"done", "black_seen", "collision"}`` -> ``(n,)`` bool arrays.
+    percepts : ``(n,)`` percept index of every state in ``params.space`` (None: the paper's,
+        read off ``states``); with a rate model, states that show the same ``(q, f, c, m)``
+        differ here (hidden state, context).
     """
 
     fsm: Fsm
@@ -102,6 +110,19 @@ class Chain:
     initial: np.ndarray
     reward: np.ndarray
     labels: dict[str, np.ndarray]
+    percepts: np.ndarray | None = None
+
+    @property
+    def space(self) -> PerceptSpace:
+        return self.params.space
+
+    @property
+    def percept_of(self) -> np.ndarray:
+        """``(n,)`` percept index of every state (in :attr:`space`)."""
+        if self.percepts is not None:
+            return self.percepts
+        _, f, c, m = self.states.T
+        return (f * 5 + c) * 2 + m
 
     @property
     def n_states(self) -> int:
@@ -123,11 +144,15 @@ class Chain:
         return self.params.dt_s
 
     def state_names(self) -> list[str]:
-        """``"q0 GF NO m0"`` style name of every state."""
-        return [f"q{q} {FLOORS[f]} {COLLISIONS[c]} m{m}" for q, f, c, m in self.states]
+        """``"q0 GF NO m0"`` style name of every state (a rate model adds its hidden state and
+        context: ``"q0 GF OC (stuck) m1 [switched]"``)."""
+        if self.percepts is None:
+            return [f"q{q} {FLOORS[f]} {COLLISIONS[c]} m{m}" for q, f, c, m in self.states]
+        sp = self.space
+        return [f"q{q} {sp.name(p)}" for q, p in zip(self.states[:, 0], self.percepts)]
 
     def index_of(self, q: int, f: int, c: int, m: int) -> int | None:
-        """Chain index of state ``(q, f, c, m)``, or ``None`` if unreachable."""
+        """Chain index of the first state that shows ``(q, f, c, m)``, or ``None`` if none does."""
         hit = np.flatnonzero((self.states == (q, f, c, m)).all(axis=1))
         return int(hit[0]) if hit.size else None
 
@@ -149,10 +174,12 @@ def build_chain(fsm: Fsm, params: MicroParams) -> Chain:
         The product DTMC over the reachable states ``(q, f, c, m)``.
     """
     params = require_params(params, "build_chain")
-    nq = next_state_table(fsm)
+    space = params.space
+    n = space.n
+    nq = next_state_table(fsm, space)
     B = np.array(fsm.behaviors)
-    M = product_matrix(nq, B, percept_kernels(params))
-    init = initial_distribution(nq, params.P_i, fsm.initial_state)
+    M = product_matrix(nq, B, percept_kernels(params), space.on_switch)
+    init = initial_distribution(nq, params.P_i, fsm.initial_state, space.start_percepts())
     # Reachable states: breadth-first over the support of M, from the initial support.
     reach = init > 0
     A = M > 0
@@ -166,8 +193,8 @@ def build_chain(fsm: Fsm, params: MicroParams) -> Chain:
         frontier = new
     idx = np.flatnonzero(reach)
     P = M[np.ix_(idx, idx)]
-    q, p = idx // N_PERCEPTS, idx % N_PERCEPTS
-    f, c, m = P_FLOOR[p], P_COLL[p], P_SEEN[p]
+    q, p = idx // n, idx % n
+    f, c, m = space.floor[p], space.collision[p], space.seen[p]
     states = np.stack([q, f, c, m], axis=1)
     reward = state_reward(B[q], f, c, m, params)
     labels = {
@@ -175,7 +202,8 @@ def build_chain(fsm: Fsm, params: MicroParams) -> Chain:
         "black_seen": m == 1,
         "collision": (c == OC) | (c == WC),
     }
-    return Chain(fsm, params, states, P, init[idx], reward, labels)
+    return Chain(fsm, params, states, P, init[idx], reward, labels,
+                 None if space is PAPER_SPACE else p)
 
 
 def check_chain(chain: Chain) -> None:
@@ -206,8 +234,9 @@ def check_chain(chain: Chain) -> None:
     if x0.shape != (n,) or (x0 < 0).any() or abs(x0.sum() - 1.0) > _ATOL:
         raise NotStochastic(f"initial distribution (sum {x0.sum()!r}) is not a distribution")
     s = chain.states
-    if s.shape != (n, 4) or len({tuple(r) for r in s.tolist()}) != n:
-        raise NotStochastic("states must be n distinct (q, f, c, m) rows")
+    keys = np.column_stack([s[:, 0], chain.percept_of]) if s.shape == (n, 4) else s
+    if s.shape != (n, 4) or len({tuple(r) for r in keys.tolist()}) != n:
+        raise NotStochastic("states must be n distinct (q, percept) rows")
     q, f, c, m = s.T
     if (q < 0).any() or (q >= chain.fsm.shape.n_states).any() or (f < 0).any() or (f > 2).any() \
             or (c < 0).any() or (c > 4).any() or ((m != 0) & (m != 1)).any():

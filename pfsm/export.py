@@ -84,27 +84,35 @@ def drn_text(chain: Chain) -> str:
     return "\n".join(lines) + "\n"
 
 
-def _guard(q: int, f: int, c: int, m: int) -> str:
-    return f"q={q} & f={f} & c={c} & m={m}"
+def _guard(q: int, f: int, c: int, m: int, z: int | None = None) -> str:
+    text = f"q={q} & f={f} & c={c} & m={m}"
+    return text if z is None else text + f" & z={z}"
 
 
-def _update(q: int, f: int, c: int, m: int) -> str:
-    return f"(q'={q})&(f'={f})&(c'={c})&(m'={m})"
+def _update(q: int, f: int, c: int, m: int, z: int | None = None) -> str:
+    text = f"(q'={q})&(f'={f})&(c'={c})&(m'={m})"
+    return text if z is None else text + f"&(z'={z})"
 
 
 def prism_text(chain: Chain) -> str:
     """The chain as a PRISM-language ``dtmc`` module with the state variables ``q, f, c, m``.
 
     ``q = -1`` is the auxiliary start (before the first percept); one command per chain state
-    lists its successors explicitly, so the model is exactly the exported chain.
+    lists its successors explicitly, so the model is exactly the exported chain.  A chain of a
+    calibrated rate model also carries ``z``, its perceptual state with context (``e * S + s``
+    of :class:`~pfsm.percepts.PerceptSpace`), which tells apart states showing the same
+    ``(f, c, m)``.
     """
     n_s = chain.fsm.shape.n_states
-    s = chain.states
+    z = None if chain.percepts is None else chain.percepts // 2
+    s = [tuple(int(v) for v in row) + (() if z is None else (int(z[i]),))
+         for i, row in enumerate(chain.states)]
     out = [
         "// Product DTMC of the FSM [" + _vector_text(chain) + "] exported by pfsm",
         "// q: FSM slot (-1: auxiliary start); f: floor " +
         ", ".join(f"{i} {n}" for i, n in enumerate(FLOORS)) + "; c: " +
-        ", ".join(f"{i} {n}" for i, n in enumerate(COLLISIONS)) + "; m: black seen",
+        ", ".join(f"{i} {n}" for i, n in enumerate(COLLISIONS)) + "; m: black seen" +
+        ("" if z is None else "; z: perceptual state and context of the rate model"),
         "dtmc",
         "",
         "module product",
@@ -112,8 +120,11 @@ def prism_text(chain: Chain) -> str:
         "  f : [0..2] init 0;",
         "  c : [0..4] init 0;",
         "  m : [0..1] init 0;",
-        "",
     ]
+    if z is not None:
+        sp = chain.space
+        out.append(f"  z : [0..{sp.n_states * sp.n_contexts - 1}] init 0;")
+    out.append("")
 
     def command(guard: str, row: np.ndarray) -> str:
         succ = np.flatnonzero(row)

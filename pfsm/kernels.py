@@ -40,6 +40,7 @@ __all__ = [
     "START_PERCEPTS",
     "percept_kernel",
     "percept_kernels",
+    "switch_kernels",
     "product_matrix",
     "initial_distribution",
     "step_cost_terms",
@@ -118,65 +119,98 @@ def percept_kernel(F: np.ndarray, C: np.ndarray) -> np.ndarray:
 
 
 def percept_kernels(params: MicroParams) -> np.ndarray:
-    """``(3, 30, 30)`` read-only: :func:`percept_kernel` of every behaviour index ``b - 1``."""
-    return _cached(params, "_percept_kernels", lambda p: np.ascontiguousarray(
-        percept_kernel(p.floor_matrices, p.collision_matrices)))
+    """``(3, n, n)`` read-only: one step of the percept under every behaviour index ``b - 1``.
+
+    The paper's model (``n = 30``): :func:`percept_kernel` of the Table IV PFSMs.  A calibrated
+    rate model (``params.rates``, :mod:`pfsm.ratemodel`): its exact step over its own percept
+    space, ``params.space``.
+    """
+    def build(p: MicroParams) -> np.ndarray:
+        if p.rates is not None:
+            return np.ascontiguousarray(p.rates.percept_kernels(p.dt_s))
+        return np.ascontiguousarray(percept_kernel(p.floor_matrices, p.collision_matrices))
+
+    return _cached(params, "_percept_kernels", build)
 
 
-def product_matrix(next_state: np.ndarray, behaviors: Sequence[int],
-                   kernels: np.ndarray) -> np.ndarray:
-    """The product matrix of an FSM over every state ``(q, f, c, m)``, reachable or not.
+def switch_kernels(kernels: np.ndarray, on_switch: np.ndarray) -> np.ndarray:
+    """``(3, n, n)``: a step followed by a behaviour switch, ``K_b`` with every landing percept
+    moved to its switched context (``on_switch``); ``kernels`` itself when nothing moves."""
+    on_switch = np.asarray(on_switch)
+    if np.array_equal(on_switch, np.arange(on_switch.size)):
+        return kernels
+    out = np.zeros_like(kernels)
+    np.add.at(out, (slice(None), slice(None), on_switch), kernels)
+    return out
 
-    From ``q * 30 + p`` the behaviour of ``q`` moves the percept to ``p'`` and the FSM then
-    switches to ``next_state[q, p']``: ``M[q 30 + p, next_state[q, p'] 30 + p'] = K_b[p, p']``.
+
+def product_matrix(next_state: np.ndarray, behaviors: Sequence[int], kernels: np.ndarray,
+                   on_switch: np.ndarray | None = None) -> np.ndarray:
+    """The product matrix of an FSM over every state ``(q, p)``, reachable or not.
+
+    From ``q * n + p`` the behaviour of ``q`` moves the percept to ``p'`` and the FSM then
+    switches to ``q' = next_state[q, p']``: ``M[q n + p, q' n + p''] = K_b[p, p']`` with ``p'' = p'``
+    when ``q'`` runs the same behaviour and ``p'' = on_switch[p']`` (same percept, context
+    "switched") when it runs another.
 
     Parameters
     ----------
-    next_state : ndarray, shape (N_S, 30), int
+    next_state : ndarray, shape (N_S, n), int
         The slot after ``q`` reads percept ``p`` (:func:`pfsm.chain.next_state_table`).
     behaviors : sequence of int, length N_S
         Behaviour id (1..3) of each slot.
-    kernels : ndarray, shape (3, 30, 30)
+    kernels : ndarray, shape (3, n, n)
         Per-behaviour percept kernels (:func:`percept_kernels`, or derivatives of them).
+    on_switch : ndarray, shape (n,), optional
+        The space's :attr:`~pfsm.percepts.PerceptSpace.on_switch` (identity by default).
 
     Returns
     -------
-    ndarray, shape (N_S * 30, N_S * 30)
+    ndarray, shape (N_S * n, N_S * n)
     """
-    n_s = next_state.shape[0]
-    M = np.zeros((n_s * N_PERCEPTS, n_s * N_PERCEPTS))
-    rows = np.arange(N_PERCEPTS)[:, None]
-    cols_p = np.arange(N_PERCEPTS)
+    n_s, n = next_state.shape
+    B = np.asarray(behaviors)
+    sw = kernels if on_switch is None else switch_kernels(kernels, on_switch)
+    M = np.zeros((n_s * n, n_s * n))
+    rows = np.arange(n)[:, None]
+    cols_p = np.arange(n)
     for q in range(n_s):
-        # distinct p' land in distinct columns, so plain assignment is exact
-        cols = next_state[q] * N_PERCEPTS + cols_p
-        M[q * N_PERCEPTS + rows, cols[None, :]] = kernels[behaviors[q] - 1]
+        # the FSM's choice depends on what a percept shows, which a switch does not change, so
+        # each column is reached from one slot only: plain assignment is exact
+        cols = next_state[q] * n + cols_p
+        same = B[next_state[q]] == B[q]
+        M[q * n + rows, cols[None, :]] = np.where(same[None, :], kernels[B[q] - 1], sw[B[q] - 1])
     return M
 
 
-def initial_distribution(next_state: np.ndarray, P_i: Sequence[float], start: int) -> np.ndarray:
-    """The distribution over every ``(q, f, c, m)`` before the first step.
+def initial_distribution(next_state: np.ndarray, P_i: Sequence[float], start: int,
+                         start_percepts: np.ndarray = START_PERCEPTS) -> np.ndarray:
+    """The distribution over every ``(q, p)`` before the first step.
 
-    The floor is drawn from ``P_i``, the percept is :data:`START_PERCEPTS` of that floor, and
-    the FSM in slot ``start`` evaluates its transitions once on it.
+    The floor is drawn from ``P_i``, the percept is ``start_percepts`` of that floor (nothing in
+    range, the start context), and the FSM in slot ``start`` evaluates its transitions once on
+    it; a start keeps its context whatever behaviour that first evaluation picks.
 
     Parameters
     ----------
-    next_state : ndarray, shape (N_S, 30), int
+    next_state : ndarray, shape (N_S, n), int
         The FSM's next-slot table.
     P_i : sequence of 3 float
         Initial floor probabilities (GF, BF, WF).
     start : int
         The FSM's initial slot.
+    start_percepts : ndarray, shape (3,), int
+        The start percept of each floor (:meth:`~pfsm.percepts.PerceptSpace.start_percepts`).
 
     Returns
     -------
-    ndarray, shape (N_S * 30,)
+    ndarray, shape (N_S * n,)
     """
-    x0 = np.zeros(next_state.shape[0] * N_PERCEPTS)
+    n = next_state.shape[1]
+    x0 = np.zeros(next_state.shape[0] * n)
     for f, prob in enumerate(P_i):
-        p = int(START_PERCEPTS[f])
-        x0[next_state[start, p] * N_PERCEPTS + p] += prob
+        p = int(start_percepts[f])
+        x0[next_state[start, p] * n + p] += prob
     return x0
 
 
@@ -207,11 +241,14 @@ def step_cost_table(params: MicroParams) -> np.ndarray:
     """``(3, 3, 5, 2)`` read-only: eq. 1's step cost ``r[b - 1, f, c, m]``.
 
     ``r = (1 - sigma_mv (1 - sigma_oa)) sigma_F`` (:func:`step_cost_terms`), so a collision step
-    costs ``sigma_F``.  Both microscopic paths read this one table: the chain as a state reward,
-    the Monte-Carlo simulation per run state.
+    costs ``sigma_F``; a calibrated rate model may carry its own table instead, the mean step
+    cost the logs show in each cell.  Both microscopic paths read this one table: the chain as
+    a state reward, the Monte-Carlo simulation per run state.
     """
 
     def build(p: MicroParams) -> np.ndarray:
+        if p.rates is not None and p.rates.step_cost is not None:
+            return np.array(p.rates.step_cost)  # calibrated: the mean step cost of each cell
         sigma_mv, sigma_oa, sigma_F = step_cost_terms(p)
         return ((1.0 - sigma_mv[:, None, :, None] * (1.0 - sigma_oa[None, None, :, None]))
                 * sigma_F[None, :, None, :])

@@ -76,6 +76,9 @@ def simulate(fsm: Fsm, params: MicroParams, *, runs: int = 10_000,
     if isinstance(runs, bool) or not isinstance(runs, (int, np.integer)) or runs < 1:
         raise InvalidParams(f"runs = {runs!r}; allowed: an integer >= 1")
     gen, seed = make_generator(rng)
+    if params.rates is not None:
+        costs, done_at = _simulate_rates(fsm, params, int(runs), T, gen, track_done)
+        return MonteCarloRuns(costs, done_at, T, params.dt_s, seed, time.perf_counter() - t0)
     tables = _run_tables(fsm, params)
     R = int(runs)
     # Initial percept: floor from P_i, no obstacle, m = [f == BF]; then the FSM reads it once.
@@ -113,6 +116,54 @@ def simulate(fsm: Fsm, params: MicroParams, *, runs: int = 10_000,
     else:
         done_at = np.full(R, -1, dtype=np.int64)
     return MonteCarloRuns(total / T, done_at, T, params.dt_s, seed, time.perf_counter() - t0)
+
+
+def _simulate_rates(fsm: Fsm, params: MicroParams, R: int, T: int, gen: np.random.Generator,
+                    track_done: bool) -> tuple[np.ndarray, np.ndarray]:
+    """Runs of a calibrated rate model: each run carries ``(q, s, e, m)`` and draws its next
+    perceptual state and context from the model's step over ``(e, s)``, updates ``m``, lets the
+    FSM decide, and moves to the context "switched" when the FSM changed behaviour.  Only the
+    one-step kernel over ``(e, s)`` is shared with the chain, not its product matrix."""
+    rm = params.rates
+    sp = rm.space
+    S = sp.n_states
+    Kz = rm.step_kernels(params.dt_s)  # (3, Z, Z)
+    cum = np.cumsum(Kz, axis=2)
+    cum[:, :, -1] = 2.0  # the last outcome catches rounding
+    cost = step_cost_table(params)
+    B = np.array(fsm.behaviors)
+    n_s = fsm.shape.n_states
+    decide = np.zeros((n_s, 3, 5, 2), dtype=np.intp)
+    for q in range(n_s):
+        for f in range(3):
+            for c in range(5):
+                for m in range(2):
+                    decide[q, f, c, m] = _fsm_step(fsm, q, f, c, m)
+    starts = np.array([int(np.flatnonzero((sp.obs_f == f) & (sp.obs_c == NO))[0]) for f in range(3)])
+    f0 = np.searchsorted(np.cumsum(params.P_i)[:-1], gen.random(R), side="right")
+    s_ = starts[f0]
+    e_ = np.full(R, sp.start_context, dtype=np.intp)
+    m_ = (f0 == BF).astype(np.intp)
+    q_ = decide[fsm.initial_state, sp.obs_f[s_], sp.obs_c[s_], m_]  # the first evaluation
+    total = np.zeros(R)
+    ever_done = np.zeros(R, dtype=bool)
+    steps_not_done = np.zeros(R, dtype=np.int64)
+    for _ in range(T):
+        f, c = sp.obs_f[s_], sp.obs_c[s_]
+        b = B[q_] - 1
+        total += cost[b, f, c, m_]
+        if track_done:
+            ever_done |= (f == WF) & (m_ == 1)
+            steps_not_done += ~ever_done
+        z2 = (cum[b, e_ * S + s_] < gen.random(R)[:, None]).sum(axis=1)
+        e_, s_ = z2 // S, z2 % S
+        m_ = m_ | (sp.obs_f[s_] == BF)
+        q2 = decide[q_, sp.obs_f[s_], sp.obs_c[s_], m_]
+        if sp.switched is not None:
+            e_ = np.where(B[q2] != B[q_], sp.switched, e_)
+        q_ = q2
+    done_at = np.where(ever_done, steps_not_done, -1) if track_done else np.full(R, -1, np.int64)
+    return total / T, done_at
 
 
 def _state(q, f, c, m):

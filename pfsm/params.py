@@ -35,7 +35,8 @@ from pfsm.perception import (
     outflows,
     table_iv,
 )
-from pfsm.percepts import FLOORS
+from pfsm.percepts import FLOORS, PAPER_SPACE, PerceptSpace
+from pfsm.ratemodel import RateModel
 from pfsm.scenario import Scenario
 
 __all__ = [
@@ -120,6 +121,8 @@ class MicroParams:
     V_max_m_s, dt_s : top speed and microscopic step.
     horizon_steps : default horizon ``T`` (steps) of the expected cost.
     sources : source of every non-probability number (speeds, P_i, sigma_oa_sensing, dt_s).
+    rates : a calibrated rate model (:mod:`pfsm.ratemodel`) that replaces the Table IV PFSMs
+        (``model == "rates"``), or None for the paper's model (``model == "paper"``).
     """
 
     probabilities: tuple[Probability, ...]
@@ -131,6 +134,7 @@ class MicroParams:
     horizon_steps: int = 1200
     sources: Mapping[str, str] = field(default_factory=dict)
     name: str = "geometry"
+    rates: RateModel | None = None
 
     def __post_init__(self) -> None:
         seen = set()
@@ -170,6 +174,16 @@ class MicroParams:
                     )
 
     # -- access ----------------------------------------------------------------------------
+
+    @property
+    def model(self) -> str:
+        """``"paper"`` (Table IV's PFSMs) or ``"rates"`` (a calibrated :class:`RateModel`)."""
+        return "paper" if self.rates is None else "rates"
+
+    @property
+    def space(self) -> PerceptSpace:
+        """The percepts the model moves between (the paper's 30, or the rate model's)."""
+        return PAPER_SPACE if self.rates is None else self.rates.space
 
     def by_behavior(self, behavior: str) -> dict[str, float]:
         """``{key: value}`` of one behaviour (``"BB"``, ``"LF"``, ``"SP"``)."""

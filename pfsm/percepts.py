@@ -37,6 +37,8 @@ __all__ = [
     "CONDITIONS_BY_PERCEPT",
     "percept_index",
     "percepts",
+    "PerceptSpace",
+    "PAPER_SPACE",
 ]
 
 FLOORS = ("GF", "BF", "WF")
@@ -91,3 +93,99 @@ def percept_index(f: int, c: int, m: int) -> int:
 def percepts() -> list[tuple[int, int, int]]:
     """The percepts ``(f, c, m)`` that can occur (black floor implies black seen), 25 of them."""
     return [(f, c, m) for f in range(3) for c in range(5) for m in range(2) if not (f == BF and m == 0)]
+
+
+# --------------------------------------------------------------------------- percept spaces
+
+
+class PerceptSpace:
+    """The percepts a microscopic model moves between: observable ``(f, c, m)`` plus hidden ones.
+
+    A model's perceptual state ``s`` (``0..S-1``) has an observable floor and collision state
+    (``obs_f[s]``, ``obs_c[s]``); several ``s`` may share them (a hidden phase, such as a
+    contact that will not end, is its own ``s``).  A context ``e`` (``0..E-1``) records how the
+    current collision stay began (e.g. the active behaviour entered it, was switched on during
+    it, or it began at the start), and ``m`` is black seen so far.  Percepts are indexed
+    ``p = (e * S + s) * 2 + m``; the FSM reads only ``(f, c, m)``.
+
+    The paper's model is the space with ``S = 15`` (``s = f * 5 + c``) and one context, whose
+    index is exactly :func:`percept_index`.
+
+    Parameters
+    ----------
+    obs_f, obs_c : sequence of int, length S
+        Observable floor and collision state of every perceptual state.
+    state_names : sequence of str, length S
+        Words for every perceptual state (``"GF OC"``, ``"GF OC (stuck)"``).
+    contexts : sequence of str, length E
+        Names of the contexts; one empty name for a model without contexts.
+    switched : int or None
+        The context a behaviour switch sets (None without contexts).
+    start_context : int
+        The context of the start.
+    """
+
+    def __init__(self, obs_f, obs_c, state_names, contexts=("",), switched=None,
+                 start_context=0):
+        self.obs_f = np.asarray(obs_f, dtype=np.int64)
+        self.obs_c = np.asarray(obs_c, dtype=np.int64)
+        self.state_names = tuple(state_names)
+        self.contexts = tuple(contexts)
+        self.switched = switched
+        self.start_context = int(start_context)
+        S, E = self.obs_f.size, len(self.contexts)
+        if self.obs_c.size != S or len(self.state_names) != S:
+            raise ValueError("obs_f, obs_c and state_names need one entry per perceptual state")
+        self.n_states, self.n_contexts = S, E
+        self.n = S * E * 2
+        p = np.arange(self.n)
+        z = p // 2
+        #: ``(n,)`` coordinates of every percept index
+        self.floor = self.obs_f[z % S]
+        self.collision = self.obs_c[z % S]
+        self.seen = p % 2
+        self.state = z % S
+        self.context = z // S
+        #: ``(n,)`` the paper-space index (:func:`percept_index`) of every percept
+        self.observable = (self.floor * 5 + self.collision) * 2 + self.seen
+        #: ``(n_conditions, n)`` what each condition reads on every percept
+        self.conditions = CONDITIONS_BY_PERCEPT[:, self.observable]
+        #: ``(n,)`` black floor implies black seen
+        self.consistent = ~((self.floor == BF) & (self.seen == 0))
+        #: ``(n,)`` the percept after a behaviour switch: same state, context ``switched``
+        if switched is None:
+            self.on_switch = p.copy()
+        else:
+            self.on_switch = (switched * S + self.state) * 2 + self.seen
+        for a in (self.floor, self.collision, self.seen, self.state, self.context,
+                  self.observable, self.conditions, self.consistent, self.on_switch):
+            a.setflags(write=False)
+
+    @property
+    def has_contexts(self) -> bool:
+        return self.switched is not None
+
+    def index(self, s: int, m: int, e: int = 0) -> int:
+        """Percept index of perceptual state ``s``, black seen ``m``, context ``e``."""
+        return (e * self.n_states + s) * 2 + m
+
+    def start_percepts(self) -> np.ndarray:
+        """``(3,)``: the percept of a start on each floor (nothing in range, start context)."""
+        out = []
+        for f in range(len(FLOORS)):
+            s = int(np.flatnonzero((self.obs_f == f) & (self.obs_c == NO))[0])
+            out.append(self.index(s, int(f == BF), self.start_context))
+        return np.array(out)
+
+    def name(self, p: int) -> str:
+        """``"GF NO m0"``, with the hidden state and context when the space has them."""
+        s, e = int(self.state[p]), int(self.context[p])
+        text = f"{self.state_names[s]} m{int(self.seen[p])}"
+        if self.contexts[e]:
+            text += f" [{self.contexts[e]}]"
+        return text
+
+
+#: The paper's percepts: ``s = f * 5 + c``, no hidden state, one context.
+PAPER_SPACE = PerceptSpace([s // 5 for s in range(15)], [s % 5 for s in range(15)],
+                           [f"{FLOORS[s // 5]} {COLLISIONS[s % 5]}" for s in range(15)])

@@ -38,9 +38,9 @@ from pfsm.grammar import (
     enumerate_discrete,
 )
 from pfsm.horizon import resolve_horizon
-from pfsm.kernels import START_PERCEPTS, percept_kernels, require_params, state_reward
+from pfsm.kernels import percept_kernels, require_params, state_reward, switch_kernels
 from pfsm.params import MicroParams
-from pfsm.percepts import BF, CONDITIONS_BY_PERCEPT, N_PERCEPTS, P_COLL, P_FLOOR, P_SEEN
+from pfsm.percepts import BF, CONDITIONS_BY_PERCEPT, N_PERCEPTS, P_FLOOR, P_SEEN
 
 __all__ = ["RankResult", "rank_all", "discrete_key_count"]
 
@@ -145,29 +145,41 @@ def _slot_rows(shape: FsmShape, q: int, settings: np.ndarray) -> np.ndarray:
     return rows
 
 
-def _reachable(B: np.ndarray, nq: np.ndarray, K_support: np.ndarray, n_s: int
-               ) -> tuple[np.ndarray, np.ndarray]:
+def _reachable(B: np.ndarray, nq: np.ndarray, K_support: np.ndarray, Ksw_support: np.ndarray,
+               n_s: int, start: np.ndarray, chunk: int = 256) -> tuple[np.ndarray, np.ndarray]:
     """Reachable product states of candidate chains, batched.
 
-    Returns ``(R, init_cols)``: ``(N, n_s * 30)`` reachability and ``(N, 3)`` the state index
+    Parameters
+    ----------
+    B : ``(N, n_s)`` behaviour ids; nq : ``(N, n_s, n)`` next-slot rows over percepts;
+    K_support, Ksw_support : ``(3, n, n)`` supports of the step and of the step followed by a
+    behaviour switch; start : ``(3,)`` start percept of each floor.
+
+    Returns ``(R, init_cols)``: ``(N, n_s * n)`` reachability and ``(N, 3)`` the state index
     each initial floor lands on after the first evaluation.
     """
-    N = B.shape[0]
-    n_full = n_s * N_PERCEPTS
-    A = np.zeros((N, n_full, n_full), dtype=np.float32)
-    rows_idx = np.arange(N)[:, None, None]
-    for q in range(n_s):
-        cols = nq[:, q, :] * N_PERCEPTS + np.arange(N_PERCEPTS)[None, :]  # (N, 30)
-        A[rows_idx, q * N_PERCEPTS + np.arange(N_PERCEPTS)[None, :, None], cols[:, None, :]] = \
-            K_support[B[:, q] - 1]
-    init_cols = nq[:, 0, :][:, START_PERCEPTS] * N_PERCEPTS + START_PERCEPTS[None, :]  # (N, 3)
+    N, n = B.shape[0], nq.shape[2]
+    n_full = n_s * n
+    init_cols = nq[:, 0, :][:, start] * n + start[None, :]  # (N, 3)
     R = np.zeros((N, n_full), dtype=bool)
     R[np.arange(N)[:, None], init_cols] = True
-    frontier = R.copy()
-    while frontier.any():
-        succ = (frontier[:, None, :].astype(np.float32) @ A)[:, 0, :] > 0
-        frontier = succ & ~R
-        R |= frontier
+    for lo in range(0, N, chunk):  # chunks keep the (chunk, n_full, n_full) support small
+        sl = slice(lo, min(N, lo + chunk))
+        Bk, nqk, k = B[sl], nq[sl], min(N, lo + chunk) - lo
+        A = np.zeros((k, n_full, n_full), dtype=np.float32)
+        rows_idx = np.arange(k)[:, None, None]
+        for q in range(n_s):
+            same = np.take_along_axis(Bk, nqk[:, q, :], axis=1) == Bk[:, q:q + 1]  # (k, n)
+            support = np.where(same[:, None, :], K_support[Bk[:, q] - 1], Ksw_support[Bk[:, q] - 1])
+            cols = nqk[:, q, :] * n + np.arange(n)[None, :]  # (k, n)
+            A[rows_idx, q * n + np.arange(n)[None, :, None], cols[:, None, :]] = support
+        Rk = R[sl]
+        frontier = Rk.copy()
+        while frontier.any():
+            succ = (frontier[:, None, :].astype(np.float32) @ A)[:, 0, :] > 0
+            frontier = succ & ~Rk
+            Rk |= frontier
+        R[sl] = Rk
     return R, init_cols
 
 
@@ -202,7 +214,11 @@ def rank_all(params: MicroParams, *, shape: FsmShape = DEFAULT_SHAPE,
             f"{_MAX_VECTORS} (use synthesis for larger shapes)"
         )
     n_s, n_b = shape.n_states, len(BEHAVIORS)
+    space = params.space
+    n = space.n
     K = percept_kernels(params)
+    Ksw = switch_kernels(K, space.on_switch)
+    start = space.start_percepts()
 
     # 1. slot patterns: the distinct next-slot rows (on possible percepts) of each slot
     settings = _slot_settings(shape)
@@ -214,18 +230,21 @@ def rank_all(params: MicroParams, *, shape: FsmShape = DEFAULT_SHAPE,
         patterns.append(rows[first])
     # 2. candidates: behaviour tuple x one pattern per slot
     n_pat = [p.shape[0] for p in patterns]
-    combos = np.array(list(itertools.product(*[range(n_b)] * n_s, *[range(n) for n in n_pat])),
+    combos = np.array(list(itertools.product(*[range(n_b)] * n_s, *[range(k) for k in n_pat])),
                       dtype=np.int64).reshape(-1, 2 * n_s)
     Bc = combos[:, :n_s] + 1
     nqc = np.stack([patterns[q][combos[:, n_s + q]] for q in range(n_s)], axis=1)  # (N, n_s, 30)
-    R, init_cols = _reachable(Bc, nqc, (K > 0).astype(np.float32), n_s)
+    if n != N_PERCEPTS:
+        nqc = nqc[:, :, space.observable]  # the FSM reads what a percept shows
+    R, init_cols = _reachable(Bc, nqc, (K > 0).astype(np.float32), (Ksw > 0).astype(np.float32),
+                              n_s, start)
     N = combos.shape[0]
-    Rq = R.reshape(N, n_s, N_PERCEPTS)
-    succ = np.zeros((N, n_s, N_PERCEPTS), dtype=bool)
+    Rq = R.reshape(N, n_s, n)
+    succ = np.zeros((N, n_s, n), dtype=bool)
     for q in range(n_s):
         S = (K[Bc[:, q] - 1] > 0).astype(np.float32)
         succ[:, q, :] = (Rq[:, q, None, :].astype(np.float32) @ S)[:, 0, :] > 0
-    succ[:, 0, START_PERCEPTS] = True  # the first evaluation reads slot 0's row on the initial percepts
+    succ[:, 0, start] = True  # the first evaluation reads slot 0's row on the initial percepts
     active = Rq.any(axis=2)
     key = np.concatenate(
         [R.astype(np.int8), np.where(active, Bc, 0).astype(np.int8),
@@ -236,20 +255,22 @@ def rank_all(params: MicroParams, *, shape: FsmShape = DEFAULT_SHAPE,
     n_chain = rep.size
     sizes = R[rep].sum(axis=1)
     chain_costs = np.empty(n_chain)
-    for n in np.unique(sizes):
-        members = np.flatnonzero(sizes == n)
+    for size in np.unique(sizes):
+        members = np.flatnonzero(sizes == size)
         cand = rep[members]
-        idx = np.stack([np.flatnonzero(R[c]) for c in cand])  # (G, n) full state indices
-        q_i, p_i = idx // N_PERCEPTS, idx % N_PERCEPTS
-        b_i = np.take_along_axis(Bc[cand], q_i, axis=1)  # (G, n) behaviour of each state
-        P = K[b_i[:, :, None] - 1, p_i[:, :, None], p_i[:, None, :]]
+        idx = np.stack([np.flatnonzero(R[c]) for c in cand])  # (G, size) full state indices
+        q_i, p_i = idx // n, idx % n
+        b_i = np.take_along_axis(Bc[cand], q_i, axis=1)  # (G, size) behaviour of each state
+        same = b_i[:, :, None] == b_i[:, None, :]  # no switch between the two states' slots
+        P = np.where(same, K[b_i[:, :, None] - 1, p_i[:, :, None], p_i[:, None, :]],
+                     Ksw[b_i[:, :, None] - 1, p_i[:, :, None], p_i[:, None, :]])
         lands = nqc[cand[:, None, None], q_i[:, :, None], p_i[:, None, :]] == q_i[:, None, :]
         P = np.where(lands, P, 0.0)
         x0 = np.zeros(idx.shape)
         for f, prob in enumerate(params.P_i):
             hit = idx == init_cols[cand, f][:, None]
             x0 += np.where(hit, prob, 0.0)
-        r = state_reward(b_i, P_FLOOR[p_i], P_COLL[p_i], P_SEEN[p_i], params)
+        r = state_reward(b_i, space.floor[p_i], space.collision[p_i], space.seen[p_i], params)
         chain_costs[members] = horizon_sums(P, x0, r, T) / T
 
     # every vector reads its chain through its slot settings

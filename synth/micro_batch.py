@@ -6,10 +6,10 @@ is vectorised over the runs of *one* FSM; this module is vectorised over the row
 *different* FSMs, one run each, so a whole iteration costs about what one run costs.
 
 How a run goes (the product chain of ``docs/microscopic-model.md``, on the percept kernels of
-:func:`pfsm.chain.percept_kernels`): the state is ``(q, p)`` with ``p`` the percept index of
+:func:`pfsm.kernels.percept_kernels`): the state is ``(q, p)`` with ``p`` the percept index of
 ``(f, c, m)``; the initial floor is drawn from ``P_i`` with ``c = NO``, ``m = [f == BF]``, and the
 FSM reads that first percept (``q_0 = nq[0, p_0]``); each step adds the state reward
-(:func:`pfsm.chain.state_reward`), draws the next percept from ``K[b(q), p, :]`` by inverse CDF,
+(:func:`pfsm.kernels.state_reward`), draws the next percept from ``K[b(q), p, :]`` by inverse CDF,
 and lets the FSM decide ``q' = nq[q, p']`` (:func:`pfsm.chain.next_state_table`). The run's cost is
 ``(1/T) sum_{k<T} r(X_k)``, whose expectation is :func:`pfsm.evaluate.expected_cost`.
 
@@ -32,12 +32,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from pfsm.chain import N_PERCEPTS, P_COLL, P_FLOOR, P_SEEN, next_state_table, percept_kernels, state_reward
+from pfsm.chain import next_state_table
 from pfsm.errors import InvalidParams
 from pfsm.grammar import Fsm
 from pfsm.horizon import resolve_horizon
+from pfsm.kernels import percept_kernels, state_reward
 from pfsm.params import MicroParams
-from pfsm.percepts import BF, NO
 
 
 @dataclass(frozen=True)
@@ -91,23 +91,25 @@ def mc_runs_batch(fsms: Sequence[Fsm], seeds: Sequence[int] | np.ndarray,
     if len(n_s) != 1:
         raise InvalidParams(f"FSMs of {sorted(n_s)} states in one batch; allowed: one size")
     n_s = n_s.pop()
-    K = percept_kernels(params)  # (3, 30, 30)
+    space = params.space
+    n = space.n
+    K = percept_kernels(params)  # (3, n, n)
     # Inverse-CDF thresholds; the last one is forced above every uniform (rows sum to 1 up
     # to rounding, and a draw must never fall off the end).
     Kcum = np.cumsum(K, axis=2)
     Kcum[:, :, -1] = 2.0
     B = np.array([f.behaviors for f in fsms], dtype=np.intp) - 1  # (k, n_s) behaviour index
-    NQ = np.stack([next_state_table(f) for f in fsms])  # (k, n_s, 30)
-    p_all = np.arange(N_PERCEPTS)
-    # Reward of every (row, slot, percept): (k, n_s, 30).
-    R = state_reward(B[:, :, None] + 1, P_FLOOR[p_all], P_COLL[p_all], P_SEEN[p_all], params)
+    NQ = np.stack([next_state_table(f, space) for f in fsms])  # (k, n_s, n)
+    # Reward of every (row, slot, percept): (k, n_s, n).
+    R = state_reward(B[:, :, None] + 1, space.floor, space.collision, space.seen, params)
+    on_switch = space.on_switch
     U = np.empty((k, T + 1))
     for i, s in enumerate(seeds.tolist()):
         U[i] = np.random.default_rng(s).random(T + 1)
     rows = np.arange(k)
     # Initial percept: floor from P_i, no obstacle, m = [f == BF]; the FSM reads it once.
     f0 = np.searchsorted(np.cumsum(params.P_i)[:-1], U[:, 0], side="right")
-    p = (f0 * 5 + NO) * 2 + (f0 == BF)
+    p = space.start_percepts()[f0]
     q = NQ[rows, 0, p]
     total = np.zeros(k)
     flatR = R.reshape(-1)
@@ -115,8 +117,11 @@ def mc_runs_batch(fsms: Sequence[Fsm], seeds: Sequence[int] | np.ndarray,
     base = rows * n_s
     for t in range(T):
         qi = base + q
-        total += flatR[qi * N_PERCEPTS + p]
-        cum = Kcum[B[rows, q], p]  # (k, 30)
+        total += flatR[qi * n + p]
+        cum = Kcum[B[rows, q], p]  # (k, n)
         p = (U[:, t + 1, None] >= cum).sum(axis=1)
-        q = flatNQ[qi * N_PERCEPTS + p]
+        q2 = flatNQ[qi * n + p]
+        if space.has_contexts:  # a behaviour switch moves the percept to its switched context
+            p = np.where(B[rows, q2] != B[rows, q], on_switch[p], p)
+        q = q2
     return BatchRuns(total / T, seeds, T, time.perf_counter() - t0)

@@ -1,0 +1,203 @@
+"""The calibrated perceptual model: per behaviour, a continuous-time Markov chain over joint
+floor-and-collision states, turned into one exact step kernel.
+
+The paper's perceptual PFSMs (:mod:`pfsm.perception`) draw the floor and the collision state
+independently, with one per-step probability per arc.  Calibrated from logs, the robot shows
+what that cannot hold (``docs/calibration.md``): a floor changes at rates that depend on what is
+in range (Braitenberg reaches black from open floor, almost never while following a wall), a
+stay depends on how it began (a behaviour switched on at a wall leaves it more slowly than one
+that drove there itself), and a light-following contact either slides off within a second or
+never ends.  A :class:`RateModel` holds, per behaviour ``b`` and context ``e``, the rate
+``rates[b, e, s, s']`` (per second) of every move between perceptual states of its
+:class:`~pfsm.percepts.PerceptSpace` — a hidden "stuck" copy of a contact is its own state —
+and, optionally, eq. 1's mean step cost per observable cell.
+
+One step of ``dt`` is ``expm(Q_b dt)`` of the generator over ``(state, context)``, where a move
+that changes the observable collision state sets the context to ``own`` (the behaviour now
+moving entered the new stay itself); the product chain adds ``m`` and sets ``switched`` when the
+FSM changes behaviour.  So the model stays an explicit DTMC, exact for ``pfsm cost``, ``rank``,
+``export`` and ``verify`` alike.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from pfsm.errors import InvalidParams
+from pfsm.percepts import BF, COLLISIONS, FLOORS, PerceptSpace
+
+__all__ = ["RATES_KIND", "RateModel", "rate_model_from_dict"]
+
+#: The ``kind`` of the parameter file's ``rates`` block that :func:`rate_model_from_dict` reads.
+RATES_KIND = "joint-ctmc"
+_BEHAVIORS = ("BB", "LF", "SP")
+
+
+@dataclass(frozen=True, eq=False)
+class RateModel:
+    """Rates of moves between perceptual states, per behaviour and context.
+
+    Attributes
+    ----------
+    space : PerceptSpace
+        The perceptual states, their observables and the contexts.
+    rates : ndarray, shape (3, E, S, S)
+        ``[b - 1, e, s, s']``: rate per second of the move ``s -> s'`` under behaviour ``b`` in
+        context ``e`` (the diagonal is ignored).
+    own_context : int
+        The context a change of the observable collision state sets.
+    step_cost : ndarray, shape (3, 3, 5, 2), or None
+        Eq. 1's mean step cost per ``(b - 1, f, c, m)`` cell, or None for the analytic one.
+    name : str
+        Where the model came from (the parameter file's provenance tag).
+    """
+
+    space: PerceptSpace
+    rates: np.ndarray = field(repr=False)
+    own_context: int = 0
+    step_cost: np.ndarray | None = field(default=None, repr=False)
+    name: str = "rates"
+
+    def __post_init__(self) -> None:
+        S, E = self.space.n_states, self.space.n_contexts
+        r = np.array(self.rates, dtype=float)
+        if r.shape != (3, E, S, S):
+            raise InvalidParams(f"rates have shape {r.shape}; the space needs (3, {E}, {S}, {S})")
+        if not np.isfinite(r).all() or (r < 0).any():
+            raise InvalidParams("rates must be finite numbers >= 0 per second")
+        r[:, :, np.arange(S), np.arange(S)] = 0.0
+        r.setflags(write=False)
+        object.__setattr__(self, "rates", r)
+        if not 0 <= self.own_context < E:
+            raise InvalidParams(f"own context {self.own_context}; the space has {E} contexts")
+        if self.step_cost is not None:
+            c = np.array(self.step_cost, dtype=float)
+            if c.shape != (3, 3, 5, 2) or not np.isfinite(c).all() or (c < 0).any() or (c > 1).any():
+                raise InvalidParams("step_cost must be a (3, 3, 5, 2) table of numbers in [0, 1]")
+            c.setflags(write=False)
+            object.__setattr__(self, "step_cost", c)
+
+    def generator(self, b: int) -> np.ndarray:
+        """``(E S, E S)`` generator over ``z = e S + s`` of behaviour id ``b``."""
+        sp = self.space
+        S, E = sp.n_states, sp.n_contexts
+        Q = np.zeros((E * S, E * S))
+        changes_c = sp.obs_c[:, None] != sp.obs_c[None, :]
+        for e in range(E):
+            R = self.rates[b - 1, e]
+            rows = e * S + np.arange(S)
+            # a move that changes what is in range starts a stay of the behaviour's own
+            Q[rows[:, None], self.own_context * S + np.arange(S)[None, :]] += np.where(changes_c, R, 0)
+            Q[rows[:, None], rows[None, :]] += np.where(changes_c, 0, R)
+        Q[np.diag_indices_from(Q)] = 0.0
+        Q[np.diag_indices_from(Q)] = -Q.sum(axis=1)
+        return Q
+
+    def step_kernels(self, dt_s: float) -> np.ndarray:
+        """``(3, E S, E S)``: one step of ``dt_s`` over ``(context, state)``, ``expm(Q dt)``."""
+        from scipy.linalg import expm
+
+        out = np.stack([expm(self.generator(b) * dt_s) for b in (1, 2, 3)])
+        out = np.clip(out, 0.0, None)  # rounding of expm
+        return out / out.sum(axis=2, keepdims=True)
+
+    def percept_kernels(self, dt_s: float) -> np.ndarray:
+        """``(3, n, n)`` over the space's percepts: :meth:`step_kernels` and ``m``'s update."""
+        sp = self.space
+        Kz = self.step_kernels(dt_s)
+        Z = sp.n_states * sp.n_contexts
+        black = (sp.obs_f == BF)[np.arange(Z) % sp.n_states]  # (Z,) lands on black
+        K = np.zeros((3, sp.n, sp.n))
+        for m in (0, 1):
+            rows = np.arange(Z) * 2 + m
+            for m2 in (0, 1):
+                # m' = m or (lands on black)
+                allowed = np.full(Z, m2 == 1) if m == 1 else np.where(black, m2 == 1, m2 == 0)
+                cols = np.arange(Z) * 2 + m2
+                K[:, rows[:, None], cols[None, :]] = Kz * allowed.astype(float)[None, None, :]
+        return K
+
+    def to_dict(self) -> dict[str, Any]:
+        """The parameter file's ``rates`` block (every nonzero rate by name)."""
+        sp = self.space
+        moves: dict[str, list[dict[str, Any]]] = {}
+        for bi, b in enumerate(_BEHAVIORS):
+            rows = []
+            for e in range(sp.n_contexts):
+                for s, s2 in zip(*np.nonzero(self.rates[bi, e])):
+                    rows.append({"context": sp.contexts[e], "from": sp.state_names[s],
+                                 "to": sp.state_names[s2], "rate_per_s": float(self.rates[bi, e, s, s2])})
+            moves[b] = rows
+        out: dict[str, Any] = {
+            "kind": RATES_KIND,
+            "states": [{"name": n, "floor": FLOORS[f], "collision": COLLISIONS[c]}
+                       for n, f, c in zip(sp.state_names, sp.obs_f, sp.obs_c)],
+            "contexts": list(sp.contexts),
+            "own_context": sp.contexts[self.own_context],
+            "switched_context": None if sp.switched is None else sp.contexts[sp.switched],
+            "start_context": sp.contexts[sp.start_context],
+            "moves": moves,
+        }
+        if self.step_cost is not None:
+            out["step_cost"] = self.step_cost.tolist()
+        return out
+
+
+def rate_model_from_dict(data: Any, *, where: str, name: str = "rates") -> RateModel:
+    """A :class:`RateModel` from the parameter file's ``rates`` block (:meth:`RateModel.to_dict`).
+
+    Every problem is one :class:`InvalidParams` naming the entry and what is allowed.
+    """
+    if not isinstance(data, Mapping) or data.get("kind") != RATES_KIND:
+        raise InvalidParams(f"{where}: rates.kind must be {RATES_KIND!r}")
+    try:
+        states = list(data["states"])
+        names = [str(s["name"]) for s in states]
+        obs_f = [FLOORS.index(s["floor"]) for s in states]
+        obs_c = [COLLISIONS.index(s["collision"]) for s in states]
+        contexts = [str(c) for c in data["contexts"]]
+        own = contexts.index(data["own_context"])
+        switched = None if data.get("switched_context") is None \
+            else contexts.index(data["switched_context"])
+        start = contexts.index(data["start_context"])
+    except (KeyError, TypeError, ValueError) as exc:
+        raise InvalidParams(
+            f"{where}: rates needs states [{{name, floor (GF/BF/WF), collision (NO/OS/OC/WS/WC)}}], "
+            f"contexts, own_context, switched_context and start_context naming contexts ({exc})"
+        ) from None
+    if len(set(names)) != len(names) or not contexts:
+        raise InvalidParams(f"{where}: rates needs distinct state names and at least one context")
+    for f in range(len(FLOORS)):
+        if not any(fo == f and co == 0 for fo, co in zip(obs_f, obs_c)):
+            raise InvalidParams(f"{where}: rates.states lacks a state on {FLOORS[f]} with nothing in range")
+    space = PerceptSpace(obs_f, obs_c, names, contexts, switched, start)
+    S, E = len(names), len(contexts)
+    R = np.zeros((3, E, S, S))
+    moves = data.get("moves", {})
+    if not isinstance(moves, Mapping):
+        raise InvalidParams(f"{where}: rates.moves must map behaviours to lists of moves")
+    for b, rows in moves.items():
+        if b not in _BEHAVIORS:
+            raise InvalidParams(f"{where}: rates.moves behaviour {b!r}; allowed: {', '.join(_BEHAVIORS)}")
+        for i, row in enumerate(rows):
+            try:
+                e = contexts.index(row["context"])
+                s, s2 = names.index(row["from"]), names.index(row["to"])
+                v = float(row["rate_per_s"])
+            except (KeyError, TypeError, ValueError):
+                raise InvalidParams(
+                    f"{where}: rates.moves.{b}[{i}] = {row!r}; needs context, from, to (names "
+                    "of contexts and states) and rate_per_s") from None
+            if not np.isfinite(v) or v < 0:
+                raise InvalidParams(f"{where}: rates.moves.{b}[{i}].rate_per_s = {v!r}; allowed: "
+                                    "a finite number >= 0")
+            R[_BEHAVIORS.index(b), e, s, s2] = v
+    cost = data.get("step_cost")
+    try:
+        return RateModel(space, R, own, None if cost is None else np.asarray(cost, float), name)
+    except (InvalidParams, ValueError) as exc:
+        raise InvalidParams(f"{where}: {exc}") from None
