@@ -1,10 +1,16 @@
 """Perceptual state of every sample from its pose and the arena's geometry.
 
-The floor state comes from :meth:`pfsm.arena.Arena.floor_at`, the collision state from
-:meth:`~pfsm.arena.Arena.collision_at` and the proximity ``sigma_oa`` from
-:meth:`~pfsm.arena.Arena.clearance`, with the scenario's robot radius and sensor range: exactly
-the classification the microscopic model and the simulator's cost assume, so calibrated
-probabilities describe the same states the chain moves between.
+The floor state comes from :meth:`pfsm.arena.Arena.floor_at` under the robot's centre (what
+eq. 1's ``sigma_F`` reads) and the proximity ``sigma_oa`` from
+:meth:`~pfsm.arena.Arena.clearance` (eq. 1's ``sigma_oa``).  The collision state is, by
+default, what the controller's "obstacle in range" reads (``sensing="rays"``,
+:meth:`~pfsm.arena.Arena.collision_seen_at`): an obstacle or wall within the sensing distance
+along one of the robot's infrared rays — the distance at which the noise-free reading crosses
+the conditions' default threshold (0.088 m for 0.25) — and a collision when the rim touches.
+Measured on pymunk logs, a wall beside the robot that no ray faces is in range by distance in
+two thirds of light following's time, while the controller never sees it, so the chain's FSM
+would switch where the robot's does not (``docs/calibration.md``).  ``sensing="distance"`` is
+the classification by distance in every direction (:meth:`~pfsm.arena.Arena.collision_at`).
 """
 
 from __future__ import annotations
@@ -15,22 +21,39 @@ import numpy as np
 import pandas as pd
 
 from pfsm.arena import Arena
+from pfsm.errors import InvalidLog
 from pfsm.scenario import Scenario
 
-__all__ = ["classify"]
+__all__ = ["SENSING_RULES", "sensing_distance_m", "classify"]
+
+SENSING_RULES = ("rays", "distance")
+
+
+def sensing_distance_m(threshold: float | None = None) -> float:
+    """Where the noise-free infrared reading crosses ``threshold`` (of 1023), by default the
+    default threshold of "obstacles in range" (Table II condition 3)."""
+    from pfsm.grammar import CONDITIONS
+    from pfsm.sim.robot import IR_MAX_VALUE
+    from pfsm.sim.sensors import ir_distance
+
+    p = CONDITIONS[3].defaults[0] if threshold is None else threshold
+    return ir_distance(p * IR_MAX_VALUE)
 
 
 def classify(samples: pd.DataFrame, arenas: Mapping[str, Arena],
-             scenario: Scenario) -> pd.DataFrame:
+             scenario: Scenario, *, sensing: str = "rays") -> pd.DataFrame:
     """Add the columns ``f`` (floor code), ``c`` (collision code) and ``sigma_oa`` (proximity).
 
     Parameters
     ----------
     samples : pandas.DataFrame
-        Rows with ``x``, ``y`` (metres) and ``arena_key`` naming an entry of ``arenas``.
+        Rows with ``x``, ``y`` (metres), ``theta`` (radians; needed by ``sensing="rays"``) and
+        ``arena_key`` naming an entry of ``arenas``.
     arenas : Mapping[str, Arena]
     scenario : Scenario
         Gives ``robot_radius_m`` and ``sensor_range_m``.
+    sensing : {"rays", "distance"}
+        How the collision state's "in range" is read (module docstring).
 
     Returns
     -------
@@ -43,15 +66,29 @@ def classify(samples: pd.DataFrame, arenas: Mapping[str, Arena],
     f = np.zeros(n, dtype=np.int8)
     c = np.zeros(n, dtype=np.int8)
     prox = np.zeros(n, dtype=float)
+    if sensing not in SENSING_RULES:
+        raise InvalidLog(f"sensing = {sensing!r}; allowed: {', '.join(SENSING_RULES)}")
     keys = out["arena_key"].to_numpy()
     x = out["x"].to_numpy(float)
     y = out["y"].to_numpy(float)
+    theta = out["theta"].to_numpy(float) if sensing == "rays" else None
+    if sensing == "rays":
+        from pfsm.sim.robot import KHEPERA4
+
+        angles = np.asarray(KHEPERA4.ir_angles_rad)
+        reach = sensing_distance_m()
     for key in pd.unique(keys):
         rows = keys == key
         arena = arenas[key]
         f[rows] = arena.floor_at(x[rows], y[rows])
-        c[rows] = arena.collision_at(x[rows], y[rows], robot_radius_m=scenario.robot_radius_m,
-                                     sensor_range_m=scenario.sensor_range_m)
+        if sensing == "rays":
+            c[rows] = arena.collision_seen_at(x[rows], y[rows], theta[rows],
+                                              ray_angles_rad=angles,
+                                              robot_radius_m=scenario.robot_radius_m,
+                                              sensing_m=reach)
+        else:
+            c[rows] = arena.collision_at(x[rows], y[rows], robot_radius_m=scenario.robot_radius_m,
+                                         sensor_range_m=scenario.sensor_range_m)
         prox[rows] = arena.clearance(x[rows], y[rows], robot_radius_m=scenario.robot_radius_m,
                                      sensor_range_m=scenario.sensor_range_m)
     out["f"] = f

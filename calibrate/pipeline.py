@@ -26,11 +26,12 @@ def calibrate_logset(logset: LogSet, *, scenario: Scenario,
                      replicates: int = 1000, max_gap_s: float = 1.0,
                      logs: tuple[str, ...] | None = None,
                      extra: Mapping[str, Any] | None = None,
-                     first_black: bool = False) -> CalibrationResult:
+                     first_black: bool = False, sensing: str = "rays") -> CalibrationResult:
     """Calibrate from already validated samples (see :func:`calibrate_logs`)."""
     start = time.perf_counter()
     dt = scenario.dt_micro_s if dt_s is None else float(dt_s)
-    grid = classify(resample(logset.samples, dt, max_gap_s=max_gap_s), logset.arenas, scenario)
+    grid = classify(resample(logset.samples, dt, max_gap_s=max_gap_s), logset.arenas, scenario,
+                    sensing=sensing)
     est = estimate(grid, dt, rng=rng, replicates=replicates, first_black=first_black)
     v_bb = est.speeds["BB"].value if "BB" in est.speeds else scenario.v_BB_m_s
     v_bb = v_bb if np.isfinite(v_bb) and v_bb > 0 else scenario.v_BB_m_s
@@ -52,7 +53,7 @@ def calibrate_logs(paths: str | Path | Iterable[str | Path], arena: Arena | str 
                    *, policy: str = "stop", scenario: Scenario,
                    dt_s: float | None = None, rng: np.random.Generator | int | None = 0,
                    replicates: int = 1000, max_gap_s: float = 1.0,
-                   first_black: bool = False) -> CalibrationResult:
+                   first_black: bool = False, sensing: str = "rays") -> CalibrationResult:
     """Calibrate the microscopic model from logs in the schema of ``docs/cli.md``.
 
     Parameters
@@ -75,6 +76,8 @@ def calibrate_logs(paths: str | Path | Iterable[str | Path], arena: Arena | str 
         Longest gap in a log that resampling interpolates across.
     first_black : bool
         Estimate ``GF-BF`` before the first black only (see :func:`calibrate.estimate.estimate`).
+    sensing : {"rays", "distance"}
+        How "in range" is read from a pose (:func:`calibrate.classify.classify`).
 
     Returns
     -------
@@ -85,5 +88,5 @@ def calibrate_logs(paths: str | Path | Iterable[str | Path], arena: Arena | str 
     logset = read_logs(paths, arena, policy=policy, min_duration_s=dt)
     result = calibrate_logset(logset, scenario=scenario, dt_s=dt, rng=rng,
                               replicates=replicates, max_gap_s=max_gap_s,
-                              first_black=first_black)
+                              first_black=first_black, sensing=sensing)
     return CalibrationResult(**{**result.__dict__, "wall_seconds": time.perf_counter() - start})

@@ -120,6 +120,75 @@ class Arena:
         out[touching & wall_nearer] = WC
         return out
 
+    def ray_hits(self, x: np.ndarray, y: np.ndarray, theta: np.ndarray, *,
+                 ray_angles_rad: np.ndarray, robot_radius_m: float, max_range_m: float
+                 ) -> tuple[np.ndarray, np.ndarray]:
+        """Along the robot's infrared rays: the nearest hit and whether it is a wall.
+
+        Each ray starts on the rim at ``theta + angle`` and runs outward; a ray starting inside
+        an obstacle hits it at 0.  Vectorised over poses.
+
+        Returns
+        -------
+        distance : ndarray, shape (N,)
+            Distance from the rim to the nearest obstacle or wall along any ray, capped at
+            ``max_range_m``.
+        wall : ndarray of bool, shape (N,)
+            Whether that nearest hit is a wall.
+        """
+        x, y, theta = (np.asarray(v, dtype=float).reshape(-1) for v in (x, y, theta))
+        a = theta[:, None] + np.asarray(ray_angles_rad, dtype=float)[None, :]
+        ux, uy = np.cos(a), np.sin(a)
+        px, py = x[:, None] + robot_radius_m * ux, y[:, None] + robot_radius_m * uy
+        best = np.full(ux.shape, float(max_range_m))
+        wall = np.zeros(ux.shape, dtype=bool)
+        for d in self.obstacles:
+            dx, dy = px - d.x, py - d.y
+            b = dx * ux + dy * uy
+            cc = dx * dx + dy * dy - d.r * d.r
+            disc = b * b - cc
+            t = np.where(cc < 0, 0.0, -b - np.sqrt(np.maximum(disc, 0.0)))
+            hit = (disc >= 0) & (t >= 0) & (t < best)
+            best = np.where(hit, t, best)
+            wall &= ~hit
+        with np.errstate(divide="ignore", invalid="ignore"):
+            for u, pos, edge in ((ux, px, 0.0), (ux, px, self.width), (uy, py, 0.0),
+                                 (uy, py, self.height)):
+                t = (edge - pos) / u
+                t = np.where(((edge == 0.0) & (u < -1e-12)) | ((edge > 0.0) & (u > 1e-12)),
+                             np.maximum(t, 0.0), np.inf)
+                hit = t < best
+                best = np.where(hit, t, best)
+                wall |= hit
+        i = best.argmin(axis=1)
+        rows = np.arange(best.shape[0])
+        return best[rows, i], wall[rows, i]
+
+    def collision_seen_at(self, x: np.ndarray, y: np.ndarray, theta: np.ndarray, *,
+                          ray_angles_rad: np.ndarray, robot_radius_m: float, sensing_m: float,
+                          contact_m: float = 0.003) -> np.ndarray:
+        """Collision state code as the robot's infrared ring reports it, vectorised over poses.
+
+        Sensing (OS, WS) is what the controller's "obstacle in range" reads: some ray hits an
+        obstacle or a wall within ``sensing_m`` of the rim (the nearest hit says which); a robot
+        touching an obstacle or wall (the rim within ``contact_m``) is in collision (OC, WC)
+        whatever the rays see.  :meth:`collision_at` is the same by distance in every direction,
+        which counts a wall beside or behind the robot that no sensor faces.
+        """
+        x, y, theta = (np.asarray(v, dtype=float).reshape(-1) for v in (x, y, theta))
+        dist, wall = self.ray_hits(x, y, theta, ray_angles_rad=ray_angles_rad,
+                                   robot_radius_m=robot_radius_m, max_range_m=2 * sensing_m)
+        gap_obs = self.obstacle_distance(x, y) - robot_radius_m
+        gap_wall = self.wall_distance(x, y) - robot_radius_m
+        out = np.full(x.shape, NO, dtype=np.int8)
+        seen = dist <= sensing_m
+        out[seen & ~wall] = OS
+        out[seen & wall] = WS
+        touch_wall = gap_wall <= contact_m
+        out[(gap_obs <= contact_m) & ~touch_wall] = OC
+        out[touch_wall & ~((gap_obs <= contact_m) & (gap_obs < gap_wall))] = WC
+        return out
+
     def clearance(self, x: float | np.ndarray, y: float | np.ndarray, *,
                   robot_radius_m: float, sensor_range_m: float) -> np.ndarray:
         """Proximity ``sigma_oa = 1 - gap / range`` to the nearest obstacle or wall, 0 out of range.

@@ -29,6 +29,7 @@ __all__ = [
     "GREY_LEVEL_GREY",
     "GREY_LEVEL_WHITE",
     "ir_value",
+    "ir_distance",
     "SensorModel",
     "ir_distances_reference",
 ]
@@ -51,6 +52,20 @@ def ir_value(distance_m: float) -> float:
         return _V[-1]
     i = bisect.bisect_right(_D, distance_m) - 1
     return _V[i] + _SLOPE[i] * (distance_m - _D[i])
+
+
+def ir_distance(value: float) -> float:
+    """The distance at which the noise-free infrared reading is ``value`` (the lookup table
+    read backwards; the reading falls with distance): where a threshold on ``ir / 1023`` of
+    ``value / 1023`` starts to hold."""
+    if value >= _V[0]:
+        return 0.0
+    if value <= _V[-1]:
+        return _D[-1]
+    for i in range(len(_D) - 1):
+        if _V[i] >= value >= _V[i + 1]:
+            return _D[i] + (value - _V[i]) / _SLOPE[i] if _SLOPE[i] else _D[i]
+    return _D[-1]
 
 
 class SensorModel:

@@ -29,7 +29,9 @@ def passes(tmp_path_factory):
     rng = np.random.default_rng(11)
     frame = syn.straight_passes(60, 0.08, 0.032, rng)
     log, arena = syn.write_log(frame, tmp_path_factory.mktemp("passes"))
-    return calibrate_logs(log, arena, rng=1, replicates=300, scenario=DEFAULT_SCENARIO)
+    # synthetic passes through discs at the sensor range in every direction: read by distance
+    return calibrate_logs(log, arena, rng=1, replicates=300, scenario=DEFAULT_SCENARIO,
+                          sensing="distance")
 
 
 def test_speed_of_straight_passes(passes):
@@ -103,7 +105,8 @@ def test_same_answers_whatever_the_log_rate(tmp_path):
     for dt_log in (0.032, 0.1, 0.5):
         frame = syn.straight_passes(40, 0.08, dt_log, np.random.default_rng(5))
         log, arena = syn.write_log(frame, tmp_path / str(dt_log))
-        e = calibrate_logs(log, arena, replicates=50, scenario=DEFAULT_SCENARIO).estimates
+        e = calibrate_logs(log, arena, replicates=50, scenario=DEFAULT_SCENARIO,
+                          sensing="distance").estimates
         values[dt_log] = (e.speeds["BB"].value, e.delays["T_OS_NO_BB"].value,
                           e.delays["T_BF_GF_BB"].value)
     for dt_log in (0.1, 0.5):
@@ -115,7 +118,8 @@ def test_same_answers_whatever_the_log_rate(tmp_path):
 def test_light_following_path_length(tmp_path):
     frame, true_mean = syn.light_runs(50, 0.2, 0.032, np.random.default_rng(3))
     log, arena = syn.write_log(frame, tmp_path)
-    e = calibrate_logs(log, arena, replicates=50, scenario=DEFAULT_SCENARIO).estimates
+    e = calibrate_logs(log, arena, replicates=50, scenario=DEFAULT_SCENARIO,
+                          sensing="distance").estimates
     est = e.delays["E_dist_LF"]
     assert est.events == 50
     assert est.value == pytest.approx(true_mean, abs=0.02)  # within one grid step of path
@@ -133,7 +137,8 @@ def test_known_transition_probabilities(tmp_path, hold):
     """A chain with known per-step probabilities, logged on the grid or 4x faster."""
     frame = syn.markov_runs(40, 500, P_TRUE, np.random.default_rng(7), hold=hold)
     log, arena = syn.write_log(frame, tmp_path)
-    e = calibrate_logs(log, arena, replicates=50, scenario=DEFAULT_SCENARIO).estimates
+    e = calibrate_logs(log, arena, replicates=50, scenario=DEFAULT_SCENARIO,
+                          sensing="distance").estimates
     probs = e.probabilities["LF"]
     for lab, p in P_TRUE.items():
         est = probs[lab]
