@@ -53,6 +53,14 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--scenario", metavar="F",
                    help="scenario file (TOML or JSON): robot radius and sensor range for the "
                         "classification, the world of --from-sim (default: the built-in one)")
+    p.add_argument("--model", choices=("rates", "paper"), default="rates",
+                   help="also calibrate the rate model (rates, the default: joint floor-and-"
+                        "collision rates per behaviour and context, chosen by held-out "
+                        "likelihood) or only Table IV's quantities (paper)")
+    p.add_argument("--fallback", action="store_true",
+                   help="where the logs cannot support a rate-model estimate (too little time "
+                        "under a behaviour, too few contacts), take Table IV's and record it, "
+                        "instead of stopping with an error")
     p.add_argument("--bootstrap", type=int, default=1000, metavar="B",
                    help="bootstrap replicates for the intervals (default 1000)")
     add_json_option(p)
@@ -111,13 +119,15 @@ def run(args: argparse.Namespace) -> int:
         bar = CallbackBar("pymunk episodes")
         try:
             result = calibrate_from_sim(episodes=args.episodes, seed=args.seed, scenario=scenario,
+                                        model=args.model, allow_fallback=args.fallback,
                                         workers=max(1, args.workers), log_dir=args.log_dir,
                                         progress=bar, replicates=args.bootstrap,
                                         first_black=args.first_black)
         finally:
             bar.close()
     elif args.log:
-        result = calibrate_logs(args.log, args.arena, scenario=scenario,
+        result = calibrate_logs(args.log, args.arena, scenario=scenario, model=args.model,
+                                allow_fallback=args.fallback,
                                 policy="drop" if args.drop_bad_rows else "stop",
                                 rng=args.seed, replicates=args.bootstrap,
                                 first_black=args.first_black)

@@ -25,11 +25,14 @@ import pandas as pd
 
 from pfsm.errors import InvalidLog
 from pfsm.grammar import BEHAVIORS, MANUAL_VECTOR, complete, decode
+from pfsm.percepts import FLOORS
 from pfsm.scenario import Scenario
 from pfsm.seeding import child_seed, resolve_seed
 
-from .pipeline import calibrate_logs
+from .logs import read_logs
+from .pipeline import calibrate_logset
 from .result import CalibrationResult
+from .stats import clopper_pearson
 
 __all__ = ["CONTROLLERS", "simulated_log", "calibrate_from_sim"]
 
@@ -122,11 +125,38 @@ def simulated_log(folder: str | Path, *, episodes: int = 20, seed: int = 0,
     return log, provenance
 
 
+def start_distribution(scenario: Scenario, samples: int, seed: int) -> dict:
+    """The start distribution of the simulator's own start rule, drawn ``samples`` times.
+
+    The simulator places the robot clear of walls and obstacles, so it starts on black more
+    often than the area ratio says (about 20 % against 14 %); a few hundred logged runs know
+    that share only to within several points, while the rule itself can be sampled without
+    simulating.  Returns the ``initial`` block of the parameter file.
+    """
+    from pfsm.sim.world import random_world
+
+    floors = np.zeros(3, dtype=np.int64)
+    for i in range(samples):
+        world = random_world(scenario, child_seed(seed, 9, i))
+        floors[int(world.arena.floor_at(world.start.x_m, world.start.y_m))] += 1
+    share = {FLOORS[f]: float(floors[f] / samples) for f in range(3)}
+    return {
+        "P_i": share,
+        "collision": {"NO": 1.0},
+        "intervals": {"P_i": {FLOORS[f]: list(clopper_pearson(int(floors[f]), samples))
+                              for f in range(3)}},
+        "runs": int(samples),
+        "source": f"pymunk start rule, {samples} worlds",
+    }
+
+
 def calibrate_from_sim(*, episodes: int = 20, seed: int = 0,
                        scenario: Scenario, workers: int = 1,
                        log_dir: str | Path | None = None,
                        progress: Callable[[int, int], None] | None = None,
-                       replicates: int = 1000, first_black: bool = False) -> CalibrationResult:
+                       replicates: int = 1000, first_black: bool = False, model: str = "rates",
+                       allow_fallback: bool = False, start_samples: int = 20_000
+                       ) -> CalibrationResult:
     """Simulate, log and calibrate (``pfsm calibrate --from-sim``).
 
     Parameters
@@ -137,8 +167,15 @@ def calibrate_from_sim(*, episodes: int = 20, seed: int = 0,
         Seeds the simulation and the bootstrap.
     log_dir : path, optional
         Keep the log and arena files there (default: a temporary folder, removed after).
+    model, allow_fallback : str, bool
+        As :func:`calibrate.pipeline.calibrate_logs`.
+    start_samples : int
+        Worlds drawn from the simulator's start rule for the start distribution ``initial``
+        (0: the logged runs' own first samples, a few hundred at most).
     """
     start = time.perf_counter()
+    seed = resolve_seed(seed)
+    initial = start_distribution(scenario, start_samples, seed) if start_samples else None
     tmp = None
     if log_dir is None:
         tmp = tempfile.TemporaryDirectory(prefix="pfsm-calibrate-")
@@ -148,8 +185,10 @@ def calibrate_from_sim(*, episodes: int = 20, seed: int = 0,
     try:
         log, provenance = simulated_log(folder, episodes=episodes, seed=seed, scenario=scenario,
                                         workers=workers, progress=progress)
-        result = calibrate_logs(log, None, scenario=scenario, rng=seed, replicates=replicates,
-                                first_black=first_black)
+        logset = read_logs(log, None, min_duration_s=scenario.dt_micro_s)
+        result = calibrate_logset(logset, scenario=scenario, rng=seed, replicates=replicates,
+                                  first_black=first_black, model=model,
+                                  allow_fallback=allow_fallback, initial=initial)
     finally:
         if tmp is not None:
             tmp.cleanup()

@@ -10,11 +10,14 @@ from typing import Any
 import numpy as np
 
 from pfsm.arena import Arena
+from pfsm.errors import InvalidLog
+from pfsm.params import MODELS, params_from_scenario
 from pfsm.scenario import Scenario
 
 from .classify import classify
 from .estimate import estimate
 from .logs import LogSet, read_logs
+from .rates import fit_rates
 from .resample import resample
 from .result import CalibrationResult
 
@@ -26,9 +29,13 @@ def calibrate_logset(logset: LogSet, *, scenario: Scenario,
                      replicates: int = 1000, max_gap_s: float = 1.0,
                      logs: tuple[str, ...] | None = None,
                      extra: Mapping[str, Any] | None = None,
-                     first_black: bool = False, sensing: str = "rays") -> CalibrationResult:
+                     first_black: bool = False, sensing: str = "rays", model: str = "rates",
+                     allow_fallback: bool = False,
+                     initial: Mapping[str, Any] | None = None) -> CalibrationResult:
     """Calibrate from already validated samples (see :func:`calibrate_logs`)."""
     start = time.perf_counter()
+    if model not in MODELS:
+        raise InvalidLog(f"model {model!r}; allowed: {', '.join(MODELS)}")
     dt = scenario.dt_micro_s if dt_s is None else float(dt_s)
     grid = classify(resample(logset.samples, dt, max_gap_s=max_gap_s), logset.arenas, scenario,
                     sensing=sensing)
@@ -39,6 +46,12 @@ def calibrate_logset(logset: LogSet, *, scenario: Scenario,
                 "T_WF_GF_BB": 2 * scenario.white_zone_radius_m / v_bb,
                 "T_BF_GF_BB": 2 * scenario.black_patch_radius_m / v_bb,
                 "E_dist_LF": scenario.E_dist_LF_m}
+    rate_fit = None
+    if model == "rates":
+        native = classify(logset.samples, logset.arenas, scenario, sensing=sensing)
+        rate_fit = fit_rates(native, scenario=scenario, prior=params_from_scenario(scenario),
+                             allow_fallback=allow_fallback, max_gap_s=max_gap_s, rng=rng,
+                             name="rates")
     n_dropped = sum(logset.dropped.values())
     message = (f"dropped {n_dropped} bad row(s)" if n_dropped else "")
     return CalibrationResult(
@@ -46,14 +59,16 @@ def calibrate_logset(logset: LogSet, *, scenario: Scenario,
         dropped=dict(logset.dropped), samples_read=len(logset.samples), dt_s=dt,
         seed=est.seed, wall_seconds=time.perf_counter() - start, message=message,
         extra=dict(extra or {}), fallback_delays=fallback,
-        fallback_speeds={"BB": scenario.v_BB_m_s, "LF": scenario.v_LF_m_s})
+        fallback_speeds={"BB": scenario.v_BB_m_s, "LF": scenario.v_LF_m_s},
+        rate_fit=rate_fit, initial=initial)
 
 
 def calibrate_logs(paths: str | Path | Iterable[str | Path], arena: Arena | str | Path | None = None,
                    *, policy: str = "stop", scenario: Scenario,
                    dt_s: float | None = None, rng: np.random.Generator | int | None = 0,
                    replicates: int = 1000, max_gap_s: float = 1.0,
-                   first_black: bool = False, sensing: str = "rays") -> CalibrationResult:
+                   first_black: bool = False, sensing: str = "rays", model: str = "rates",
+                   allow_fallback: bool = False) -> CalibrationResult:
     """Calibrate the microscopic model from logs in the schema of ``docs/cli.md``.
 
     Parameters
@@ -78,6 +93,12 @@ def calibrate_logs(paths: str | Path | Iterable[str | Path], arena: Arena | str 
         Estimate ``GF-BF`` before the first black only (see :func:`calibrate.estimate.estimate`).
     sensing : {"rays", "distance"}
         How "in range" is read from a pose (:func:`calibrate.classify.classify`).
+    model : {"rates", "paper"}
+        Also calibrate the rate model (:mod:`calibrate.rates`, the default) or only Table IV's
+        quantities.
+    allow_fallback : bool
+        Where the logs cannot support a rate-model estimate, take Table IV's (recorded under
+        ``rate_model.fallbacks``) instead of refusing.
 
     Returns
     -------
@@ -88,5 +109,6 @@ def calibrate_logs(paths: str | Path | Iterable[str | Path], arena: Arena | str 
     logset = read_logs(paths, arena, policy=policy, min_duration_s=dt)
     result = calibrate_logset(logset, scenario=scenario, dt_s=dt, rng=rng,
                               replicates=replicates, max_gap_s=max_gap_s,
-                              first_black=first_black, sensing=sensing)
+                              first_black=first_black, sensing=sensing, model=model,
+                              allow_fallback=allow_fallback)
     return CalibrationResult(**{**result.__dict__, "wall_seconds": time.perf_counter() - start})

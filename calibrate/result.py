@@ -61,6 +61,11 @@ class CalibrationResult:
     message : str
     extra : Mapping[str, Any]
         Provenance of generated logs (``--from-sim``: controllers, episodes, seed).
+    rate_fit : calibrate.rates.RateFit or None
+        The calibrated rate model (:mod:`calibrate.rates`), written as ``rate_model``.
+    initial : Mapping or None
+        A start distribution to write instead of the runs' own first samples (``--from-sim``:
+        the simulator's start rule sampled many times).
     """
 
     estimates: Estimates
@@ -75,6 +80,8 @@ class CalibrationResult:
     fallback_delays: Mapping[str, float] = field(default_factory=dict)
     fallback_speeds: Mapping[str, float] = field(default_factory=dict)
     min_floor_steps: int = 200
+    rate_fit: Any = None  # calibrate.rates.RateFit, when the rate model was calibrated
+    initial: Mapping[str, Any] | None = None  # a start distribution better than the runs' own
 
     @property
     def source_tag(self) -> str:
@@ -170,7 +177,7 @@ class CalibrationResult:
                                         "runs": e.runs}},
             pf.DT_S: self.dt_s,
             pf.SOURCES: src,
-            pf.INITIAL: {
+            pf.INITIAL: dict(self.initial) if self.initial is not None else {
                 "P_i": {k: v.value for k, v in e.initial_floor.items()},
                 "collision": {k: v.value for k, v in e.initial_collision.items()},
                 "intervals": {"P_i": {k: _interval(v) for k, v in e.initial_floor.items()},
@@ -194,6 +201,7 @@ class CalibrationResult:
             "wall_seconds": self.wall_seconds,
             "message": self.message,
             **({"generated": dict(self.extra)} if self.extra else {}),
+            **({pf.RATE_MODEL: self.rate_fit.to_dict()} if self.rate_fit is not None else {}),
         }
 
     def to_json(self, path: str | Path | None = None) -> str:

@@ -247,11 +247,13 @@ def step_cost_table(params: MicroParams) -> np.ndarray:
     """
 
     def build(p: MicroParams) -> np.ndarray:
-        if p.rates is not None and p.rates.step_cost is not None:
-            return np.array(p.rates.step_cost)  # calibrated: the mean step cost of each cell
         sigma_mv, sigma_oa, sigma_F = step_cost_terms(p)
-        return ((1.0 - sigma_mv[:, None, :, None] * (1.0 - sigma_oa[None, None, :, None]))
-                * sigma_F[None, :, None, :])
+        table = ((1.0 - sigma_mv[:, None, :, None] * (1.0 - sigma_oa[None, None, :, None]))
+                 * sigma_F[None, :, None, :])
+        if p.rates is not None and p.rates.step_cost is not None:
+            # calibrated: the mean step cost the logs show in a cell, where they show enough
+            table = np.where(np.isnan(p.rates.step_cost), table, p.rates.step_cost)
+        return table
 
     return _cached(params, "_step_cost_table", build)
 

@@ -28,6 +28,7 @@ __all__ = [
     "LOGS",
     "INITIAL",
     "SIGMA_OA_SENSING",
+    "RATE_MODEL",
     "REQUIRED_KEYS",
     "REQUIRED_DELAYS",
     "DELAY_MEANINGS",
@@ -45,6 +46,7 @@ SOURCES = "sources"  #: where every number came from
 LOGS = "logs"  #: the logs the file was calibrated from (its provenance tag)
 INITIAL = "initial"  #: the runs' start states: ``{"P_i": {floor: p}, "collision": {...}}``
 SIGMA_OA_SENSING = "sigma_oa_sensing"  #: mean proximity while an obstacle or wall is sensed
+RATE_MODEL = "rate_model"  #: the calibrated rate model (:mod:`pfsm.ratemodel`), when the file has one
 
 REQUIRED_KEYS = (SPEEDS, DELAYS, PROBABILITIES, DT_S)
 

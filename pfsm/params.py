@@ -40,6 +40,7 @@ from pfsm.ratemodel import RateModel
 from pfsm.scenario import Scenario
 
 __all__ = [
+    "MODELS",
     "Probability",
     "MicroParams",
     "BEHAVIOR_SHORTS",
@@ -52,6 +53,8 @@ __all__ = [
 
 #: Behaviours in id order (Table I): index ``b - 1`` of every per-behaviour array.
 BEHAVIOR_SHORTS = tuple(BEHAVIORS[i].short for i in BEHAVIORS.ids)
+#: The perceptual models by name: Table IV's PFSMs, or a calibrated rate model.
+MODELS = ("paper", "rates")
 #: Proximity ``sigma_oa`` while sensing (OS, WS): half the sensor range by default.
 DEFAULT_SIGMA_OA_SENSING = 0.5
 _SOURCES = ("geometry", "paper")
@@ -380,16 +383,23 @@ def _behavior_short(key: Any, where: str) -> str:
     raise InvalidParams(f"{where}: behaviour {key!r}; allowed: {', '.join(BEHAVIOR_SHORTS)}")
 
 
-def params_from_dict(data: Any, *, scenario: Scenario,
-                     source: str = "calibration", log_name: str | None = None) -> MicroParams:
+def params_from_dict(data: Any, *, scenario: Scenario, source: str = "calibration",
+                     log_name: str | None = None, model: str | None = None) -> MicroParams:
     """Parameters from a parameter file's object (:mod:`pfsm.paramfile`) over the scenario's prior.
 
     Calibrated speeds and delays replace the scenario's figures in every formula of Table IV;
     calibrated probabilities then replace single entries (a key ``"X-Y"`` replaces the entry on
     every floor, ``"X-Y@WF"`` on one floor).  An optional ``sigma_oa_sensing`` (mean proximity
-    while sensing) replaces the default 0.5.  Every replaced number gets the source
+    while sensing) replaces the default 0.5, and ``initial.P_i`` (the share of runs starting on
+    each floor) replaces the area ratios.  Every replaced number gets the source
     ``calibrated:<log>``, with ``<log>`` from the file's ``logs`` (or ``source``) entry.
+
+    ``model`` chooses the perceptual model: ``"rates"`` the file's calibrated rate model
+    (:mod:`pfsm.ratemodel`, its ``rate_model`` block), ``"paper"`` Table IV's PFSMs with the file's
+    numbers, ``None`` the rate model when the file has one and Table IV's otherwise.
     """
+    if model not in MODELS + (None,):
+        raise InvalidParams(f"model {model!r}; allowed: {', '.join(MODELS)}")
     where = source
     if not isinstance(data, Mapping):
         raise InvalidParams(f"{where}: must hold one JSON object with keys {', '.join(REQUIRED_KEYS)}")
@@ -455,18 +465,46 @@ def params_from_dict(data: Any, *, scenario: Scenario,
     params = _assemble(scenario, speeds, delays, overrides, sigma,
                        speed_source=tag, delay_source=tag, prob_source=tag, dt_s=dt_s,
                        name=tag, sigma_source=sigma_source)
+    initial = data.get(pf.INITIAL)
+    if isinstance(initial, Mapping) and isinstance(initial.get("P_i"), Mapping):
+        p_i = tuple(_number(initial["P_i"].get(k, 0.0), f"{where}: initial.P_i.{k}", high=1.0)
+                    for k in FLOORS)
+        total = sum(p_i)
+        if total <= 0:
+            raise InvalidParams(f"{where}: initial.P_i sums to 0; allowed: shares of runs per floor")
+        params = params.with_(P_i=tuple(x / total for x in p_i),
+                              sources={**params.sources, "P_i": str(initial.get("source", tag))})
+    rates = data.get(pf.RATE_MODEL)
+    if model == "rates" and rates is None:
+        raise InvalidParams(f"{where}: has no calibrated rate model (key {pf.RATE_MODEL!r}); "
+                            "calibrate with --model rates, or use --model paper")
+    if rates is not None and model != "paper":
+        from pfsm.ratemodel import rate_model_from_dict
+
+        rm = rate_model_from_dict(rates, where=where, name=f"rates:{tag}")
+        params = params.with_(rates=rm, name=f"rates:{tag}")
     return params
 
 
-def load_params(path: str | Path | None = None, *,
-                scenario: Scenario) -> MicroParams:
-    """Load a calibration file (``pfsm calibrate -o P.json``); ``None`` gives the prior."""
+def load_params(path: str | Path | None = None, *, scenario: Scenario,
+                model: str | None = None) -> MicroParams:
+    """Load a calibration file (``pfsm calibrate -o P.json``); ``None`` gives the prior.
+
+    ``model``: ``"rates"``, ``"paper"`` or ``None`` (the file's rate model when it has one), as
+    :func:`params_from_dict`; the prior is the paper's model, and asking it for ``"rates"`` is
+    an :class:`InvalidParams`.
+    """
+    if model not in MODELS + (None,):
+        raise InvalidParams(f"model {model!r}; allowed: {', '.join(MODELS)}")
     if path is None:
+        if model == "rates":
+            raise InvalidParams("the rate model needs a parameter file calibrated with it "
+                                "(--params P.json); without one the model is the paper's")
         return params_from_scenario(scenario)
     p = Path(path)
     data = read_param_file(p)
     try:
         return params_from_dict(data, scenario=scenario, source=f"parameter file {str(p)!r}",
-                                log_name=p.name)
+                                log_name=p.name, model=model)
     except InvalidParams as exc:
         raise InvalidParams(str(exc)) from None

@@ -32,7 +32,7 @@ from pfsm.percepts import BF, COLLISIONS, FLOORS, PerceptSpace
 
 __all__ = ["RATES_KIND", "RateModel", "rate_model_from_dict"]
 
-#: The ``kind`` of the parameter file's ``rates`` block that :func:`rate_model_from_dict` reads.
+#: The ``kind`` of the parameter file's ``rate_model`` block that :func:`rate_model_from_dict` reads.
 RATES_KIND = "joint-ctmc"
 _BEHAVIORS = ("BB", "LF", "SP")
 
@@ -51,7 +51,8 @@ class RateModel:
     own_context : int
         The context a change of the observable collision state sets.
     step_cost : ndarray, shape (3, 3, 5, 2), or None
-        Eq. 1's mean step cost per ``(b - 1, f, c, m)`` cell, or None for the analytic one.
+        Eq. 1's mean step cost per ``(b - 1, f, c, m)`` cell; NaN cells, or None for all of
+        them, take the analytic cost.
     name : str
         Where the model came from (the parameter file's provenance tag).
     """
@@ -76,8 +77,11 @@ class RateModel:
             raise InvalidParams(f"own context {self.own_context}; the space has {E} contexts")
         if self.step_cost is not None:
             c = np.array(self.step_cost, dtype=float)
-            if c.shape != (3, 3, 5, 2) or not np.isfinite(c).all() or (c < 0).any() or (c > 1).any():
-                raise InvalidParams("step_cost must be a (3, 3, 5, 2) table of numbers in [0, 1]")
+            known = c[~np.isnan(c)] if c.shape == (3, 3, 5, 2) else c
+            if c.shape != (3, 3, 5, 2) or not np.isfinite(known).all() or (known < 0).any() \
+                    or (known > 1).any():
+                raise InvalidParams("step_cost must be a (3, 3, 5, 2) table of numbers in [0, 1] "
+                                    "(NaN: the analytic cost)")
             c.setflags(write=False)
             object.__setattr__(self, "step_cost", c)
 
@@ -122,7 +126,7 @@ class RateModel:
         return K
 
     def to_dict(self) -> dict[str, Any]:
-        """The parameter file's ``rates`` block (every nonzero rate by name)."""
+        """The parameter file's ``rate_model`` block (every nonzero rate by name)."""
         sp = self.space
         moves: dict[str, list[dict[str, Any]]] = {}
         for bi, b in enumerate(_BEHAVIORS):
@@ -143,17 +147,21 @@ class RateModel:
             "moves": moves,
         }
         if self.step_cost is not None:
-            out["step_cost"] = self.step_cost.tolist()
+            out["step_cost"] = [[[[None if np.isnan(v) else float(v) for v in cell] for cell in cc]
+                                 for cc in bb] for bb in self.step_cost.tolist()]
         return out
 
 
 def rate_model_from_dict(data: Any, *, where: str, name: str = "rates") -> RateModel:
-    """A :class:`RateModel` from the parameter file's ``rates`` block (:meth:`RateModel.to_dict`).
+    """A :class:`RateModel` from the parameter file's ``rate_model`` block
+    (:meth:`RateModel.to_dict`).
 
+    ``step_cost`` cells the file leaves ``null`` (too few steps in the logs) stay NaN: the
+    analytic cost of the same parameters stands there (:func:`pfsm.kernels.step_cost_table`).
     Every problem is one :class:`InvalidParams` naming the entry and what is allowed.
     """
     if not isinstance(data, Mapping) or data.get("kind") != RATES_KIND:
-        raise InvalidParams(f"{where}: rates.kind must be {RATES_KIND!r}")
+        raise InvalidParams(f"{where}: rate_model.kind must be {RATES_KIND!r}")
     try:
         states = list(data["states"])
         names = [str(s["name"]) for s in states]
@@ -166,23 +174,25 @@ def rate_model_from_dict(data: Any, *, where: str, name: str = "rates") -> RateM
         start = contexts.index(data["start_context"])
     except (KeyError, TypeError, ValueError) as exc:
         raise InvalidParams(
-            f"{where}: rates needs states [{{name, floor (GF/BF/WF), collision (NO/OS/OC/WS/WC)}}], "
+            f"{where}: rate_model needs states [{{name, floor (GF/BF/WF), collision (NO/OS/OC/WS/WC)}}], "
             f"contexts, own_context, switched_context and start_context naming contexts ({exc})"
         ) from None
     if len(set(names)) != len(names) or not contexts:
-        raise InvalidParams(f"{where}: rates needs distinct state names and at least one context")
+        raise InvalidParams(f"{where}: rate_model needs distinct state names and at least one context")
     for f in range(len(FLOORS)):
         if not any(fo == f and co == 0 for fo, co in zip(obs_f, obs_c)):
-            raise InvalidParams(f"{where}: rates.states lacks a state on {FLOORS[f]} with nothing in range")
+            raise InvalidParams(f"{where}: rate_model.states lacks a state on {FLOORS[f]} with "
+                                "nothing in range")
     space = PerceptSpace(obs_f, obs_c, names, contexts, switched, start)
     S, E = len(names), len(contexts)
     R = np.zeros((3, E, S, S))
     moves = data.get("moves", {})
     if not isinstance(moves, Mapping):
-        raise InvalidParams(f"{where}: rates.moves must map behaviours to lists of moves")
+        raise InvalidParams(f"{where}: rate_model.moves must map behaviours to lists of moves")
     for b, rows in moves.items():
         if b not in _BEHAVIORS:
-            raise InvalidParams(f"{where}: rates.moves behaviour {b!r}; allowed: {', '.join(_BEHAVIORS)}")
+            raise InvalidParams(f"{where}: rate_model.moves behaviour {b!r}; allowed: "
+                                f"{', '.join(_BEHAVIORS)}")
         for i, row in enumerate(rows):
             try:
                 e = contexts.index(row["context"])
@@ -190,14 +200,22 @@ def rate_model_from_dict(data: Any, *, where: str, name: str = "rates") -> RateM
                 v = float(row["rate_per_s"])
             except (KeyError, TypeError, ValueError):
                 raise InvalidParams(
-                    f"{where}: rates.moves.{b}[{i}] = {row!r}; needs context, from, to (names "
+                    f"{where}: rate_model.moves.{b}[{i}] = {row!r}; needs context, from, to (names "
                     "of contexts and states) and rate_per_s") from None
             if not np.isfinite(v) or v < 0:
-                raise InvalidParams(f"{where}: rates.moves.{b}[{i}].rate_per_s = {v!r}; allowed: "
+                raise InvalidParams(f"{where}: rate_model.moves.{b}[{i}].rate_per_s = {v!r}; allowed: "
                                     "a finite number >= 0")
             R[_BEHAVIORS.index(b), e, s, s2] = v
     cost = data.get("step_cost")
+    if cost is not None:
+        try:
+            table = np.array([[[[np.nan if v is None else float(v) for v in cell] for cell in cc]
+                               for cc in bb] for bb in cost], dtype=float)
+        except (TypeError, ValueError):
+            raise InvalidParams(f"{where}: rate_model.step_cost must be a (3, 3, 5, 2) table of "
+                                "numbers or null") from None
+        cost = table
     try:
-        return RateModel(space, R, own, None if cost is None else np.asarray(cost, float), name)
+        return RateModel(space, R, own, cost, name)
     except (InvalidParams, ValueError) as exc:
         raise InvalidParams(f"{where}: {exc}") from None

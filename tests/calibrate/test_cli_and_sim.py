@@ -31,7 +31,7 @@ def test_calibrate_log_json_and_output(passes_log, tmp_path, capsys):
     log, arena = passes_log
     out = tmp_path / "P.json"
     code = main(["calibrate", "--log", str(log), "--arena", str(arena), "-o", str(out), "--json",
-                 "--bootstrap", "50"])
+                 "--bootstrap", "50", "--fallback"])
     assert code == 0
     payload = json.loads(capsys.readouterr().out)
     assert json.loads(out.read_text())["probabilities"] == payload["probabilities"]
@@ -44,7 +44,7 @@ def test_calibrate_several_logs_and_text_output(passes_log, tmp_path, capsys):
     log2 = tmp_path / "copy.csv"
     log2.write_text(log.read_text())
     assert main(["calibrate", "--log", str(log), "--log", str(log2), "--arena", str(arena),
-                 "--bootstrap", "20"]) == 0
+                 "--bootstrap", "20", "--model", "paper"]) == 0
     text = capsys.readouterr().out
     assert "calibration from 2 log(s)" in text and "16 runs" in text
 
@@ -68,7 +68,7 @@ def test_drop_bad_rows_reports_counts(tmp_path, capsys):
     frame.loc[3, "behavior"] = "XX"
     log, arena = syn.write_log(frame, tmp_path)
     assert main(["calibrate", "--log", str(log), "--arena", str(arena), "--drop-bad-rows",
-                 "--json", "--bootstrap", "10"]) == 0
+                 "--json", "--bootstrap", "10", "--model", "paper"]) == 0
     assert json.loads(capsys.readouterr().out)["dropped"] == {"unknown behaviour": 1}
 
 
@@ -79,8 +79,14 @@ def test_convert_command(tmp_path, capsys):
                  "-o", str(out), "--json"]) == 0
     payload = json.loads(capsys.readouterr().out)
     assert payload["dropped_particles"] == 3 and payload["samples"] == 180
+    # one 18 s run cannot support the rate model: one line and exit 2, or Table IV's rates
     assert main(["calibrate", "--log", str(out), "--arena", str(EXAMPLES / "arena.json"),
-                 "--bootstrap", "10"]) == 0
+                 "--bootstrap", "10"]) == 2
+    assert "cannot support the rates of BB" in capsys.readouterr().err
+    assert main(["calibrate", "--log", str(out), "--arena", str(EXAMPLES / "arena.json"),
+                 "--bootstrap", "10", "--fallback", "--json"]) == 0
+    fallbacks = json.loads(capsys.readouterr().out)["rate_model"]["fallbacks"]
+    assert len(fallbacks) == 2 and all("Table IV" in f for f in fallbacks)
 
 
 def test_controllers_are_what_they_claim():
@@ -100,7 +106,7 @@ def test_panel_is_distinct_and_starts_with_the_named_fsms():
 def test_from_sim_and_validate_on_short_episodes(tmp_path):
     """The whole pymunk path on 8 s episodes (the real figures come from the slow test)."""
     result = calibrate_from_sim(episodes=1, seed=3, scenario=SHORT, log_dir=tmp_path / "sim",
-                                replicates=20)
+                                replicates=20, allow_fallback=True, start_samples=500)
     out = result.to_dict()
     assert set(out["generated"]["controllers"]) == set(CONTROLLERS)
     assert (tmp_path / "sim" / "sim-log.parquet").is_file()

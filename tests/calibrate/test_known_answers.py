@@ -31,7 +31,7 @@ def passes(tmp_path_factory):
     log, arena = syn.write_log(frame, tmp_path_factory.mktemp("passes"))
     # synthetic passes through discs at the sensor range in every direction: read by distance
     return calibrate_logs(log, arena, rng=1, replicates=300, scenario=DEFAULT_SCENARIO,
-                          sensing="distance")
+                          sensing="distance", model="paper")
 
 
 def test_speed_of_straight_passes(passes):
@@ -106,7 +106,7 @@ def test_same_answers_whatever_the_log_rate(tmp_path):
         frame = syn.straight_passes(40, 0.08, dt_log, np.random.default_rng(5))
         log, arena = syn.write_log(frame, tmp_path / str(dt_log))
         e = calibrate_logs(log, arena, replicates=50, scenario=DEFAULT_SCENARIO,
-                          sensing="distance").estimates
+                          sensing="distance", model="paper").estimates
         values[dt_log] = (e.speeds["BB"].value, e.delays["T_OS_NO_BB"].value,
                           e.delays["T_BF_GF_BB"].value)
     for dt_log in (0.1, 0.5):
@@ -119,7 +119,7 @@ def test_light_following_path_length(tmp_path):
     frame, true_mean = syn.light_runs(50, 0.2, 0.032, np.random.default_rng(3))
     log, arena = syn.write_log(frame, tmp_path)
     e = calibrate_logs(log, arena, replicates=50, scenario=DEFAULT_SCENARIO,
-                          sensing="distance").estimates
+                          sensing="distance", model="paper").estimates
     est = e.delays["E_dist_LF"]
     assert est.events == 50
     assert est.value == pytest.approx(true_mean, abs=0.02)  # within one grid step of path
@@ -138,7 +138,7 @@ def test_known_transition_probabilities(tmp_path, hold):
     frame = syn.markov_runs(40, 500, P_TRUE, np.random.default_rng(7), hold=hold)
     log, arena = syn.write_log(frame, tmp_path)
     e = calibrate_logs(log, arena, replicates=50, scenario=DEFAULT_SCENARIO,
-                          sensing="distance").estimates
+                          sensing="distance", model="paper").estimates
     probs = e.probabilities["LF"]
     for lab, p in P_TRUE.items():
         est = probs[lab]

@@ -1,0 +1,405 @@
+"""The calibrated rate model (:mod:`pfsm.ratemodel`) estimated from logs at their own resolution.
+
+Every log sample is classified into a joint floor-and-collision state ``s = f * 5 + c`` (the
+collision state as the infrared ring reports it, :mod:`calibrate.classify`).  Between two
+samples the robot is exposed, for the time between them, to every move out of its state under
+the behaviour active at the first sample; a change of state is a move of that behaviour.  So a
+behaviour switch inside a step of the microscopic model cannot lend one behaviour's move to
+another, as the 0.1 s grid does (light following "leaving" white floor it never leaves).
+
+Estimators:
+
+- **rates** ``lambda[b, e, s, s']``: moves over exposure (the maximum likelihood of a
+  continuous-time Markov chain), shrunk towards the rate pooled over contexts by ``prior_s``
+  seconds of pseudo-exposure, ``(n + prior_s * pooled) / (tau + prior_s)``, so a context seen
+  briefly borrows from the others; exact chi-square (Garwood) interval of the raw ratio;
+- **contexts** (``none`` or ``origin``: the behaviour entered the stay itself, was switched on
+  during it, or it began at the start) and **phases** (a light-following contact as fast or
+  stuck, :mod:`calibrate.phases`): each chosen by held-out log-likelihood over runs (two folds);
+- **step cost**: eq. 1's mean step cost in each ``(b, f, c, m)`` cell (the move to the next
+  sample under ``b``, proximity and ``sigma_F`` at that sample), with ``MIN_CELL_STEPS`` steps or
+  more; other cells keep the analytic cost (the loader fills them).
+
+A behaviour with less than ``min_exposure_s`` of logs cannot support its rates: that is an
+:class:`~pfsm.errors.InvalidLog` naming it and its exposure, or with ``allow_fallback`` the
+rates of Table IV's PFSMs (as rates, ``-ln(1 - p) / dt``), recorded under ``fallbacks``.  Stop
+moves nothing by itself (Table IV, footnote i): without logs its rates are 0.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from pfsm.errors import InvalidLog
+from pfsm.grammar import BEHAVIORS
+from pfsm.params import MicroParams
+from pfsm.percepts import BF, COLLISIONS, FLOORS, OC, WF, PerceptSpace
+from pfsm.ratemodel import RateModel
+
+from .phases import H2Fit, compare_phases, fit_h2, sojourns
+from .stats import poisson_rate_interval
+
+__all__ = [
+    "CONTEXT_RULES",
+    "PHASE_RULES",
+    "MIN_CELL_STEPS",
+    "RateFit",
+    "contexts_of",
+    "count_moves",
+    "shrunk_rates",
+    "heldout_loglik",
+    "fit_rates",
+]
+
+CONTEXT_RULES = ("none", "origin")
+PHASE_RULES = ("none", "lf-contact")
+#: Steps a cell of the step-cost table needs before its mean replaces the analytic cost.
+MIN_CELL_STEPS = 50
+_S = 15
+_ORIGIN = ("own", "switched", "start")
+_SHORT = tuple(BEHAVIORS[i].short for i in BEHAVIORS.ids)
+_LF = 2
+
+
+def _names15() -> list[str]:
+    return [f"{FLOORS[s // 5]} {COLLISIONS[s % 5]}" for s in range(_S)]
+
+
+def contexts_of(run: np.ndarray, behavior: np.ndarray, c: np.ndarray, rule: str) -> np.ndarray:
+    """The context of every sample: always 0 for ``none``; for ``origin``, 2 from a run's start
+    until its collision state first changes, 1 from a change of behaviour until the next
+    change of collision state, 0 (the behaviour's own stay) otherwise."""
+    n = run.size
+    e = np.zeros(n, dtype=np.int64)
+    if rule == "none" or n == 0:
+        return e
+    first = np.r_[True, run[1:] != run[:-1]]
+    switched = np.r_[False, behavior[1:] != behavior[:-1]] & ~first
+    moved = np.r_[False, c[1:] != c[:-1]] & ~first
+    cur = 2
+    for i in range(n):  # a short state machine; runs are contiguous
+        if first[i]:
+            cur = 2
+        elif switched[i]:
+            cur = 1
+        elif moved[i]:
+            cur = 0
+        e[i] = cur
+    return e
+
+
+@dataclass(frozen=True)
+class MoveCounts:
+    """``exposure[b - 1, e, s]`` seconds and ``moves[b - 1, e, s, s']`` counts."""
+
+    exposure: np.ndarray
+    moves: np.ndarray
+
+
+def count_moves(t: np.ndarray, run: np.ndarray, behavior: np.ndarray, s: np.ndarray,
+                e: np.ndarray, n_contexts: int, n_states: int, *, max_gap_s: float = 1.0,
+                keep_runs: np.ndarray | None = None) -> MoveCounts:
+    """Exposure and moves between consecutive samples of a run (gaps over ``max_gap_s`` and,
+    with ``keep_runs``, other runs are left out); each interval goes to the behaviour, context
+    and state of its first sample."""
+    same = np.r_[run[1:] == run[:-1], False]
+    dt = np.r_[np.diff(t), 0.0]
+    ok = same & (dt <= max_gap_s) & (dt > 0)
+    if keep_runs is not None:
+        ok &= np.isin(run, keep_runs)
+    i = np.flatnonzero(ok)
+    expo = np.zeros((3, n_contexts, n_states))
+    moves = np.zeros((3, n_contexts, n_states, n_states))
+    b = behavior - 1
+    np.add.at(expo, (b[i], e[i], s[i]), dt[i])
+    j = i[s[i + 1] != s[i]]
+    np.add.at(moves, (b[j], e[j], s[j], s[j + 1]), 1.0)
+    return MoveCounts(expo, moves)
+
+
+def shrunk_rates(counts: MoveCounts, prior_s: float) -> np.ndarray:
+    """``(3, E, S, S)`` rates per second shrunk towards the rate pooled over contexts."""
+    expo, moves = counts.exposure, counts.moves
+    pe = expo.sum(axis=1)[..., None]
+    pooled = np.where(pe > 0, moves.sum(axis=1) / np.maximum(pe, 1e-300), 0.0)
+    lam = (moves + prior_s * pooled[:, None]) / (expo[..., None] + prior_s)
+    n = lam.shape[-1]
+    lam[..., np.arange(n), np.arange(n)] = 0.0
+    return lam
+
+
+def heldout_loglik(train: MoveCounts, test: MoveCounts, prior_s: float,
+                   floor_per_s: float = 1e-4) -> float:
+    """Log-likelihood of ``test``'s moves and exposure under rates fitted on ``train`` (a move
+    never seen in training gets ``floor_per_s``, so one surprise is finite)."""
+    lam = shrunk_rates(train, prior_s)
+    L = np.maximum(lam, floor_per_s)
+    n = L.shape[-1]
+    L[..., np.arange(n), np.arange(n)] = 1.0
+    return float((test.moves * np.log(L)).sum() - (test.exposure * lam.sum(axis=-1)).sum())
+
+
+@dataclass(frozen=True)
+class RateFit:
+    """The estimated rate model and the evidence behind it.
+
+    Attributes
+    ----------
+    model : RateModel
+        Step cost cells without enough steps are NaN here (the loader fills them).
+    intervals : ndarray, shape (3, E, S, S, 2)
+        95 % interval of every raw rate (events over exposure).
+    counts : MoveCounts
+    selection : tuple of dict
+        Held-out log-likelihood of every structure tried, and which was chosen.
+    phase : H2Fit or None
+        The light-following contact law, when chosen.
+    phase_test : dict
+        Its held-out comparison with one exponential.
+    fallbacks : tuple of str
+        What came from Table IV instead of the logs, and why.
+    step_cost : ndarray, shape (3, 3, 5, 2)
+        Eq. 1's mean step cost per cell, NaN where fewer than :data:`MIN_CELL_STEPS` steps
+        fell (the loader fills those with the analytic cost).
+    cell_steps : ndarray, shape (3, 3, 5, 2)
+        Steps behind every step-cost cell.
+    """
+
+    model: RateModel
+    intervals: np.ndarray = field(repr=False)
+    counts: MoveCounts = field(repr=False)
+    selection: tuple[dict, ...] = ()
+    phase: H2Fit | None = None
+    phase_test: Mapping[str, Any] = field(default_factory=dict)
+    fallbacks: tuple[str, ...] = ()
+    step_cost: np.ndarray = field(default=None, repr=False)
+    cell_steps: np.ndarray = field(default=None, repr=False)
+    prior_s: float = 5.0
+
+    def to_dict(self) -> dict[str, Any]:
+        """The parameter file's ``rate_model`` block: the model, each rate's interval and counts."""
+        out = self.model.to_dict()
+        sp = self.model.space
+        n_raw = self.counts.exposure.shape[2]
+        for bi, b in enumerate(_SHORT):
+            for row in out["moves"][b]:
+                e = sp.contexts.index(row["context"])
+                s, s2 = sp.state_names.index(row["from"]), sp.state_names.index(row["to"])
+                if s < n_raw and s2 < n_raw:  # a stuck copy's rates come from the phase law
+                    lo, hi = self.intervals[bi, e, s, s2]
+                    row["interval"] = [_finite_or_none(lo), _finite_or_none(hi)]
+                    row["events"] = int(self.counts.moves[bi, e, s, s2])
+                    row["exposure_s"] = float(self.counts.exposure[bi, e, s])
+        out["step_cost"] = [[[[_finite_or_none(v) for v in cell] for cell in cc] for cc in bb]
+                            for bb in self.step_cost.tolist()]
+        out["cell_steps"] = self.cell_steps.astype(int).tolist()
+        out["min_cell_steps"] = MIN_CELL_STEPS
+        out["selection"] = list(self.selection)
+        out["phase"] = None if self.phase is None else {"state": "LF OC", **self.phase.to_dict()}
+        out["phase_test"] = dict(self.phase_test)
+        out["fallbacks"] = list(self.fallbacks)
+        out["prior_s"] = self.prior_s
+        return out
+
+
+def _finite_or_none(x: float) -> float | None:
+    return float(x) if math.isfinite(x) else None
+
+
+def _paper_rates(params: MicroParams, b: int, dt_s: float) -> np.ndarray:
+    """``(15, 15)`` rates of behaviour id ``b`` from Table IV's per-step probabilities."""
+    F, C = params.floor_matrices[b - 1], params.collision_matrices[b - 1]
+    R = np.zeros((_S, _S))
+    for f in range(3):
+        for c in range(5):
+            s = f * 5 + c
+            for f2 in range(3):
+                if f2 != f and F[f, f2] > 0:
+                    R[s, f2 * 5 + c] = -math.log1p(-min(F[f, f2], 1 - 1e-12)) / dt_s
+            for c2 in range(5):
+                if c2 != c and C[f, c, c2] > 0:
+                    R[s, f * 5 + c2] = -math.log1p(-min(C[f, c, c2], 1 - 1e-12)) / dt_s
+    return R
+
+
+def _with_stuck_phase(lam: np.ndarray, fit: H2Fit) -> np.ndarray:
+    """``(3, E, 18, 18)``: states 15 + f are "f OC (stuck)"; light following's entries into
+    ``(f, OC)`` split into fast and stuck, exits keep their destinations at the phase's rate;
+    other behaviours treat the stuck copy as OC."""
+    E = lam.shape[1]
+    L = np.zeros((3, E, _S + 3, _S + 3))
+    L[:, :, :_S, :_S] = lam
+    oc = [f * 5 + OC for f in range(3)]
+    for f, s in enumerate(oc):
+        L[:, :, _S + f, :_S] = lam[:, :, s, :]
+    b = _LF - 1
+    for e in range(E):
+        for f, s in enumerate(oc):
+            row = lam[b, e, s].copy()
+            tot = row.sum()
+            if tot > 0:
+                L[b, e, s, :_S] = row * (fit.rate_fast / tot)
+                L[b, e, _S + f, :_S] = row * (fit.rate_stuck / tot)
+        for s in range(_S):
+            if s % 5 == OC:
+                continue
+            for f, s2 in enumerate(oc):
+                into = lam[b, e, s, s2]
+                L[b, e, s, s2] = into * (1 - fit.pi_stuck)
+                L[b, e, s, _S + f] = into * fit.pi_stuck
+    return L
+
+
+def _step_costs(df: Any, scenario: Any, max_gap_s: float) -> tuple[np.ndarray, np.ndarray]:
+    """Eq. 1's mean step cost and step count per ``(b - 1, f, c, m)`` cell."""
+    t = df["t"].to_numpy(float)
+    run = df["run"].to_numpy()
+    x, y = df["x"].to_numpy(float), df["y"].to_numpy(float)
+    f, c = df["f"].to_numpy(np.int64), df["c"].to_numpy(np.int64)
+    b = df["behavior"].to_numpy(np.int64) - 1
+    oa = df["sigma_oa"].to_numpy(float)
+    first = np.r_[True, run[1:] != run[:-1]]
+    seen = np.zeros(run.size, dtype=np.int64)  # black seen so far, by the centre (sigma_F's m)
+    acc = 0
+    for i in range(run.size):
+        acc = int(f[i] == BF) if first[i] else (acc | int(f[i] == BF))
+        seen[i] = acc
+    dt = np.r_[np.diff(t), 0.0]
+    ok = np.r_[run[1:] == run[:-1], False] & (dt > 0) & (dt <= max_gap_s)
+    i = np.flatnonzero(ok)
+    mv = np.clip(np.hypot(x[i + 1] - x[i], y[i + 1] - y[i]) / (scenario.V_max_m_s * dt[i]), 0, 1)
+    sF = np.where(seen[i + 1] == 1, np.where(f[i + 1] == WF, 0.0, 0.5), 1.0)
+    cost = (1.0 - mv * (1.0 - oa[i + 1])) * sF
+    total = np.zeros((3, 3, 5, 2))
+    steps = np.zeros((3, 3, 5, 2))
+    key = (b[i], f[i], c[i], seen[i])
+    np.add.at(total, key, cost)
+    np.add.at(steps, key, 1.0)
+    mean = np.where(steps >= MIN_CELL_STEPS, total / np.maximum(steps, 1), np.nan)
+    return mean, steps
+
+
+def fit_rates(df: Any, *, scenario: Any, prior: MicroParams, contexts: str = "auto",
+              phases: str = "auto", prior_s: float = 5.0, min_exposure_s: float = 60.0,
+              min_stays: int = 20, allow_fallback: bool = False, max_gap_s: float = 1.0,
+              rng: np.random.Generator | int | None = 0, name: str = "rates") -> RateFit:
+    """Estimate the rate model from classified samples at their own resolution.
+
+    Parameters
+    ----------
+    df : pandas.DataFrame
+        One row per sample, runs contiguous and in time order: ``run, t, x, y, behavior``
+        (Table I id) and ``f, c, sigma_oa`` (:func:`calibrate.classify.classify`).
+    scenario : Scenario
+        ``V_max_m_s`` for eq. 1's movement term.
+    prior : MicroParams
+        Table IV's model, for the rates of a behaviour the logs cannot support (with
+        ``allow_fallback``).
+    contexts, phases : str
+        A rule of :data:`CONTEXT_RULES` / :data:`PHASE_RULES`, or ``"auto"`` to choose by
+        held-out log-likelihood.
+    prior_s : float
+        Pseudo-exposure (s) that shrinks a context's rate towards the pooled one.
+    min_exposure_s, min_stays : float, int
+        The logs a behaviour's rates need, and the contacts the phase law needs.
+    allow_fallback : bool
+        Use Table IV's rates for a behaviour the logs cannot support (recorded) instead of
+        refusing.
+    """
+    for what, value, allowed in (("contexts", contexts, CONTEXT_RULES),
+                                 ("phases", phases, PHASE_RULES)):
+        if value != "auto" and value not in allowed:
+            raise InvalidLog(f"{what} = {value!r}; allowed: auto, {', '.join(allowed)}")
+    gen = np.random.default_rng(rng)
+    t = df["t"].to_numpy(float)
+    run = df["run"].to_numpy()
+    behavior = df["behavior"].to_numpy(np.int64)
+    f = df["f"].to_numpy(np.int64)
+    c = df["c"].to_numpy(np.int64)
+    s = f * 5 + c
+    runs = np.array(sorted(set(run.tolist()), key=str), dtype=object)
+    fold = gen.integers(0, 2, runs.size)
+
+    # 1. contexts, by held-out log-likelihood over runs
+    selection, chosen = [], contexts
+    rules = CONTEXT_RULES if contexts == "auto" else (contexts,)
+    scores = {}
+    for rule in rules:
+        e = contexts_of(run, behavior, c, rule)
+        E = 1 if rule == "none" else len(_ORIGIN)
+        ll = 0.0
+        for k in range(2):
+            tr = count_moves(t, run, behavior, s, e, E, _S, max_gap_s=max_gap_s,
+                             keep_runs=runs[fold != k])
+            te = count_moves(t, run, behavior, s, e, E, _S, max_gap_s=max_gap_s,
+                             keep_runs=runs[fold == k])
+            ll += heldout_loglik(tr, te, prior_s)
+        scores[rule] = ll
+    if contexts == "auto":
+        chosen = max(scores, key=scores.get)
+    for rule, ll in scores.items():
+        selection.append({"what": "contexts", "rule": rule, "heldout_loglik": ll,
+                          "chosen": rule == chosen})
+    e = contexts_of(run, behavior, c, chosen)
+    E = 1 if chosen == "none" else len(_ORIGIN)
+    counts = count_moves(t, run, behavior, s, e, E, _S, max_gap_s=max_gap_s)
+    lam = shrunk_rates(counts, prior_s)
+    intervals = np.full(lam.shape + (2,), np.nan)
+    for idx in zip(*np.nonzero(counts.exposure[..., None] * np.ones(_S) > 0)):
+        b_, e_, s_, s2 = idx
+        if s_ != s2:
+            intervals[idx] = poisson_rate_interval(int(counts.moves[idx]),
+                                                   float(counts.exposure[b_, e_, s_]))
+
+    # 2. behaviours the logs cannot support
+    fallbacks = []
+    for b in BEHAVIORS.ids:
+        have = float(counts.exposure[b - 1].sum())
+        if b == 3 and have == 0:
+            lam[b - 1] = 0.0  # stop moves nothing (Table IV, footnote i)
+            continue
+        if have < min_exposure_s and b != 3:
+            what = f"rates of {_SHORT[b - 1]}: {have:.1f} s of logs under it, {min_exposure_s:g} s needed"
+            if not allow_fallback:
+                raise InvalidLog(f"the logs cannot support the {what} (give longer logs, or "
+                                 "--fallback to take Table IV's rates)")
+            lam[b - 1] = _paper_rates(prior, b, prior.dt_s)[None]
+            fallbacks.append(what + "; Table IV's rates used")
+
+    # 3. the light-following contact: one law or fast-or-stuck, by held-out likelihood
+    fit, test = None, {}
+    if phases != "none":
+        stays = sojourns(t, run, behavior, c, behavior_id=_LF, states=(OC,), max_gap_s=max_gap_s)
+        test = {"stays": stays.n, "ended": int(stays.ended.sum())}
+        if stays.n >= min_stays and stays.ended.sum() >= 2:
+            test = compare_phases(stays, rng=gen)
+            if phases == "lf-contact" or test["h2"] > test["exp"] + 2.0:
+                fit = fit_h2(stays.duration_s, stays.ended)
+        elif phases == "lf-contact":
+            what = (f"the fast-or-stuck law of light following's contacts: {stays.n} contacts "
+                    f"({int(stays.ended.sum())} ended), {min_stays} needed")
+            if not allow_fallback:
+                raise InvalidLog(f"the logs cannot support {what}")
+            fallbacks.append(what + "; one exponential law used")
+    selection.append({"what": "phases", "rule": "lf-contact" if fit else "none",
+                      "heldout_loglik_exp": test.get("exp"), "heldout_loglik_h2": test.get("h2"),
+                      "chosen": True})
+
+    names = _names15()
+    obs_f, obs_c = [k // 5 for k in range(_S)], [k % 5 for k in range(_S)]
+    if fit is not None:
+        lam = _with_stuck_phase(lam, fit)
+        names += [f"{FLOORS[k]} OC (stuck)" for k in range(3)]
+        obs_f += [0, 1, 2]
+        obs_c += [OC] * 3
+    ctx = _ORIGIN if E > 1 else ("",)
+    space = PerceptSpace(obs_f, obs_c, names, ctx, 1 if E > 1 else None, 2 if E > 1 else 0)
+    cost, steps = _step_costs(df, scenario, max_gap_s)
+    model = RateModel(space, lam, 0, None, name)
+    return RateFit(model, intervals, counts, tuple(selection), fit, test, tuple(fallbacks), cost,
+                   steps, prior_s)
