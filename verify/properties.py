@@ -35,12 +35,11 @@ from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
-import numpy as np
-
 from pfsm.chain import Chain
 from pfsm.errors import InvalidProperty
-from pfsm.evaluate import completion, expected_cost
+from pfsm.evaluate import completion
 from pfsm.horizon import check_horizon, resolve_horizon
+from pfsm.requirements import START_LABEL, Requirement, evaluate_requirement, parse_requirement
 
 __all__ = [
     "PropertyResult",
@@ -50,7 +49,7 @@ __all__ = [
     "validate_property",
     "storm_model",
     "check_properties",
-    "exact_until",
+    "exact_value",
 ]
 
 
@@ -73,7 +72,12 @@ class PropertyResult:
     unit : str
         Unit of ``reported``.
     exact : float or None
-        The project's own exact number for the same quantity (``None`` for user properties).
+        The project's own exact number for the same quantity: for a user property its value
+        (the probability or reward, also when Storm answers true or false), ``None`` outside the
+        requirement language of :mod:`pfsm.requirements`.
+    storm_number : float or None
+        For a user property with a bound, Storm's value of its ``=?`` form (to compare with
+        ``exact``); ``None`` otherwise.
     """
 
     property: str
@@ -83,15 +87,17 @@ class PropertyResult:
     reported: float | bool
     unit: str = ""
     exact: float | None = None
+    storm_number: float | None = None
 
     @property
     def difference(self) -> float | None:
-        """``|reported - exact|`` (0 when both are infinite), ``None`` without an exact number."""
-        if self.exact is None or isinstance(self.reported, bool):
+        """``|Storm - exact|`` (0 when both are infinite), ``None`` without an exact number."""
+        storm_value = self.storm_number if isinstance(self.reported, bool) else self.reported
+        if self.exact is None or storm_value is None:
             return None
-        if math.isinf(self.exact) and math.isinf(self.reported):
+        if math.isinf(self.exact) and math.isinf(storm_value):
             return 0.0
-        return abs(float(self.reported) - self.exact)
+        return abs(float(storm_value) - self.exact)
 
     def to_dict(self) -> dict[str, Any]:
         """The ``properties`` entry of ``pfsm verify --json`` (infinite values become null)."""
@@ -200,56 +206,46 @@ def validate_property(prop: str, labels: Iterable[str], rewards: Iterable[str]) 
 
 
 # --------------------------------------------------------------------------- exact counterparts
-
-
-def exact_until(chain: Chain, avoid: np.ndarray, target: np.ndarray,
-                steps: int | None = None) -> float:
-    """``P( not avoid U target )`` from the initial distribution, bounded or not.
-
-    ``steps`` counts transitions of the chain after ``X_0`` (``None``: unbounded).  Target and
-    avoid states are made absorbing; bounded: propagate ``steps`` times; unbounded: solve
-    ``(I - Q) h = b`` on the states that can still reach the target.
-    """
-    avoid = np.asarray(avoid, bool) & ~np.asarray(target, bool)
-    target = np.asarray(target, bool)
-    P = chain.P.copy()
-    stop = avoid | target
-    P[stop] = 0.0
-    P[stop, stop] = 1.0
-    if steps is not None:
-        x = chain.initial.copy()
-        for _ in range(int(steps)):
-            x = x @ P
-        return float(x[target].sum())
-    rest = ~stop
-    Q = P[np.ix_(rest, rest)]
-    b = P[np.ix_(rest, target)].sum(axis=1)
-    can = b > 0
-    while True:
-        grow = (Q[:, can] > 0).any(axis=1) & ~can
-        if not grow.any():
-            break
-        can |= grow
-    h = np.zeros(int(rest.sum()))
-    if can.any():
-        h[can] = np.linalg.solve(np.eye(int(can.sum())) - Q[np.ix_(can, can)], b[can])
-    return float(chain.initial[target].sum() + chain.initial[rest] @ h)
+# The project's exact evaluator of the requirement language (pfsm.requirements) reads the same
+# PCTL text Storm reads; the expected time to done, outside that language, comes from
+# pfsm.evaluate.completion.
 
 
 def _exact_builtins(chain: Chain, T: int) -> dict[str, float]:
-    done, coll, black = (chain.labels[k] for k in ("done", "collision", "black_seen"))
-    comp = completion(chain, T)
-    everything = np.ones(chain.n_states, dtype=bool)
-    return {
-        "completion": float(comp.p_done_by_step[T]),
-        "expected_cost": expected_cost(chain, T).expected_cost,
-        "completion_ever": comp.reach_probability,
-        "completion_time": comp.expected_seconds,
-        "collision_first": exact_until(chain, done, coll, T),
-        "collision_first_ever": exact_until(chain, done, coll),
-        "black_within": exact_until(chain, ~everything, black, T),
-        "never_black": 1.0 - exact_until(chain, ~everything, black),
-    }
+    texts = {name: pctl for name, (pctl, _) in builtin_properties(T, chain.dt_s).items()}
+    exact = {name: evaluate_requirement(texts[name], chain).value
+             for name in ("completion", "completion_ever", "collision_first",
+                          "collision_first_ever", "black_within", "never_black")}
+    exact["expected_cost"] = evaluate_requirement(texts["expected_cost"], chain).value / T
+    exact["completion_time"] = completion(chain, T).expected_seconds
+    return {name: exact[name] for name in BUILTIN}
+
+
+def exact_value(prop: str, chain: Chain) -> float | None:
+    """The project's exact value of a user property (its ``=?`` form), or None outside the
+    requirement language of :mod:`pfsm.requirements` (e.g. ``T=? [ F "done" ]``)."""
+    req = _requirement_or_none(prop, chain)
+    return None if req is None else evaluate_requirement(req, chain).value
+
+
+def _requirement_or_none(prop: str, chain: Chain) -> Requirement | None:
+    try:
+        return parse_requirement(prop, labels=list(chain.labels) + [START_LABEL])
+    except InvalidProperty:
+        return None
+
+
+def _user_property(prop: str, chain: Chain, labels, rewards) -> tuple[str, Requirement | None]:
+    """A user property checked and, when it is in the requirement language, parsed.
+
+    Requirements go to Storm in their ``=?`` form (a bounded ``G`` as the complement of an
+    ``F``, which Storm lacks) and the bound is compared here; anything else must parse in Storm.
+    """
+    text = str(prop).strip()
+    req = _requirement_or_none(text, chain)
+    if req is not None:
+        return text, req
+    return validate_property(text, labels, rewards), None
 
 
 # --------------------------------------------------------------------------- checking
@@ -303,7 +299,7 @@ def check_properties(chain: Chain, properties: Sequence[str] = (), *,
     # DRN file; declare it (empty) so that properties over it mean what they say.
     storm.ensure_labels(model, list(chain.labels))
     labels, rewards = storm.model_names(model)
-    user = [validate_property(p, labels, rewards) for p in properties]
+    user = [_user_property(p, chain, labels, rewards) for p in properties]
     env = storm.precise_environment()
 
     def run(pctl: str) -> float | bool:
@@ -316,8 +312,21 @@ def check_properties(chain: Chain, properties: Sequence[str] = (), *,
             value = float(run(pctl))
             reported, unit = _reported(name, value, T, chain.dt_s)
             out.append(PropertyResult(pctl, value, name, meaning, reported, unit, exact[name]))
-    for pctl in user:
-        value = run(pctl)
-        unit = "" if isinstance(value, bool) else "as Storm computes it"
-        out.append(PropertyResult(pctl, value, "user", "user property", value, unit))
+    for pctl, req in user:
+        if req is None:  # outside the requirement language: Storm alone
+            value = run(pctl)
+            unit = "" if isinstance(value, bool) else "as Storm computes it"
+            out.append(PropertyResult(pctl, value, "user", "user property", value, unit))
+            continue
+        exact = evaluate_requirement(req, chain).value
+        query, complemented = req.storm_query()
+        number = float(run(query))
+        number = 1.0 - number if complemented else number
+        if req.is_query:
+            out.append(PropertyResult(pctl, number, "user", "user property", number,
+                                      "as Storm computes it", exact))
+        else:
+            verdict = bool(req.satisfied_by(number))
+            out.append(PropertyResult(pctl, verdict, "user", "user property", verdict, "",
+                                      exact, number))
     return out

@@ -151,11 +151,12 @@ def parse_property(prop: str) -> Any:
     return props[0]
 
 
-def _run(model: Any, prop: str, only_initial: bool) -> Any:
+def _run(model: Any, prop: str, only_initial: bool, environment: Any = None) -> Any:
     sp = stormpy_module()
     formula = parse_property(prop)
+    kwargs = {} if environment is None else {"environment": environment}
     try:
-        return sp.model_checking(model, formula, only_initial_states=only_initial)
+        return sp.model_checking(model, formula, only_initial_states=only_initial, **kwargs)
     except RuntimeError as exc:
         raise InvalidProperty(f"Storm cannot check {prop!r} on this model: {exc}") from None
 
@@ -168,9 +169,10 @@ def check(model: Any, prop: str) -> float:
     return float(check_initial(model, prop))
 
 
-def check_all_states(model: Any, prop: str) -> np.ndarray:
-    """``(n,)`` values of a quantitative ``prop`` at every state of the model."""
-    result = _run(model, prop, False)
+def check_all_states(model: Any, prop: str, *, environment: Any = None) -> np.ndarray:
+    """``(n,)`` values of a quantitative ``prop`` at every state of the model (with
+    ``environment``, e.g. :func:`precise_environment`, Storm solves with those settings)."""
+    result = _run(model, prop, False, environment)
     return np.array([float(result.get_value(i)) for i in range(model.nr_states)])
 
 
