@@ -24,6 +24,7 @@ __all__ = [
     "DependencyMissing",
     "SimulationError",
     "SynthesisError",
+    "Unsatisfiable",
 ]
 
 
@@ -89,3 +90,7 @@ class SimulationError(PfsmError, RuntimeError):
 
 class SynthesisError(PfsmError, ValueError):
     """A synthesis request that cannot run (unknown approach, impossible budget, ...)."""
+
+
+class Unsatisfiable(PfsmError, ValueError):
+    """Requirements that no FSM of an exhaustively searched space meets."""

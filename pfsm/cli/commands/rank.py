@@ -27,6 +27,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("rank", help="exact cost of every discrete FSM of the default shape")
     p.add_argument("--top", type=_count, default=10, metavar="K",
                    help="how many of the best distinct FSMs to print (default 10)")
+    p.add_argument("--require", dest="requirements", action="append", default=[], metavar="PCTL",
+                   help="list only FSMs whose chain satisfies this requirement, e.g. "
+                        "'P>=0.885 [ F<=1201 \"done\" ]' (repeatable)")
     add_model_options(p)
     add_json_option(p)
     p.set_defaults(func=run)
@@ -38,13 +41,23 @@ def run(args: argparse.Namespace) -> int:
 
     params = params_from_args(args)
     T = horizon_steps_from_args(args, params)
+    reqs = _requirements(args)
     res = rank_all(params, horizon_steps=T)
-    top = res.top(args.top)
+    feasible = None
+    if reqs:
+        from pfsm.constrained import rank_feasible
+
+        feasible = rank_feasible(res, reqs, params)
+        feasible.require_feasible()
+        top = feasible.top(args.top)
+    else:
+        top = res.top(args.top)
     manual_rank = res.manual_rank()
     manual_cost = res.cost_of(MANUAL_VECTOR)
     payload = {
         "top": [{"vector": t["vector"], "cost": t["cost"],
-                 "equivalent_vectors": t["equivalent_vectors"]} for t in top],
+                 "equivalent_vectors": t["equivalent_vectors"],
+                 **({"values": t["values"]} if feasible is not None else {})} for t in top],
         "manual_rank": manual_rank,
         "manual_cost": manual_cost,
         "vectors": res.n_vectors,
@@ -56,9 +69,33 @@ def run(args: argparse.Namespace) -> int:
     }
     lines = [f"{res.n_vectors} discrete vectors, {res.n_distinct} distinct chains, "
              f"{res.horizon_steps} steps of {res.dt_s:g} s, {res.wall_seconds:.3f} s"]
+    if feasible is not None:
+        payload.update(
+            requirements=feasible.best_values(), feasible_distinct=feasible.n_feasible,
+            feasible_vectors=feasible.n_feasible_vectors, require_seconds=feasible.wall_seconds,
+            wall_seconds=res.wall_seconds + feasible.wall_seconds)
+        lines.append(f"requirements ({feasible.wall_seconds:.3f} s on {res.n_distinct} chains): "
+                     f"{feasible.n_feasible} distinct chains ({feasible.n_feasible_vectors} "
+                     "vectors) satisfy all of")
+        for b in feasible.best_values():
+            lines.append(f"  {b['property']}   (best value reached {b['best']:.6g})")
     for i, t in enumerate(top, 1):
         disc = " ".join(str(int(x)) for x in t["vector"][: res.shape.n_discrete])
-        lines.append(f"{i:3d}. [{disc}]  cost {t['cost']:.6f}  ({t['equivalent_vectors']} vectors)")
-    lines.append(f"manual FSM (Fig. 2): cost {manual_cost:.6f}, rank {manual_rank} of {res.n_vectors}")
+        extra = ""
+        if feasible is not None:
+            extra = "  " + ", ".join(f"{v:.6g}" for v in t["values"].values())
+        lines.append(f"{i:3d}. [{disc}]  cost {t['cost']:.6f}  ({t['equivalent_vectors']} "
+                     f"vectors){extra}")
+    lines.append(f"manual FSM (Fig. 2): cost {manual_cost:.6f}, rank {manual_rank} of "
+                 f"{res.n_vectors} (unconstrained)")
     emit(args, payload, "\n".join(lines))
     return 0
+
+
+def _requirements(args: argparse.Namespace):
+    from pfsm.requirements import parse_requirement
+
+    out = []
+    for text in args.requirements:
+        out.append(parse_requirement(text))
+    return tuple(out)
