@@ -25,7 +25,7 @@ import pymunk
 from pfsm import horizon
 from pfsm.arena import Arena
 from pfsm.grammar import Fsm
-from pfsm.percepts import BF, WF
+from pfsm.percepts import BF, OC, WC, WF
 from pfsm.scenario import Scenario
 from pfsm.sim.controller import Controller
 from pfsm.sim.robot import KHEPERA4, Khepera4
@@ -34,7 +34,9 @@ from pfsm.sim.world import Pose, World, fixed_world, random_world
 
 __all__ = [
     "Trajectory",
+    "EpisodeLabels",
     "EpisodeResult",
+    "episode_labels",
     "step_costs",
     "episode_cost",
     "sigma_F_series",
@@ -71,6 +73,29 @@ class Trajectory:
 
 
 @dataclass(frozen=True)
+class EpisodeLabels:
+    """The chain's labels on an episode, per pose, from ground truth.
+
+    ``t_s``: shape ``(T + 1,)``, the time of pose ``k``; ``done`` (white floor with black seen
+    at or before), ``black_seen`` (black floor under the centre at or before), ``collision``
+    (collision state OC or WC of :meth:`pfsm.arena.Arena.collision_at`): ``(T + 1,)`` bool, the
+    classification the calibration and the cost use.  ``step_cost``: ``(T,)`` eq. 1's summand of
+    steps ``1..T`` (:func:`step_costs`).
+    """
+
+    t_s: np.ndarray
+    done: np.ndarray
+    black_seen: np.ndarray
+    collision: np.ndarray
+    step_cost: np.ndarray
+
+    def label(self, name: str) -> np.ndarray:
+        """The ``(T + 1,)`` bool array of label ``name``."""
+        return {"done": self.done, "black_seen": self.black_seen,
+                "collision": self.collision}[name]
+
+
+@dataclass(frozen=True)
 class EpisodeResult:
     """One episode: its cost (eq. 1), task progress, world and (on request) trajectory.
 
@@ -89,6 +114,7 @@ class EpisodeResult:
     max_overlap_m: float
     max_speed_m_s: float
     trajectory: Trajectory | None = None
+    labels: EpisodeLabels | None = None
 
     @property
     def completed(self) -> bool:
@@ -144,6 +170,29 @@ def episode_cost(arena: Arena, x: np.ndarray, y: np.ndarray, *, dt_s: float,
     return float(np.mean(step_costs(arena, x, y, dt_s=dt_s, scenario=scenario, robot=robot)))
 
 
+def episode_labels(arena: Arena, x: np.ndarray, y: np.ndarray, *, dt_s: float,
+                   scenario: Scenario, robot: Khepera4 = KHEPERA4) -> EpisodeLabels:
+    """The labels ``done``, ``black_seen`` and ``collision`` at poses ``x, y`` of shape ``(T + 1,)``.
+
+    Floor and collision state come from :meth:`pfsm.arena.Arena.floor_at` and
+    :meth:`~pfsm.arena.Arena.collision_at` with the scenario's robot radius and sensor range,
+    exactly as :mod:`calibrate.classify` classifies a log.
+    """
+    x = np.asarray(x, dtype=float)
+    y = np.asarray(y, dtype=float)
+    floor = arena.floor_at(x, y)
+    seen = np.maximum.accumulate(floor == BF)
+    coll = arena.collision_at(x, y, robot_radius_m=robot.body_radius_m,
+                              sensor_range_m=scenario.sensor_range_m)
+    return EpisodeLabels(
+        t_s=np.arange(x.size) * dt_s,
+        done=(floor == WF) & seen,
+        black_seen=seen,
+        collision=(coll == OC) | (coll == WC),
+        step_cost=step_costs(arena, x, y, dt_s=dt_s, scenario=scenario, robot=robot),
+    )
+
+
 def robot_for(scenario: Scenario, robot: Khepera4 = KHEPERA4) -> Khepera4:
     """The robot with the scenario's radius and top speed (the scenario file wins, so the
     physics, the cost and the calibration's classification use the same figures)."""
@@ -189,7 +238,8 @@ def build_space(arena: Arena, start: Pose, robot: Khepera4 = KHEPERA4
 def run_episode(fsm: Fsm, seed: int | np.random.SeedSequence | None = None, *,
                 scenario: Scenario, robot: Khepera4 = KHEPERA4,
                 world: World | None = None, fixed_layout: bool = False,
-                horizon_s: float | None = None, record: bool = False) -> EpisodeResult:
+                horizon_s: float | None = None, record: bool = False,
+                labels: bool = False) -> EpisodeResult:
     """Simulate one episode of ``fsm``.
 
     Parameters
@@ -199,6 +249,7 @@ def run_episode(fsm: Fsm, seed: int | np.random.SeedSequence | None = None, *,
     world : arena and start pose; default a random one (or the fixed layout).
     horizon_s : episode length, default ``scenario.horizon_s`` (120 s).
     record : keep the trajectory and the raw sensor readings (for logs and pictures).
+    labels : compute the chain's labels on every pose (:func:`episode_labels`), for properties.
     """
     robot = robot_for(scenario, robot)
     rng = np.random.default_rng(seed)
@@ -327,4 +378,7 @@ def run_episode(fsm: Fsm, seed: int | np.random.SeedSequence | None = None, *,
             ir=np.asarray(irs),
             ground=np.asarray(grounds) * 1023.0,
         )
-    return EpisodeResult(cost, world, T, dT, black_step, white_step, max_overlap, max_speed, traj)
+    marks = (episode_labels(arena, xa, ya, dt_s=dT, scenario=scenario, robot=robot)
+             if labels else None)
+    return EpisodeResult(cost, world, T, dT, black_step, white_step, max_overlap, max_speed, traj,
+                         marks)

@@ -116,16 +116,17 @@ def _check_workers(workers: int | None) -> int:
 
 
 def _run_task(task: tuple) -> EpisodeResult:
-    fsm, seed, index, scenario, robot, fixed_layout, horizon_s, record = task
+    fsm, seed, index, scenario, robot, fixed_layout, horizon_s, record, labels = task
     return run_episode(fsm, episode_seed(seed, index), scenario=scenario, robot=robot,
-                       fixed_layout=fixed_layout, horizon_s=horizon_s, record=record)
+                       fixed_layout=fixed_layout, horizon_s=horizon_s, record=record,
+                       labels=labels)
 
 
 def simulate(fsm: Fsm, episodes: int = 10, rng: np.random.Generator | int | None = None, *,
              workers: int | None = 1, scenario: Scenario,
              robot: Khepera4 = KHEPERA4, fixed_layout: bool = False,
              horizon_s: float | None = None, record: bool = False,
-             executor: Executor | None = None) -> SimulationResult:
+             labels: bool = False, executor: Executor | None = None) -> SimulationResult:
     """Run ``episodes`` seeded episodes of ``fsm``.
 
     Parameters
@@ -139,6 +140,8 @@ def simulate(fsm: Fsm, episodes: int = 10, rng: np.random.Generator | int | None
     executor : a ``concurrent.futures`` executor to reuse across calls (saves the pool's start
         up, about 0.1 s, per call).
     record : keep trajectories and raw sensor readings (for logs and pictures).
+    labels : compute the chain's labels on every pose of every episode
+        (:func:`pfsm.sim.episode.episode_labels`; the costs do not change).
     """
     if not isinstance(fsm, Fsm):
         raise SimulationError(f"simulate needs a decoded Fsm, got {type(fsm).__name__}")
@@ -146,7 +149,7 @@ def simulate(fsm: Fsm, episodes: int = 10, rng: np.random.Generator | int | None
     w = _check_workers(workers)
     seed = resolve_seed(rng)
     h = scenario.horizon_s if horizon_s is None else horizon_s
-    tasks = [(fsm, seed, i, scenario, robot, fixed_layout, h, record) for i in range(n)]
+    tasks = [(fsm, seed, i, scenario, robot, fixed_layout, h, record, labels) for i in range(n)]
     t0 = time.perf_counter()
     if executor is not None:
         results = list(executor.map(_run_task, tasks, chunksize=max(1, n // 16)))
