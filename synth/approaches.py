@@ -25,7 +25,7 @@ __all__ = [
 import math
 import sys
 import time
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 
 import numpy as np
@@ -57,6 +57,7 @@ from synth.screen import Screen
 #: at 0.11-0.22 (docs/synthesis.md).
 STD_PRIOR_WEIGHT = 2.0
 _STAGE_STREAM = 7  # spawn_key of stage seeds (the optimisers use 0 and 1 below a stage seed)
+_REQUIRE_STREAM = 8  # spawn_key of the episodes that estimate the requirements of the result
 
 
 def _stage_seed(seed: int, approach: str, index: int) -> int:
@@ -72,7 +73,8 @@ class _Run:
     """One synthesis run: stages in order, a checkpoint after every iteration."""
 
     def __init__(self, approach, preset, stages, seed, shape, scenario, params, params_file,
-                 horizon_s, episodes, rundir, progress, workers, scheduler) -> None:
+                 horizon_s, episodes, rundir, progress, workers, scheduler, reqs=None,
+                 require_episodes=20) -> None:
         self.approach, self.preset, self.stages, self.seed = approach, preset, stages, seed
         self.shape, self.scenario, self.params, self.params_file = shape, scenario, params, \
             params_file
@@ -92,6 +94,13 @@ class _Run:
             "horizon_s": horizon_s,
             "episodes": episodes,
         }
+        # Requirements enter the run's identity only when given, so runs without them keep
+        # their checkpoints and results.
+        self.reqs = reqs if reqs else None
+        self.require_episodes = require_episodes
+        if self.reqs is not None:
+            self.config["requirements"] = self.reqs.texts
+            self.config["require_episodes"] = require_episodes
         self.ledger = Ledger(approach)
         self.stage_index = 0
         self.done: list[dict] = []  # finished stages: summary plus what they found
@@ -186,11 +195,24 @@ class _Run:
     def _wall_before_stage(self) -> float:
         return float(sum(d["wall_seconds"] for d in self.done))
 
+    def _violation(self, vmap: VectorMap):
+        if self.reqs is None:
+            return None
+        reqs = self.reqs
+        return lambda x: reqs.violation(vmap.full(x))
+
+    def _problem_id(self, spec: StageSpec) -> str:
+        pid = f"{self.approach}:{spec.name}:{self.config['params_digest']}"
+        if self.reqs is not None:
+            pid += ":require:" + config_fingerprint(self.reqs.texts)[:16]
+        return pid
+
     def _run_pso(self, spec: StageSpec, index: int, t0: float, bar) -> dict:
         vmap = self._vmap(spec)
         fun = self._objective(spec, vmap)
+        violation = self._violation(vmap)
         if self.current is not None:
-            opt = PsoOcba.from_state(self.current, fun)
+            opt = PsoOcba.from_state(self.current, fun, violation=violation)
         else:
             settings = PsoOcbaSettings(
                 max_evaluations=spec.budget, n_particles=spec.particles,
@@ -200,7 +222,7 @@ class _Run:
                   else None)
             opt = PsoOcba(fun, stage_space(spec.part, self.shape), settings=settings,
                           rng=_stage_seed(self.seed, self.approach, index), x0=x0,
-                          problem_id=f"{self.approach}:{spec.name}:{self.config['params_digest']}")
+                          problem_id=self._problem_id(spec), violation=violation)
         bar.update(opt.nfev, opt.iteration, math.nan)
         while not opt.finished:
             fun.iteration = opt.iteration + 1
@@ -217,8 +239,12 @@ class _Run:
                "message": r.message}
         if spec.kind == "mdpso-exact":
             memo = self.current["state"]["memo"] if self.current else []
-            out["top"] = _top_distinct([m[0] for m in memo], [m[1] for m in memo],
-                                       spec.top_k, self.shape)
+            vectors = [m[0] for m in memo]
+            viol = None if violation is None else [violation(np.asarray(x)) for x in vectors]
+            out["top"] = _top_distinct(vectors, [m[1] for m in memo], spec.top_k, self.shape,
+                                       viol)
+        if violation is not None:
+            out["violation"] = violation(np.asarray(r.x))
         return out
 
     def _run_rank(self, spec: StageSpec, t0: float, bar) -> dict:
@@ -229,9 +255,19 @@ class _Run:
         share = res.wall_seconds / max(1, len(top))
         self.ledger.record(spec.name, spec.level, 1, [t["vector"] for t in top], None,
                            [t["cost"] for t in top], [share] * len(top))
-        self._iteration_done(spec, 1, len(top), top[0]["cost"], top[0]["vector"], bar, t0)
+        extra = {}
+        if self.reqs is not None:
+            from pfsm.constrained import rank_feasible
+
+            # Exhaustive: nothing feasible here means no FSM of the shape can meet them.
+            feasible = rank_feasible(res, self.reqs.requirements, self.params)
+            feasible.require_feasible()
+            top = feasible.top(feasible.n_feasible)
+            extra = {"feasible_distinct": feasible.n_feasible,
+                     "require_seconds": feasible.wall_seconds}
+        self._iteration_done(spec, 1, res.n_distinct, top[0]["cost"], top[0]["vector"], bar, t0)
         k = spec.top_k or 1
-        return {"vector": np.asarray(top[0]["vector"]).tolist(),
+        return {**extra, "vector": np.asarray(top[0]["vector"]).tolist(),
                 "discrete": np.asarray(top[0]["vector"][: self.shape.n_discrete]).tolist(),
                 "cost": top[0]["cost"], "vectors_ranked": res.n_vectors,
                 "distinct_chains": res.n_distinct, "rank_seconds": res.wall_seconds,
@@ -244,7 +280,9 @@ class _Run:
         cands = np.asarray(prev["top"][: spec.top_k], dtype=float)
         vmap = VectorMap("discrete", self.shape)
         fun = self._objective(spec, vmap)
-        scr = Screen(cands, fun, spec.budget, _stage_seed(self.seed, self.approach, index))
+        viol = (None if self.reqs is None
+                else [self.reqs.violation(vmap.full(c)) for c in cands])
+        scr = Screen(cands, fun, spec.budget, _stage_seed(self.seed, self.approach, index), viol)
         if self.current is not None:
             scr.load_state(self.current)
         bar.update(scr.nfev, scr.iteration, math.nan)
@@ -300,12 +338,34 @@ class _Run:
             "time_ratio": to_jsonable(self.ledger.time_ratio()),  # NaN: null
             "shape": list(self.shape.as_tuple()),
         }
+        if self.reqs is not None:
+            self.final["constraints"] = to_jsonable(self._constraints(last["vector"]))
         return self.final
 
+    def _constraints(self, vector) -> list[dict]:
+        """The requirements on the final FSM: exact, Storm and over fresh pymunk episodes."""
+        from pfsm.sim.simulate import simulate
+        from synth.constraints import constraint_report
 
-def _top_distinct(vectors, costs, k, shape: FsmShape) -> list[list[float]]:
-    """The ``k`` cheapest distinct (canonical) discrete parts among evaluated vectors."""
-    order = np.argsort(np.asarray(costs, dtype=float), kind="stable")
+        episode_s = self.horizon_s if self.horizon_s is not None else self.scenario.horizon_s
+        seed = child_seed(self.seed, _REQUIRE_STREAM, APPROACHES.index(self.approach))
+        sim = simulate(decode(np.asarray(vector, dtype=float), self.shape),
+                       self.require_episodes, seed, scenario=self.scenario,
+                       horizon_s=self.horizon_s, labels=True, executor=self.executor().executor)
+        return constraint_report(vector, self.reqs,
+                                 episodes=[e.labels for e in sim.episode_results],
+                                 dt_s=self.params.dt_s, episode_s=episode_s)
+
+
+def _top_distinct(vectors, costs, k, shape: FsmShape, violations=None) -> list[list[float]]:
+    """The ``k`` cheapest distinct (canonical) discrete parts among evaluated vectors (with
+    ``violations``, ordered by Deb's feasibility rule: feasible first)."""
+    costs = np.asarray(costs, dtype=float)
+    if violations is None:
+        order = np.argsort(costs, kind="stable")
+    else:
+        v = np.asarray(violations, dtype=float)
+        order = np.lexsort((costs, np.where(v > 0, v, 0.0), v > 0))
     seen, out = set(), []
     for i in order:
         d = np.asarray(vectors[i], dtype=float)[: shape.n_discrete]
@@ -335,6 +395,7 @@ def _result_from(final: dict, ledger: Ledger, run_dir: Path | None,
         history=tuple(dict(zip(HISTORY_COLUMNS, h)) for h in ledger.history_rows()),
         preset=final["preset"],
         shape=shape,
+        constraints=tuple(final.get("constraints", ())),
     )
 
 
@@ -353,7 +414,8 @@ def run_approach(approach: str, *, preset: str = "quick", seed: int = 0,
                  resume: bool = False, progress: bool = True,
                  scenario: Scenario | None = None, shape: FsmShape = DEFAULT_SHAPE,
                  horizon_s: float | None = None, episodes: int = 1,
-                 command: list[str] | None = None) -> ApproachResult:
+                 command: list[str] | None = None, requirements: Sequence[str] = (),
+                 require_episodes: int = 20) -> ApproachResult:
     """Run one synthesis approach.
 
     Parameters
@@ -393,6 +455,11 @@ def run_approach(approach: str, *, preset: str = "quick", seed: int = 0,
         pymunk episodes per submicroscopic evaluation (1, as in the paper).
     command : list of str, optional
         The command line to record (default ``sys.argv``).
+    requirements : sequence of str
+        PCTL requirements the design must meet on its microscopic model
+        (:mod:`synth.constraints`); none: the run is exactly the unconstrained one.
+    require_episodes : int
+        pymunk episodes of the final FSM that estimate each requirement (with requirements).
 
     Returns
     -------
@@ -403,6 +470,10 @@ def run_approach(approach: str, *, preset: str = "quick", seed: int = 0,
     SynthesisError
         Unknown approach or preset, impossible budgets, unreachable scheduler, a run directory
         that already holds a run (without ``resume``).
+    InvalidProperty
+        A requirement that does not parse or names an unknown label.
+    Unsatisfiable
+        A3x on a shape it ranks exhaustively, when no FSM of the shape meets the requirements.
     InvalidCheckpoint
         Resuming from a corrupted checkpoint or one of another run.
     """
@@ -419,6 +490,14 @@ def run_approach(approach: str, *, preset: str = "quick", seed: int = 0,
     if params is None:
         params = load_params(params_file, scenario=scenario) if params_file else \
             params_from_scenario(scenario)
+    reqs = None
+    if requirements:
+        from synth.constraints import Requirements
+
+        reqs = Requirements(list(requirements), params, shape)
+        if isinstance(require_episodes, bool) or not isinstance(require_episodes, int | np.integer) \
+                or require_episodes < 1:
+            raise SynthesisError(f"require_episodes = {require_episodes!r}; allowed: an integer >= 1")
     if scheduler is not None:
         from synth.executors import parse_scheduler_address
 
@@ -427,7 +506,7 @@ def run_approach(approach: str, *, preset: str = "quick", seed: int = 0,
     if resume and rundir is None:
         raise SynthesisError("resume needs the run directory (out / --out) of the run")
     run = _Run(approach, preset, stages, seed, shape, scenario, params, params_file, horizon_s,
-               episodes, rundir, progress, workers, scheduler)
+               episodes, rundir, progress, workers, scheduler, reqs, int(require_episodes))
     try:
         return _run_in(run, rundir, resume, command)
     finally:
@@ -478,6 +557,8 @@ def _run_in(run: _Run, rundir: RunDir | None, resume: bool, command) -> Approach
                 "command": list(sys.argv if command is None else command),
                 "versions": package_versions(),
                 "started": utc_now(),
+                **({"requirements": run.reqs.texts, "require_episodes": run.require_episodes}
+                   if run.reqs is not None else {}),
             })
     final = run.final if run.final is not None else run.run()
     if rundir is not None:

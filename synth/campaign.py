@@ -57,11 +57,16 @@ class CampaignSettings:
     fixed_layout_episodes: int = 20
     params_file: str | None = None
     horizon_s: float | None = None  # None: the scenario's horizon
+    requirements: tuple[str, ...] = ()  # PCTL requirements of every run (synth.constraints)
 
     def __post_init__(self) -> None:
         from synth.presets import APPROACHES, PRESETS
 
         object.__setattr__(self, "approaches", tuple(self.approaches))
+        object.__setattr__(self, "requirements", tuple(str(r) for r in self.requirements))
+        from pfsm.requirements import parse_requirements
+
+        parse_requirements(self.requirements)  # a bad one stops the campaign before it starts
         if self.preset not in PRESETS:
             raise SynthesisError(f"preset {self.preset!r}; allowed: {', '.join(PRESETS)}")
         unknown = [a for a in self.approaches if a not in APPROACHES]
@@ -88,6 +93,8 @@ class CampaignSettings:
             "fixed_layout_episodes": self.fixed_layout_episodes,
             "params_file": self.params_file,
             "horizon_s": self.horizon_s,
+            # only when given: campaigns without requirements keep their recorded settings
+            **({"requirements": list(self.requirements)} if self.requirements else {}),
         }
 
 
@@ -219,6 +226,22 @@ def _verification(vector: np.ndarray, params: MicroParams, horizon_steps: int) -
     }
 
 
+def _constraints(vector: np.ndarray, settings: CampaignSettings, scenario: Scenario,
+                 params: MicroParams, executor: Any, key: tuple[int, ...]) -> list[dict]:
+    """The requirements on a best candidate: exact, Storm, and over its re-evaluation episodes
+    (the same seed as :func:`_reevaluate`'s, so the same episodes, now with their labels)."""
+    from pfsm.sim.simulate import simulate
+    from synth.constraints import Requirements, constraint_report
+
+    seed = child_seed(settings.seed, _REEVAL, *key)
+    res = simulate(decode(vector), settings.reeval_episodes, seed, scenario=scenario,
+                   executor=executor, labels=True)
+    reqs = Requirements(settings.requirements, params, DEFAULT_SHAPE)
+    return to_jsonable(constraint_report(vector, reqs,
+                                         episodes=[e.labels for e in res.episode_results],
+                                         dt_s=params.dt_s, episode_s=scenario.horizon_s))
+
+
 def _fixed_layout(out: Path, label: str, vector: np.ndarray, settings: CampaignSettings,
                   scenario: Scenario, executor: Any, index: int) -> bool:
     """Fig. 5 episodes on the fixed layout, and one recorded trajectory. Returns skipped."""
@@ -333,7 +356,9 @@ def run_campaign(out: str | Path, settings: CampaignSettings = CampaignSettings(
                                      workers=executor if executor is not None else 1,
                                      resume=(run_dir / layout.CHECKPOINT).exists(),
                                      progress=progress, scenario=scenario,
-                                     horizon_s=settings.horizon_s)
+                                     horizon_s=settings.horizon_s,
+                                     requirements=settings.requirements,
+                                     require_episodes=settings.reeval_episodes)
                     vector = np.asarray(r.vector, float)
                     say(f"    {a} repetition {k}: cost {r.cost:.4f}, evaluations {r.evaluations}, "
                         f"{r.wall_seconds:.1f} s")
@@ -366,6 +391,10 @@ def run_campaign(out: str | Path, settings: CampaignSettings = CampaignSettings(
                 "reeval_mean": means[(label, k)],
                 "verification": _verification(v, params, horizon_steps),
             }
+            if settings.requirements:
+                key = (len(APPROACHES), 0) if label == REFERENCE else (APPROACHES.index(label), k)
+                best[label]["constraints"] = _constraints(v, settings, scenario, params,
+                                                          executor, key)
         _gather(out, layout.FIXED_LAYOUT_PARTS, layout.FIXED_LAYOUT)
         write_json(out / layout.BEST, best)
     meta["finished"] = utc_now()

@@ -9,7 +9,8 @@ from __future__ import annotations
 import argparse
 import sys
 
-__all__ = ["register_synth", "register_campaign", "add_campaign_options", "settings_from_args"]
+__all__ = ["register_synth", "register_campaign", "add_campaign_options", "add_require_option",
+           "settings_from_args", "constraint_lines"]
 
 from pfsm.cli.common import (
     add_json_option,
@@ -76,9 +77,19 @@ def register_synth(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--horizon", type=positive_float_arg, metavar="SECONDS",
                    help="episode length (default: the scenario's 120 s)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
+    add_require_option(p)
+    p.add_argument("--require-episodes", type=positive_int_arg, default=20, metavar="N",
+                   help="with --require: pymunk episodes of the final FSM that estimate each "
+                        "requirement (default 20)")
     add_shape_options(p)
     add_json_option(p)
     p.set_defaults(func=run_synth)
+
+
+def add_require_option(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--require", dest="requirements", action="append", default=[], metavar="PCTL",
+                   help="design among the FSMs whose microscopic model satisfies this "
+                        "requirement, e.g. 'P>=0.885 [ F<=1201 \"done\" ]' (repeatable)")
 
 
 def run_synth(args: argparse.Namespace) -> int:
@@ -90,6 +101,7 @@ def run_synth(args: argparse.Namespace) -> int:
         particles=_collect(args.particles), workers=args.workers, scheduler=args.scheduler,
         resume=args.resume, progress=not args.no_progress, shape=shape_from_args(args),
         horizon_s=args.horizon, command=["pfsm", *sys.argv[1:]],
+        requirements=args.requirements, require_episodes=args.require_episodes,
     )
     payload = res.to_dict()
     vec = " ".join(f"{v:g}" for v in res.vector)
@@ -100,10 +112,26 @@ def run_synth(args: argparse.Namespace) -> int:
     for s in res.stages:
         lines.append(f"  stage {s['name']} ({s['level']}): {s['evaluations']} evaluations, "
                      f"{s['wall_seconds']:.1f} s")
+    lines += constraint_lines(res.constraints)
     if res.run_dir is not None:
         lines.append(f"run directory: {res.run_dir}")
     emit(args, payload, "\n".join(lines))
     return 0
+
+
+def constraint_lines(constraints) -> list[str]:
+    """The requirements of a result in words: exact, Storm and pymunk."""
+    out = []
+    for c in constraints:
+        sub = c.get("submicro")
+        where = (f"pymunk {c['submicro_estimate']:.4g} [{sub[0]:.4g}, {sub[1]:.4g}] over "
+                 f"{c['episodes']} episodes" if sub else "pymunk: " + c.get("submicro_note", "-"))
+        mark = "met" if c["satisfied"] else "NOT met"
+        out.append(f"  {c['property']}: {mark} on the microscopic model ({c['micro']:.6g}; "
+                   f"Storm {c['storm']:.6g}); {where}")
+    if out:
+        out.insert(0, "requirements of the final FSM:")
+    return out
 
 
 def add_campaign_options(p: argparse.ArgumentParser, *, default_out: str | None = None,
@@ -126,6 +154,7 @@ def add_campaign_options(p: argparse.ArgumentParser, *, default_out: str | None 
     p.add_argument("--workers", type=int, metavar="W", help="local processes (default: one per core)")
     p.add_argument("--scheduler", metavar="ADDR", help="Dask scheduler, tcp://HOST:PORT")
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    add_require_option(p)
 
 
 def register_campaign(sub: argparse._SubParsersAction) -> None:
@@ -142,7 +171,7 @@ def settings_from_args(args: argparse.Namespace):
         preset=args.preset, repetitions=args.repetitions, approaches=tuple(args.approaches),
         seed=args.seed, reeval_episodes=args.reeval_episodes,
         fixed_layout_episodes=args.fixed_episodes, params_file=args.params,
-        horizon_s=args.horizon,
+        horizon_s=args.horizon, requirements=tuple(args.requirements),
     )
 
 

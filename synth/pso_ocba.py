@@ -23,6 +23,14 @@ Two comparison modes share everything except the evaluations (``resampling``):
 - ``"none"``: for a noise-free objective; each design is evaluated once, never again (costs
   are remembered for the whole run, and kept in the checkpoint).
 
+Constraints (optional ``violation(x) -> float >= 0``, 0 for a feasible design, known before
+any evaluation): candidates are compared by Deb's feasibility rule -- feasible beats
+infeasible, of two infeasible designs the smaller violation wins, of two feasible ones the
+lower mean -- in the personal-best update and the choice of the global best, and OCBA sees an
+infeasible design as worse than every feasible one (its mean is replaced by the largest mean of
+the iteration plus one plus its violation), so it spends little on it. Without ``violation``
+nothing changes.
+
 Stopping: evaluation budget spent (an iteration that cannot get its first-phase evaluations
 is not started), iteration limit, ``patience`` iterations without a change of the global
 best vector (paper: 20), ``IDLE_LIMIT`` iterations in a row that evaluated nothing (the swarm
@@ -241,6 +249,9 @@ class PsoOcba:
     problem_id : str
         Free text identifying the objective (approach, scenario, parameter file hash...). It
         enters the checkpoint fingerprint, so a checkpoint of another problem is refused.
+    violation : callable, optional
+        ``violation(x) -> float >= 0`` of one vector (0: feasible), for Deb's feasibility rule
+        (module docstring). Deterministic; not part of the state (pass it again on resume).
 
     Notes
     -----
@@ -262,6 +273,7 @@ class PsoOcba:
         chunk_size: int | None = None,
         x0=None,
         problem_id: str = "",
+        violation: Callable | None = None,
     ) -> None:
         space = (
             bounds
@@ -273,9 +285,11 @@ class PsoOcba:
                 "settings missing; allowed: a PsoOcbaSettings with max_evaluations or "
                 "max_iterations"
             )
-        self._setup(fun, space, settings, resolve_seed(rng), workers, chunk_size, x0, problem_id)
+        self._setup(fun, space, settings, resolve_seed(rng), workers, chunk_size, x0, problem_id,
+                    violation)
 
-    def _setup(self, fun, space, settings, seed, workers, chunk_size, x0, problem_id) -> None:
+    def _setup(self, fun, space, settings, seed, workers, chunk_size, x0, problem_id,
+               violation=None) -> None:
         if not isinstance(settings, PsoOcbaSettings):
             raise SynthesisError(f"settings = {settings!r}; allowed: a PsoOcbaSettings")
         if not isinstance(problem_id, str):
@@ -284,6 +298,8 @@ class PsoOcba:
         self.settings = settings
         self.seed = seed
         self.problem_id = problem_id
+        self._violation = violation
+        self._violations: dict[bytes, float] = {}
         n_p = settings.n_particles or default_n_particles(space)
         self.n_particles = int(n_p)
         s = settings
@@ -371,6 +387,33 @@ class PsoOcba:
             for k, c in zip(idx.tolist(), costs.tolist()):
                 self._memo[_key(pools.vectors[k])] = c
 
+    def violation_of(self, x: np.ndarray) -> float:
+        """The constraint violation of ``x`` (0 without constraints), remembered per design."""
+        if self._violation is None:
+            return 0.0
+        key = _key(x)
+        hit = self._violations.get(key)
+        if hit is None:
+            hit = self._violations[key] = float(self._violation(np.asarray(x, dtype=float)))
+            if not hit >= 0:
+                raise SynthesisError(f"violation of a design is {hit!r}; allowed: a number >= 0")
+        return hit
+
+    def _rank_key(self, pools: _Pools, k: int, means: np.ndarray) -> tuple:
+        v = self.violation_of(pools.vectors[k])
+        return (1, v, means[k]) if v > 0 else (0, 0.0, means[k])
+
+    def _ocba_means(self, pools: _Pools) -> np.ndarray:
+        means = pools.means()
+        if self._violation is None:
+            return means
+        v = np.array([self.violation_of(x) for x in pools.vectors])
+        if not (v > 0).any():
+            return means
+        finite = means[np.isfinite(means)]
+        top = float(finite.max()) if finite.size else 0.0
+        return np.where(v > 0, top + 1.0 + v, means)
+
     def _finish(self, message: str, success: bool = True) -> None:
         self.finished = True
         self.success = success
@@ -432,20 +475,28 @@ class PsoOcba:
             # OCBA over every candidate of the iteration, new positions and personal bests.
             add = min(s.ocba.delta, rest)
             stds = pools.stds(s.std_prior_weight)
-            self._draw(pools, ocba_increment(pools.means(), stds, pools.counts(), add))
+            self._draw(pools, ocba_increment(self._ocba_means(pools), stds, pools.counts(), add))
             rest -= add
 
         means = pools.means()
         if self.pbest is None:
             self.pbest = self.positions.copy()
             pb_idx = list(new_idx)
-        else:
+        elif self._violation is None:
             for i in range(n_p):
                 if means[new_idx[i]] < means[pb_idx[i]]:
                     pb_idx[i] = new_idx[i]
                     self.pbest[i] = self.positions[i]
+        else:
+            for i in range(n_p):
+                if self._rank_key(pools, new_idx[i], means) < self._rank_key(pools, pb_idx[i], means):
+                    pb_idx[i] = new_idx[i]
+                    self.pbest[i] = self.positions[i]
         self.pbest_samples = [list(pools.samples[k]) for k in pb_idx]
-        g = int(np.argmin(means[pb_idx]))
+        if self._violation is None:
+            g = int(np.argmin(means[pb_idx]))
+        else:
+            g = min(range(n_p), key=lambda i: self._rank_key(pools, pb_idx[i], means))
         gbest = self.pbest[g].copy()
         if self.gbest is None or not np.array_equal(gbest, self.gbest):
             self.stall = 0
@@ -646,7 +697,8 @@ class PsoOcba:
 
     @classmethod
     def from_state(
-        cls, state: Mapping, fun: Callable, *, workers=None, chunk_size: int | None = None
+        cls, state: Mapping, fun: Callable, *, workers=None, chunk_size: int | None = None,
+        violation: Callable | None = None,
     ) -> PsoOcba:
         """Rebuild a run from :meth:`state_dict` (the objective is not part of the state).
 
@@ -667,7 +719,7 @@ class PsoOcba:
         except (KeyError, TypeError, SynthesisError) as exc:
             raise InvalidCheckpoint(f"optimiser config is incomplete or malformed: {exc}") from None
         self = cls.__new__(cls)
-        self._setup(fun, space, settings, seed, workers, chunk_size, x0, problem_id)
+        self._setup(fun, space, settings, seed, workers, chunk_size, x0, problem_id, violation)
         self.load_state(state["state"])
         return self
 
@@ -693,6 +745,7 @@ def minimize_pso_ocba(
     checkpoint: str | os.PathLike | None = None,
     checkpoint_every: int = 1,
     resume: bool = False,
+    violation: Callable | None = None,
 ) -> OptimizeResult:
     """Minimise a noisy mixed-integer objective with PSO-OCBA (or plain MDPSO).
 
@@ -733,7 +786,7 @@ def minimize_pso_ocba(
         opt = PsoOcba(
             fun, bounds, integrality=integrality, values=values, categorical=categorical,
             settings=settings, rng=rng, workers=workers, chunk_size=chunk_size, x0=x0,
-            problem_id=problem_id,
+            problem_id=problem_id, violation=violation,
         )
         _, state = read_checkpoint(checkpoint, expected_config=opt.config())
         opt.load_state(state)
@@ -741,7 +794,7 @@ def minimize_pso_ocba(
         opt = PsoOcba(
             fun, bounds, integrality=integrality, values=values, categorical=categorical,
             settings=settings, rng=rng, workers=workers, chunk_size=chunk_size, x0=x0,
-            problem_id=problem_id,
+            problem_id=problem_id, violation=violation,
         )
     with opt:
         return opt.run(callback=callback, checkpoint=checkpoint,

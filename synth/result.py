@@ -135,6 +135,11 @@ class ApproachResult:
         The best-so-far table (the rows of the run directory's history table).
     preset : str
     shape : FsmShape
+    constraints : tuple of dict
+        With requirements: per requirement ``property``, ``micro`` (exact), ``satisfied``,
+        ``storm`` (Storm's value), ``storm_difference``, ``submicro`` (95 % interval over the
+        final episodes), ``submicro_estimate``, ``submicro_verdict``, ``episodes``
+        (:func:`synth.constraints.constraint_report`); empty without.
     """
 
     approach: str
@@ -149,6 +154,7 @@ class ApproachResult:
     history: tuple = field(repr=False)
     preset: str
     shape: FsmShape
+    constraints: tuple = ()
 
     def to_dict(self) -> dict:
         """The result file of ``docs/results-format.md`` (:data:`synth.layout.RESULT`), also the
@@ -165,4 +171,5 @@ class ApproachResult:
             "time_ratio": None if not math.isfinite(self.time_ratio) else float(self.time_ratio),
             "shape": list(self.shape.as_tuple()),
             "run_dir": None if self.run_dir is None else str(self.run_dir),
+            **({"constraints": [dict(c) for c in self.constraints]} if self.constraints else {}),
         }

@@ -32,10 +32,15 @@ class Screen:
         Evaluations in all, at least ``n0 m``.
     seed : int
         Sample ``j`` of every candidate is seeded ``evaluation_seeds(seed, j, 1)[0]``.
+    violations : array_like, shape (m,), optional
+        Constraint violation of each candidate (0: feasible); the best is then chosen by Deb's
+        feasibility rule (feasible first, then smaller violation, then lower mean).
     """
 
-    def __init__(self, candidates: np.ndarray, fun, budget: int, seed: int) -> None:
+    def __init__(self, candidates: np.ndarray, fun, budget: int, seed: int,
+                 violations=None) -> None:
         self.candidates = np.asarray(candidates, dtype=float)
+        self.violations = None if violations is None else np.asarray(violations, dtype=float)
         self.fun, self.budget, self.seed = fun, int(budget), int(seed)
         self.ocba = OcbaSettings()  # the paper's n0 = 2 and delta = 4, as in the PSO-OCBA stages
         self.samples: list[list[float]] = [[] for _ in range(len(self.candidates))]
@@ -72,7 +77,11 @@ class Screen:
 
     @property
     def best(self) -> int:
-        return int(np.argmin(self.means()))
+        means = self.means()
+        if self.violations is None:
+            return int(np.argmin(means))
+        v = self.violations
+        return int(np.lexsort((means, np.where(v > 0, v, 0.0), v > 0))[0])
 
     def state_dict(self) -> dict:
         return {"kind": "screen", "candidates": self.candidates.tolist(), "budget": self.budget,
