@@ -49,18 +49,101 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="exact derivatives of the cost and completion probability, largest first")
     p.add_argument("--top", type=_top, default=10, metavar="K",
                    help="sensitivities shown in the text summary (default 10; --json has all)")
+    # --states is the shape option (N_S) of every command taking a vector
+    p.add_argument("--per-state", action="store_true",
+                   help="the value of each property from every product state (table, --json, "
+                        "or CSV with -o)")
+    p.add_argument("--witness", metavar="LABEL",
+                   help="the most probable paths from the start to the first state carrying "
+                        "LABEL (done, black_seen, collision)")
+    p.add_argument("--paths", type=_top, default=1, metavar="K",
+                   help="with --witness: how many paths (default 1)")
+    p.add_argument("--avoid", metavar="LABEL",
+                   help="with --witness: paths that do not pass through a state carrying LABEL")
+    p.add_argument("--sweep", metavar="NAME=START:STOP:N",
+                   help="the cost and the properties at N values of one parameter of the "
+                        "parameter file, e.g. speeds.LF=0.1:0.3:9")
+    p.add_argument("-o", "--output", metavar="F",
+                   help="write the --sweep table (.csv) or plot (.png, .svg, .pdf), or the "
+                        "--per-state table (.csv)")
     add_model_options(p)
     add_json_option(p)
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
+    from pfsm.errors import InvalidOutput, InvalidProperty
     from verify import verify_fsm
 
     fsm = fsm_from_args(args)
     params = params_from_args(args)
     T = horizon_steps_from_args(args, params)
+    if (args.paths != 1 or args.avoid) and not args.witness:
+        raise InvalidProperty("--paths and --avoid go with --witness LABEL")
+    if args.output and not (args.sweep or args.per_state):
+        raise InvalidOutput("-o needs --sweep (a .csv table or a .png, .svg, .pdf plot) or "
+                            "--per-state (a .csv table)")
+    spec = swept = None
+    if args.sweep:  # first: a bad name or value stops before the verification
+        from pfsm.paramfile import read_param_file
+        from pfsm.scenario import load_scenario
+        from verify.sweep import parse_sweep, sweep
+
+        spec = parse_sweep(args.sweep)
+        data = read_param_file(args.params) if args.params else None
+        swept = sweep(fsm, spec, scenario=load_scenario(args.scenario), data=data,
+                      properties=args.properties, horizon_steps=T)
     result = verify_fsm(fsm, params, properties=args.properties, sensitivity=args.sensitivity,
                         horizon_steps=T)
-    emit(args, result.to_dict(), result.summary(top=args.top))
+    payload = result.to_dict()
+    text = [result.summary(top=args.top)]
+    table_props = list(args.properties) or [f'P=? [ F<={T + 1} "done" ]']
+    if args.per_state or args.witness:
+        from pfsm.chain import build_chain
+
+        chain = build_chain(fsm, params)
+    if args.per_state:
+        from verify.states import state_table
+
+        table = state_table(chain, fsm, table_props)
+        payload["per_state"] = table.to_dicts()
+        payload["per_state_storm_difference"] = table.storm_difference
+        text += ["", table.text()]
+        if args.output and not args.sweep:
+            payload["output"] = str(_write_table(args.output, table.csv_text()))
+    if args.witness:
+        from verify.witness import witness_paths
+
+        found = witness_paths(chain, fsm, args.witness, paths=args.paths, avoid=args.avoid)
+        payload["witness"] = found.to_dict()
+        payload["witnesses"] = [p.to_dict() for p in found.paths]
+        text += ["", found.text()]
+    if swept is not None:
+        res = swept
+        payload["sweep"] = [dict(r) for r in res.rows]
+        payload["sweep_parameter"] = {"name": spec.name, "nominal": res.nominal,
+                                      "start": spec.start, "stop": spec.stop,
+                                      "values": spec.count}
+        text += ["", res.text()]
+        if args.output:
+            suffix = args.output.rsplit(".", 1)[-1].lower() if "." in args.output else ""
+            if suffix == "csv":
+                payload["output"] = str(_write_table(args.output, res.csv_text()))
+            elif suffix in ("png", "svg", "pdf"):
+                payload["output"] = str(res.save_plot(args.output))
+            else:
+                raise InvalidOutput(f"-o {args.output!r}: the sweep is written as .csv, .png, "
+                                    ".svg or .pdf")
+    if "output" in payload:
+        text.append(f"wrote {payload['output']}")
+    emit(args, payload, "\n".join(text))
     return 0
+
+
+def _write_table(path: str, text: str):
+    from pfsm.errors import InvalidOutput
+    from pfsm.files import atomic_write_text
+
+    if not path.lower().endswith(".csv"):
+        raise InvalidOutput(f"-o {path!r}: the per-state table is written as .csv")
+    return atomic_write_text(path, text, what="table")
