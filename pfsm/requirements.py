@@ -62,6 +62,7 @@ __all__ = [
     "state_values",
     "total_violation",
     "augmented",
+    "satisfying",
 ]
 
 #: The reward models a requirement may name.
@@ -521,7 +522,8 @@ def augmented(chain: Chain) -> _Model:
     return _Model(P, labels, np.concatenate([[0.0], np.asarray(chain.reward, float)]))
 
 
-def _sat(f, model: _Model) -> np.ndarray:
+def satisfying(f, model: _Model) -> np.ndarray:
+    """``(N,)`` bool: the states of ``model`` (:func:`augmented`) where state formula ``f`` holds."""
     n = model.P.shape[0]
     if isinstance(f, Label):
         if f.name not in model.labels:
@@ -531,11 +533,11 @@ def _sat(f, model: _Model) -> np.ndarray:
     if isinstance(f, Const):
         return np.full(n, f.value)
     if isinstance(f, Not):
-        return ~_sat(f.arg, model)
+        return ~satisfying(f.arg, model)
     if isinstance(f, And):
-        return _sat(f.left, model) & _sat(f.right, model)
+        return satisfying(f.left, model) & satisfying(f.right, model)
     if isinstance(f, Or):
-        return _sat(f.left, model) | _sat(f.right, model)
+        return satisfying(f.left, model) | satisfying(f.right, model)
     raise InvalidProperty(f"{f!r} is not a state formula")
 
 
@@ -608,12 +610,12 @@ def _path_values(req: Requirement, model: _Model) -> np.ndarray:
     if isinstance(path, Cumulative):
         return _cumulative(model, path.bound)
     if isinstance(path, Until):
-        return _until(model, _sat(path.left, model), _sat(path.right, model), path.bound)
+        return _until(model, satisfying(path.left, model), satisfying(path.right, model), path.bound)
     if isinstance(path, Globally):
         everything = np.ones(model.P.shape[0], dtype=bool)
-        return 1.0 - _until(model, everything, ~_sat(path.arg, model), path.bound)
+        return 1.0 - _until(model, everything, ~satisfying(path.arg, model), path.bound)
     if isinstance(path, Next):
-        return np.clip(model.P @ _sat(path.arg, model).astype(float), 0.0, 1.0)
+        return np.clip(model.P @ satisfying(path.arg, model).astype(float), 0.0, 1.0)
     raise InvalidProperty(f"{path!r} is not a path formula")
 
 

@@ -9,12 +9,15 @@ from __future__ import annotations
 import argparse
 
 from pfsm.cli.common import (
+    add_interval_options,
     add_json_option,
     add_model_options,
     add_vector_argument,
     emit,
     fsm_from_args,
     horizon_steps_from_args,
+    interval_from_args,
+    nonnegative_int_arg,
     params_from_args,
 )
 
@@ -66,6 +69,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("-o", "--output", metavar="F",
                    help="write the --sweep table (.csv) or plot (.png, .svg, .pdf), or the "
                         "--per-state table (.csv)")
+    add_interval_options(p)
+    p.add_argument("--seed", type=nonnegative_int_arg, default=0, metavar="S",
+                   help="with --interval: seed of the draws (default 0)")
     add_model_options(p)
     add_json_option(p)
     p.set_defaults(func=run)
@@ -134,6 +140,10 @@ def run(args: argparse.Namespace) -> int:
             else:
                 raise InvalidOutput(f"-o {args.output!r}: the sweep is written as .csv, .png, "
                                     ".svg or .pdf")
+    if args.interval:
+        found = interval_from_args(args, fsm, T, table_props)
+        payload["interval"] = found.to_dict()
+        text += ["", found.text()]
     if "output" in payload:
         text.append(f"wrote {payload['output']}")
     emit(args, payload, "\n".join(text))

@@ -24,6 +24,8 @@ __all__ = [
     "add_vector_argument",
     "add_json_option",
     "add_model_options",
+    "add_interval_options",
+    "interval_from_args",
     "params_from_args",
     "horizon_steps_from_args",
     "CallbackBar",
@@ -107,6 +109,33 @@ def add_model_options(p: argparse.ArgumentParser, *, horizon: bool = True) -> No
     if horizon:
         p.add_argument("--horizon", type=float_arg, default=None, metavar="SECONDS",
                        help="horizon T_E in seconds (default: the scenario's, 120 s)")
+
+
+def add_interval_options(p: argparse.ArgumentParser) -> None:
+    """``--interval`` and ``--samples`` (the range over a parameter file's intervals)."""
+    p.add_argument("--interval", action="store_true",
+                   help="the range over the 95 %% intervals of the --params file (sound "
+                        "bounds, attained values and draws)")
+    p.add_argument("--samples", type=nonnegative_int_arg, default=200, metavar="N",
+                   help="with --interval: parameter sets drawn within the intervals (default 200)")
+
+
+def interval_from_args(args: argparse.Namespace, fsm, horizon_steps: int, properties=()):
+    """:func:`pfsm.uncertainty.interval_analysis` of ``fsm`` under ``--params`` (its intervals)."""
+    from pfsm.errors import InvalidParams
+    from pfsm.paramfile import read_param_file
+    from pfsm.scenario import load_scenario
+    from pfsm.uncertainty import interval_analysis, parameter_box
+
+    if not getattr(args, "params", None):
+        raise InvalidParams("--interval needs --params P.json, a calibrated parameter file "
+                            "with an intervals block")
+    box = parameter_box(read_param_file(args.params),
+                        scenario=load_scenario(getattr(args, "scenario", None)),
+                        source=f"parameter file {args.params!r}")
+    seed = 0 if getattr(args, "seed", None) is None else args.seed
+    return interval_analysis(box, fsm, properties, horizon_steps=horizon_steps,
+                             samples=args.samples, seed=seed)
 
 
 def params_from_args(args: argparse.Namespace):

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 
 from pfsm.cli.common import (
+    add_interval_options,
     add_json_option,
     add_model_options,
     add_vector_argument,
@@ -12,6 +13,7 @@ from pfsm.cli.common import (
     fsm_from_args,
     horizon_steps_from_args,
     int_arg,
+    interval_from_args,
     params_from_args,
 )
 
@@ -26,7 +28,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--runs", type=int_arg, default=10_000, metavar="N",
                    help="Monte-Carlo runs (default 10000)")
     p.add_argument("--seed", type=int_arg, default=None, metavar="S",
-                   help="Monte-Carlo seed (default: fresh entropy, printed)")
+                   help="Monte-Carlo seed (default: fresh entropy, printed); with --interval "
+                        "the seed of the draws (default 0)")
+    add_interval_options(p)
     add_model_options(p)
     add_json_option(p)
     p.set_defaults(func=run)
@@ -55,5 +59,9 @@ def run(args: argparse.Namespace) -> int:
     payload = res.to_dict()
     payload["vector"] = fsm.vector
     payload["params"] = params.name
+    if args.interval:
+        found = interval_from_args(args, fsm, T)
+        payload["interval"] = found.to_dict()
+        text += "\n" + found.text()
     emit(args, payload, text)
     return 0

@@ -30,6 +30,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--require", dest="requirements", action="append", default=[], metavar="PCTL",
                    help="list only FSMs whose chain satisfies this requirement, e.g. "
                         "'P>=0.885 [ F<=1201 \"done\" ]' (repeatable)")
+    p.add_argument("--robust", action="store_true",
+                   help="rank by the worst-case cost over the 95 %% intervals of the --params "
+                        "file (sound bounds); with --require, each must hold over the intervals")
     add_model_options(p)
     add_json_option(p)
     p.set_defaults(func=run)
@@ -52,12 +55,18 @@ def run(args: argparse.Namespace) -> int:
         top = feasible.top(args.top)
     else:
         top = res.top(args.top)
+    robust = None
+    if args.robust:
+        robust = _robust(args, res, reqs, feasible)
+        top = robust.top(args.top)
     manual_rank = res.manual_rank()
     manual_cost = res.cost_of(MANUAL_VECTOR)
     payload = {
         "top": [{"vector": t["vector"], "cost": t["cost"],
                  "equivalent_vectors": t["equivalent_vectors"],
-                 **({"values": t["values"]} if feasible is not None else {})} for t in top],
+                 **({"values": t["values"]} if feasible is not None and robust is None else {}),
+                 **({"worst_cost": t["worst_cost"]} if robust is not None else {})}
+                for t in top],
         "manual_rank": manual_rank,
         "manual_cost": manual_cost,
         "vectors": res.n_vectors,
@@ -79,10 +88,17 @@ def run(args: argparse.Namespace) -> int:
                      "vectors) satisfy all of")
         for b in feasible.best_values():
             lines.append(f"  {b['property']}   (best value reached {b['best']:.6g})")
+    if robust is not None:
+        payload.update(robust_examined=robust.examined, robust_seconds=robust.wall_seconds)
+        payload["wall_seconds"] += robust.wall_seconds
+        lines.append(f"by worst-case cost over the intervals of {args.params} (sound bounds; "
+                     f"{robust.examined} distinct chains examined, {robust.wall_seconds:.2f} s)")
     for i, t in enumerate(top, 1):
         disc = " ".join(str(int(x)) for x in t["vector"][: res.shape.n_discrete])
         extra = ""
-        if feasible is not None:
+        if robust is not None:
+            extra = f"  worst {t['worst_cost']:.6f}"
+        elif feasible is not None:
             extra = "  " + ", ".join(f"{v:.6g}" for v in t["values"].values())
         lines.append(f"{i:3d}. [{disc}]  cost {t['cost']:.6f}  ({t['equivalent_vectors']} "
                      f"vectors){extra}")
@@ -99,3 +115,26 @@ def _requirements(args: argparse.Namespace):
     for text in args.requirements:
         out.append(parse_requirement(text))
     return tuple(out)
+
+
+def _robust(args: argparse.Namespace, res, reqs, feasible):
+    from pfsm.errors import InvalidParams, Unsatisfiable
+    from pfsm.paramfile import read_param_file
+    from pfsm.scenario import load_scenario
+    from pfsm.uncertainty import parameter_box, robust_rank
+
+    if not args.params:
+        raise InvalidParams("--robust needs --params P.json, a calibrated parameter file with "
+                            "an intervals block")
+    box = parameter_box(read_param_file(args.params), scenario=load_scenario(args.scenario),
+                        source=f"parameter file {args.params!r}")
+    robust = robust_rank(res, box, reqs, feasible=None if feasible is None else feasible.feasible,
+                         k=max(1, args.top))
+    if reqs and not robust.robust_feasible.any():
+        raise Unsatisfiable(
+            f"no FSM of shape {res.shape.as_tuple()} can be shown to satisfy the requirements "
+            f"over the whole box of {args.params} (all {res.n_vectors} discrete vectors checked; "
+            f"none of the {feasible.n_feasible} distinct chains that meet them at the nominal "
+            "values meets them at its sound worst bound, which may be pessimistic); allowed: "
+            "requirements that hold over the calibration's intervals")
+    return robust
