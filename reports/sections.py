@@ -14,6 +14,8 @@ __all__ = [
     "controller_section",
     "pfsm_section",
     "provenance_section",
+    "requirements_table",
+    "failure_table",
     "escape",
 ]
 
@@ -238,6 +240,8 @@ def controller_section(data: CampaignData, approach: str) -> str:
             facts.append("<p>No structural findings.</p>")
     else:
         facts.append(f"<p>No verification summary in {layout.BEST}.</p>")
+    facts.append(requirements_table(best.get("constraints")))
+    facts.append(failure_table(data, vector, _shape_of(data, approach, best)))
     facts.append(f"<details><summary>The FSM in words</summary><pre>{_e(words)}</pre></details>")
     traj = data.trajectories.get(approach)
     traj_svg = None
@@ -259,6 +263,62 @@ def controller_section(data: CampaignData, approach: str) -> str:
                          "coloured by the active behaviour.", why)
                + "</div></div></section>")
     return "".join(out)
+
+
+def requirements_table(constraints: Sequence[Mapping[str, Any]] | None) -> str:
+    """The requirements of a winner: exact value, Storm's, the pymunk interval, met or not."""
+    if not constraints:
+        return ""
+    rows = []
+    for c in constraints:
+        sub = c.get("submicro")
+        pym = (f"{_num(c.get('submicro_estimate'), '.3g')} [{_num(sub[0], '.3g')}, "
+               f"{_num(sub[1], '.3g')}] ({_e(c.get('submicro_verdict'))}, {_e(c.get('episodes'))} "
+               "episodes)" if sub else f"— ({_e(c.get('submicro_note', 'not estimated'))})")
+        met = "met" if c.get("satisfied") else "<b>not met</b>"
+        rows.append(f"<tr><td class=name><code>{_e(c.get('property'))}</code></td>"
+                    f"<td>{_num(c.get('micro'), '.6g')}</td><td>{_num(c.get('storm'), '.6g')}</td>"
+                    f"<td class=name>{pym}</td><td class=name>{met}</td></tr>")
+    return ("<p>Requirements (<code>--require</code>): the exact value on the microscopic model, "
+            "Storm's value of the same property, and the pymunk estimate with its 95 % interval "
+            "over the re-evaluation episodes.</p><table class=requirements><tr>"
+            "<th class=name>requirement</th><th>micro</th><th>Storm</th><th class=name>pymunk "
+            "[95 %]</th><th class=name>micro</th></tr>" + "".join(rows) + "</table>")
+
+
+def failure_table(data: CampaignData, vector: Sequence[float], shape: Any) -> str:
+    """The most likely failure of a controller: the most probable path of its product chain to
+    a collision before the task is done, step by step (repeats folded)."""
+    from pfsm.chain import build_chain
+    from pfsm.grammar import decode
+    from verify.witness import witness_paths
+
+    try:
+        params, _ = _micro_params(data)
+        fsm = decode(np.asarray(vector, dtype=float), shape)
+        found = witness_paths(build_chain(fsm, params), fsm, "collision", avoid="done")
+    except (PfsmError, ValueError) as exc:
+        return f"<p class=unavailable>No failure path: {_e(exc)}</p>"
+    if not found.paths:
+        return ("<p>Most likely failure: none of this kind; no path of the product chain reaches "
+                "a collision before the task is done.</p>")
+    path = found.paths[0]
+    rows, k, steps = [], 0, path.steps
+    while k < len(steps):
+        j = k
+        while j + 1 < len(steps) and steps[j + 1]["state"] == steps[k]["state"]:
+            j += 1
+        stay = "" if j == k else f" (then {j - k} more step(s) there)"
+        rows.append(f"<tr><td>{k + 1}</td><td class=name><code>{_e(steps[k]['state'])}</code></td>"
+                    f"<td class=name>{_e(steps[k]['words'])}{_e(stay)}</td>"
+                    f"<td>{_num(steps[k]['probability'], '.4g')}</td></tr>")
+        k = j + 1
+    return (f"<p>Most likely failure, a collision before the task is done (probability "
+            f"{_num(found.reach_probability, '.3g')} in all): its most probable path, "
+            f"probability {_num(path.probability, '.3g')}, {path.length} steps of the product "
+            "chain from the start (<code>pfsm verify --witness collision --avoid done</code>)."
+            "</p><table class=failure><tr><th>step</th><th class=name>state</th>"
+            "<th class=name>in words</th><th>p(step)</th></tr>" + "".join(rows) + "</table>")
 
 
 def _scenario_of(data: CampaignData):

@@ -286,3 +286,25 @@ def test_without_graphviz_the_fsms_are_given_in_words(campaign_dir, monkeypatch)
     fsm = re.search(r'<figure id="fsm-manual">(.*?)</figure>', text, flags=re.S).group(1)
     assert "<svg" not in fsm and "graphviz `dot` is not installed" in fsm
     assert "state 0 (initial): BB" in fsm  # the manual FSM in words instead
+
+
+def test_a_winner_shows_its_requirements_and_most_likely_failure(tmp_path):
+    root = tmp_path / "campaign"
+    write_campaign(root)
+    best = json.loads((root / "best.json").read_text())
+    prop = 'P>=0.885 [ F<=1201 "done" ]'
+    best["A3x"]["constraints"] = [{"property": prop, "micro": 0.8889, "satisfied": True,
+                                   "storm": 0.8889, "storm_difference": 1e-15,
+                                   "submicro": [0.61, 0.93], "submicro_estimate": 0.8,
+                                   "submicro_verdict": "undecided", "episodes": 20}]
+    (root / "best.json").write_text(json.dumps(best))
+    text = write_report(root, tmp_path / "r.html").path.read_text()
+    section = text[text.index('id="controller-A3x"'):]
+    section = section[: section.index("</section>")]
+    assert "P&gt;=0.885 [ F&lt;=1201 &quot;done&quot; ]" in section
+    assert "[0.61, 0.93]" in section and "undecided" in section
+    assert "Most likely failure" in text
+    manual = text[text.index('id="controller-manual"'):]
+    manual = manual[: manual.index("</section>")]
+    # Fig. 2 leaves light following before any collision: no path to one before done
+    assert "no path of the product chain reaches a collision before the task is done" in manual
