@@ -35,6 +35,8 @@ __all__ = [
     "build_from_chain",
     "check",
     "check_initial",
+    "state_table",
+    "witness_paths",
 ]
 
 #: Public name -> (module, attribute).
@@ -52,6 +54,8 @@ _EXPORTS = {
     "build_from_chain": ("verify.storm", "build_from_chain"),
     "check": ("verify.storm", "check"),
     "check_initial": ("verify.storm", "check_initial"),
+    "state_table": ("verify.states", "state_table"),
+    "witness_paths": ("verify.witness", "witness_paths"),
 }
 
 

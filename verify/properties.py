@@ -7,20 +7,27 @@ states of a ``T``-step horizon (the cost sums ``X_0 .. X_{T-1}``: ``C <= T + 1``
 User properties are written over the same model; ``pfsm verify --json`` prints the bound it uses.
 
 Built-in properties (for any FSM and parameter set), each with the number the project computes
-without Storm, so every run cross-checks the two:
+without Storm, so every run cross-checks the two.  The exact numbers come from the requirement
+evaluator of :mod:`pfsm.requirements`, which reads the same PCTL text on the same model (bounded
+until by matrix powers, unbounded by a linear solve); the expected time to done, outside that
+language, from :func:`pfsm.evaluate.completion`:
 
 ======================  =======================================  ===================================
 name                    PCTL (T = horizon steps)                 project's exact number
 ======================  =======================================  ===================================
-completion              ``P=? [ F<=T+1 "done" ]``                :func:`pfsm.evaluate.completion`
-expected_cost           ``R{"cost"}=? [ C<=T+1 ]`` (/ T)          :func:`pfsm.evaluate.expected_cost`
-completion_ever         ``P=? [ F "done" ]``                     ``completion().reach_probability``
+completion              ``P=? [ F<=T+1 "done" ]``                :mod:`pfsm.requirements`
+expected_cost           ``R{"cost"}=? [ C<=T+1 ]`` (/ T)          :mod:`pfsm.requirements` (/ T)
+completion_ever         ``P=? [ F "done" ]``                     :mod:`pfsm.requirements`
 completion_time         ``T=? [ F "done" ]`` (- 1 step, x dt)     ``completion().expected_seconds``
-collision_first         ``P=? [ !"done" U<=T+1 "collision" ]``   propagation with both absorbing
-collision_first_ever    ``P=? [ !"done" U "collision" ]``        a linear solve
-black_within            ``P=? [ F<=T+1 "black_seen" ]``          propagation
-never_black             ``P=? [ G !"black_seen" ]``              ``1 -`` a linear solve
+collision_first         ``P=? [ !"done" U<=T+1 "collision" ]``   :mod:`pfsm.requirements`
+collision_first_ever    ``P=? [ !"done" U "collision" ]``        :mod:`pfsm.requirements`
+black_within            ``P=? [ F<=T+1 "black_seen" ]``          :mod:`pfsm.requirements`
+never_black             ``P=? [ G !"black_seen" ]``              :mod:`pfsm.requirements`
 ======================  =======================================  ===================================
+
+User properties in the requirement language get their exact value the same way; Storm is asked
+for their ``=?`` form and the bound compared here (a bounded ``G``, which Storm's parser lacks,
+goes as the complement of an ``F``).
 
 Unbounded properties are solved with :func:`verify.storm.precise_environment` (a direct sparse
 LU solve instead of Storm's default value iteration to 1e-6), so they too compare with exact
