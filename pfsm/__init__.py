@@ -54,6 +54,13 @@ _EXPORTS = {
     "rank_all": "pfsm.rank",
     "RankResult": "pfsm.rank",
     "export_chain": "pfsm.export",
+    # requirements (PCTL), exactly on the chain and statistically on episodes
+    "parse_requirement": "pfsm.requirements",
+    "evaluate_requirement": "pfsm.requirements",
+    "rank_feasible": "pfsm.constrained",
+    "estimate_property": "pfsm.statcheck",
+    "parameter_box": "pfsm.uncertainty",
+    "interval_analysis": "pfsm.uncertainty",
     # pictures
     "render_fsm": "pfsm.render",
     "fsm_graph": "pfsm.render",
