@@ -11,6 +11,12 @@ Measured on pymunk logs, a wall beside the robot that no ray faces is in range b
 two thirds of light following's time, while the controller never sees it, so the chain's FSM
 would switch where the robot's does not (``docs/calibration.md``).  ``sensing="distance"`` is
 the classification by distance in every direction (:meth:`~pfsm.arena.Arena.collision_at`).
+
+The floor is, by default, the colour under the centre (``floor="centre"``, eq. 1's truth).
+``floor="sensors"`` is what the controller's floor conditions read: a colour once all four
+ground sensors lie on it, the previous one while they straddle an edge (the sensors sit 2 to
+6 cm ahead of the centre, so a robot stopped as soon as they read black may never have its
+centre on black).  ``f_truth`` always holds the colour under the centre.
 """
 
 from __future__ import annotations
@@ -24,9 +30,10 @@ from pfsm.arena import Arena
 from pfsm.errors import InvalidLog
 from pfsm.scenario import Scenario
 
-__all__ = ["SENSING_RULES", "sensing_distance_m", "classify"]
+__all__ = ["SENSING_RULES", "FLOOR_RULES", "sensing_distance_m", "classify"]
 
 SENSING_RULES = ("rays", "distance")
+FLOOR_RULES = ("centre", "sensors")
 
 
 def sensing_distance_m(threshold: float | None = None) -> float:
@@ -40,8 +47,25 @@ def sensing_distance_m(threshold: float | None = None) -> float:
     return ir_distance(p * IR_MAX_VALUE)
 
 
+def _sensor_floor(arena: Arena, x: np.ndarray, y: np.ndarray, theta: np.ndarray,
+                  run: np.ndarray, centre: np.ndarray) -> np.ndarray:
+    """The floor the four ground sensors agree on, held while they disagree (per run)."""
+    from pfsm.sim.robot import KHEPERA4
+
+    c, s = np.cos(theta), np.sin(theta)
+    under = np.stack([arena.floor_at(x + c * fx - s * fy, y + s * fx + c * fy)
+                      for fx, fy in KHEPERA4.ground_sensors_xy_m], axis=1)
+    agree = (under == under[:, :1]).all(axis=1)
+    first = np.r_[True, run[1:] != run[:-1]]
+    value = np.where(agree, under[:, 0], -1)
+    value = np.where(first & ~agree, centre, value)  # a run starts from what lies under it
+    idx = np.where(value >= 0, np.arange(value.size), 0)
+    np.maximum.accumulate(idx, out=idx)  # forward fill within the (contiguous) runs
+    return value[idx].astype(np.int8)
+
+
 def classify(samples: pd.DataFrame, arenas: Mapping[str, Arena],
-             scenario: Scenario, *, sensing: str = "rays") -> pd.DataFrame:
+             scenario: Scenario, *, sensing: str = "rays", floor: str = "centre") -> pd.DataFrame:
     """Add the columns ``f`` (floor code), ``c`` (collision code) and ``sigma_oa`` (proximity).
 
     Parameters
@@ -54,6 +78,8 @@ def classify(samples: pd.DataFrame, arenas: Mapping[str, Arena],
         Gives ``robot_radius_m`` and ``sensor_range_m``.
     sensing : {"rays", "distance"}
         How the collision state's "in range" is read (module docstring).
+    floor : {"centre", "sensors"}
+        Which floor ``f`` holds (module docstring; ``f_truth`` is always the centre's).
 
     Returns
     -------
@@ -68,10 +94,14 @@ def classify(samples: pd.DataFrame, arenas: Mapping[str, Arena],
     prox = np.zeros(n, dtype=float)
     if sensing not in SENSING_RULES:
         raise InvalidLog(f"sensing = {sensing!r}; allowed: {', '.join(SENSING_RULES)}")
+    if floor not in FLOOR_RULES:
+        raise InvalidLog(f"floor = {floor!r}; allowed: {', '.join(FLOOR_RULES)}")
+    f_truth = np.zeros(n, dtype=np.int8)
+    runs = out["run"].to_numpy() if "run" in out.columns else np.zeros(n)
     keys = out["arena_key"].to_numpy()
     x = out["x"].to_numpy(float)
     y = out["y"].to_numpy(float)
-    theta = out["theta"].to_numpy(float) if sensing == "rays" else None
+    theta = out["theta"].to_numpy(float) if "rays" in (sensing,) or floor == "sensors" else None
     if sensing == "rays":
         from pfsm.sim.robot import KHEPERA4
 
@@ -80,7 +110,11 @@ def classify(samples: pd.DataFrame, arenas: Mapping[str, Arena],
     for key in pd.unique(keys):
         rows = keys == key
         arena = arenas[key]
-        f[rows] = arena.floor_at(x[rows], y[rows])
+        f_truth[rows] = arena.floor_at(x[rows], y[rows])
+        if floor == "sensors":
+            f[rows] = _sensor_floor(arena, x[rows], y[rows], theta[rows], runs[rows], f_truth[rows])
+        else:
+            f[rows] = f_truth[rows]
         if sensing == "rays":
             c[rows] = arena.collision_seen_at(x[rows], y[rows], theta[rows],
                                               ray_angles_rad=angles,
@@ -92,6 +126,7 @@ def classify(samples: pd.DataFrame, arenas: Mapping[str, Arena],
         prox[rows] = arena.clearance(x[rows], y[rows], robot_radius_m=scenario.robot_radius_m,
                                      sensor_range_m=scenario.sensor_range_m)
     out["f"] = f
+    out["f_truth"] = f_truth
     out["c"] = c
     out["sigma_oa"] = prox
     return out

@@ -48,7 +48,9 @@ def calibrate_logset(logset: LogSet, *, scenario: Scenario,
                 "E_dist_LF": scenario.E_dist_LF_m}
     rate_fit = None
     if model == "rates":
-        native = classify(logset.samples, logset.arenas, scenario, sensing=sensing)
+        # the rate model moves between what the controller reads: floor by the ground sensors
+        native = classify(logset.samples, logset.arenas, scenario, sensing=sensing,
+                          floor="sensors")
         rate_fit = fit_rates(native, scenario=scenario, prior=params_from_scenario(scenario),
                              allow_fallback=allow_fallback, max_gap_s=max_gap_s, rng=rng,
                              name="rates")

@@ -17,8 +17,9 @@ Estimators:
   during it, or it began at the start) and **phases** (a light-following contact as fast or
   stuck, :mod:`calibrate.phases`): each chosen by held-out log-likelihood over runs (two folds);
 - **step cost**: eq. 1's mean step cost in each ``(b, f, c, m)`` cell (the move to the next
-  sample under ``b``, proximity and ``sigma_F`` at that sample), with ``MIN_CELL_STEPS`` steps or
-  more; other cells keep the analytic cost (the loader fills them).
+  sample under ``b``, proximity and ``sigma_F`` at that sample, ``sigma_F`` from the floor under
+  the centre whatever the cell's floor reads), with ``MIN_CELL_STEPS`` steps or more; other
+  cells keep the analytic cost (the loader fills them).
 
 A behaviour with less than ``min_exposure_s`` of logs cannot support its rates: that is an
 :class:`~pfsm.errors.InvalidLog` naming it and its exposure, or with ``allow_fallback`` the
@@ -255,25 +256,33 @@ def _with_stuck_phase(lam: np.ndarray, fit: H2Fit) -> np.ndarray:
     return L
 
 
+def _seen_so_far(run: np.ndarray, f: np.ndarray) -> np.ndarray:
+    """Black seen at or before every sample of its run."""
+    first = np.r_[True, run[1:] != run[:-1]]
+    out = np.zeros(run.size, dtype=np.int64)
+    acc = 0
+    for i in range(run.size):
+        acc = int(f[i] == BF) if first[i] else (acc | int(f[i] == BF))
+        out[i] = acc
+    return out
+
+
 def _step_costs(df: Any, scenario: Any, max_gap_s: float) -> tuple[np.ndarray, np.ndarray]:
     """Eq. 1's mean step cost and step count per ``(b - 1, f, c, m)`` cell."""
     t = df["t"].to_numpy(float)
     run = df["run"].to_numpy()
     x, y = df["x"].to_numpy(float), df["y"].to_numpy(float)
     f, c = df["f"].to_numpy(np.int64), df["c"].to_numpy(np.int64)
+    truth = df["f_truth"].to_numpy(np.int64) if "f_truth" in df.columns else f
     b = df["behavior"].to_numpy(np.int64) - 1
     oa = df["sigma_oa"].to_numpy(float)
-    first = np.r_[True, run[1:] != run[:-1]]
-    seen = np.zeros(run.size, dtype=np.int64)  # black seen so far, by the centre (sigma_F's m)
-    acc = 0
-    for i in range(run.size):
-        acc = int(f[i] == BF) if first[i] else (acc | int(f[i] == BF))
-        seen[i] = acc
+    seen = _seen_so_far(run, f)  # the cell's m: black seen as the model reads the floor
+    seen_true = _seen_so_far(run, truth)  # sigma_F's m: black under the centre
     dt = np.r_[np.diff(t), 0.0]
     ok = np.r_[run[1:] == run[:-1], False] & (dt > 0) & (dt <= max_gap_s)
     i = np.flatnonzero(ok)
     mv = np.clip(np.hypot(x[i + 1] - x[i], y[i + 1] - y[i]) / (scenario.V_max_m_s * dt[i]), 0, 1)
-    sF = np.where(seen[i + 1] == 1, np.where(f[i + 1] == WF, 0.0, 0.5), 1.0)
+    sF = np.where(seen_true[i + 1] == 1, np.where(truth[i + 1] == WF, 0.0, 0.5), 1.0)
     cost = (1.0 - mv * (1.0 - oa[i + 1])) * sF
     total = np.zeros((3, 3, 5, 2))
     steps = np.zeros((3, 3, 5, 2))
