@@ -101,14 +101,17 @@ def classify(samples: pd.DataFrame, arenas: Mapping[str, Arena],
     keys = out["arena_key"].to_numpy()
     x = out["x"].to_numpy(float)
     y = out["y"].to_numpy(float)
-    theta = out["theta"].to_numpy(float) if "rays" in (sensing,) or floor == "sensors" else None
+    theta = out["theta"].to_numpy(float) if sensing == "rays" or floor == "sensors" else None
     if sensing == "rays":
         from pfsm.sim.robot import KHEPERA4
 
         angles = np.asarray(KHEPERA4.ir_angles_rad)
         reach = sensing_distance_m()
-    for key in pd.unique(keys):
-        rows = keys == key
+    codes, uniques = pd.factorize(keys)
+    order = np.argsort(codes, kind="stable")
+    bounds = np.searchsorted(codes[order], np.arange(len(uniques) + 1))
+    for k, key in enumerate(uniques):  # one arena at a time, its rows found once
+        rows = order[bounds[k]:bounds[k + 1]]
         arena = arenas[key]
         f_truth[rows] = arena.floor_at(x[rows], y[rows])
         if floor == "sensors":

@@ -100,6 +100,32 @@ def parse_behavior(value: object) -> int | None:
 # --------------------------------------------------------------------------- reading
 
 
+def _read_parquet(path: Path) -> pd.DataFrame:
+    """A Parquet log: numbers stay numbers (validated as such below), text becomes plain
+    objects through each column's dictionary (a log repeats its few runs, behaviours and
+    arenas on every row, so this is fast)."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    raw = pq.read_table(path)
+    columns = {}
+    for name in raw.column_names:
+        col = raw.column(name)
+        if pa.types.is_string(col.type) or pa.types.is_large_string(col.type) \
+                or pa.types.is_dictionary(col.type):
+            enc = col.combine_chunks()
+            if not pa.types.is_dictionary(enc.type):
+                enc = enc.dictionary_encode()
+            words = np.array(enc.dictionary.to_pylist() + [None], dtype=object)
+            idx = enc.indices.to_numpy(zero_copy_only=False)
+            if enc.indices.null_count:
+                idx = np.where(np.asarray(enc.indices.is_null()), len(words) - 1, idx)
+            columns[name] = words[idx.astype(np.int64)]
+        else:
+            columns[name] = col.to_pandas()
+    return pd.DataFrame(columns)
+
+
 def _read_table(path: Path) -> tuple[pd.DataFrame, str]:
     """The raw table as text cells, and the word that locates a row (``line`` or ``row``)."""
     if not path.is_file():
@@ -107,8 +133,7 @@ def _read_table(path: Path) -> tuple[pd.DataFrame, str]:
     suffix = path.suffix.lower()
     try:
         if suffix in (".parquet", ".pq"):
-            table = pd.read_parquet(path)
-            return table.astype(object), "row"
+            return _read_parquet(path), "row"
         if suffix not in (".csv", ".txt", ".tsv"):
             raise InvalidLog(f"log file {str(path)!r}: suffix must be .csv or .parquet")
         # Text cells: validation below decides what is numeric; blank lines stay as rows so
@@ -144,15 +169,26 @@ def _check_columns(table: pd.DataFrame, path: Path, need_arena: bool) -> None:
         )
 
 
+def _stripped(cells: pd.Series) -> np.ndarray:
+    """Every cell as stripped text (computed once per distinct value: logs repeat theirs)."""
+    codes, uniques = pd.factorize(cells, use_na_sentinel=False)
+    text = np.array([str(u).strip() for u in uniques], dtype=object)
+    return text[codes]
+
+
 def _is_missing(cells: pd.Series) -> np.ndarray:
-    text = cells.astype(str).str.strip().str.lower()
-    return (cells.isna() | text.isin(_MISSING_TEXT)).to_numpy(bool)
+    if pd.api.types.is_numeric_dtype(cells):
+        return cells.isna().to_numpy(bool)
+    codes, uniques = pd.factorize(cells, use_na_sentinel=False)
+    gone = np.array([u is None or (isinstance(u, float) and u != u)
+                     or str(u).strip().lower() in _MISSING_TEXT for u in uniques], dtype=bool)
+    return gone[codes]
 
 
 def _numeric(cells: pd.Series) -> np.ndarray:
     if pd.api.types.is_numeric_dtype(cells):
         return cells.to_numpy(float)
-    return pd.to_numeric(cells.astype(str).str.strip(), errors="coerce").to_numpy(float)
+    return pd.to_numeric(pd.Series(_stripped(cells)), errors="coerce").to_numpy(float)
 
 
 @dataclass
@@ -201,31 +237,38 @@ def _resolve_arenas(table: pd.DataFrame, path: Path, arena: Arena | str | Path |
             if key not in cache:
                 cache[key] = load_arena(key)
         return [key] * len(table)
-    keys: list[str] = []
-    by_name: dict[str, str] = {}
-    for i, (run, name) in enumerate(zip(table["run"], table["arena"])):
-        text = "" if name is None or (isinstance(name, float) and math.isnan(name)) else str(name)
-        text = text.strip()
-        if text not in by_name:
-            if not text:
-                raise InvalidLog(
-                    f"log file {str(path)!r}, {_where(path, i)}, run {run}: empty 'arena' cell; "
-                    "allowed: the path of an arena JSON file, relative to the log"
-                )
-            p = Path(text)
-            if not p.is_absolute():
-                p = path.parent / p
-            key = str(p)
-            if key not in cache:
-                try:
-                    cache[key] = load_arena(p)
-                except InvalidArena as exc:
-                    raise InvalidArena(
-                        f"log file {str(path)!r}, {_where(path, i)}, run {run}: {exc}"
-                    ) from None
-            by_name[text] = key
-        keys.append(by_name[text])
-    return keys
+    # one look per distinct arena name (a log repeats its few names on every row)
+    codes, names = pd.factorize(table["arena"].to_numpy(object), use_na_sentinel=True)
+    first_row = np.full(len(names), -1)
+    rows_seen = np.flatnonzero(codes >= 0)
+    first_row[codes[rows_seen[::-1]]] = rows_seen[::-1]
+    if (codes < 0).any():
+        i = int(np.flatnonzero(codes < 0)[0])
+        raise InvalidLog(f"log file {str(path)!r}, {_where(path, i)}, run {table['run'].iloc[i]}: "
+                         "empty 'arena' cell; allowed: the path of an arena JSON file, relative "
+                         "to the log")
+    key_of = np.empty(len(names), dtype=object)
+    for k, name in enumerate(names):
+        i = int(first_row[k])
+        text = str(name).strip()
+        if not text:
+            raise InvalidLog(
+                f"log file {str(path)!r}, {_where(path, i)}, run {table['run'].iloc[i]}: empty "
+                "'arena' cell; allowed: the path of an arena JSON file, relative to the log"
+            )
+        p = Path(text)
+        if not p.is_absolute():
+            p = path.parent / p
+        key = str(p)
+        if key not in cache:
+            try:
+                cache[key] = load_arena(p)
+            except InvalidArena as exc:
+                raise InvalidArena(
+                    f"log file {str(path)!r}, {_where(path, i)}, run {table['run'].iloc[i]}: {exc}"
+                ) from None
+        key_of[k] = key
+    return list(key_of[codes])
 
 
 def _where(path: Path, i: int) -> str:
@@ -244,7 +287,7 @@ def _validate_one(path: Path, arena: Arena | str | Path | None, policy: str,
     n = len(table)
     if n == 0:
         raise InvalidLog(f"log file {str(path)!r} holds no samples (only a header)")
-    runs = table["run"].astype(str).str.strip().to_numpy(object)
+    runs = _stripped(table["run"])
     runs[table["run"].isna().to_numpy()] = ""
     arena_keys = np.asarray(_resolve_arenas(table.assign(run=runs), path, arena, cache), object)
     problems = _Problems(n)
@@ -275,13 +318,12 @@ def _validate_one(path: Path, arena: Arena | str | Path | None, policy: str,
                  "BB, LF, SP or 1, 2, 3")
 
     x, y = values["x"], values["y"]
-    outside = np.zeros(n, dtype=bool)
-    for key in set(arena_keys):
-        a = cache[key]
-        rows = arena_keys == key
-        with np.errstate(invalid="ignore"):
-            out = ~((x >= 0) & (x <= a.width) & (y >= 0) & (y <= a.height))
-        outside |= rows & out & np.isfinite(x) & np.isfinite(y)
+    key_code, key_names = pd.factorize(arena_keys)
+    width = np.array([cache[k].width for k in key_names])[key_code]
+    height = np.array([cache[k].height for k in key_names])[key_code]
+    with np.errstate(invalid="ignore"):
+        outside = ~((x >= 0) & (x <= width) & (y >= 0) & (y <= height)) \
+            & np.isfinite(x) & np.isfinite(y)
 
     def outside_text(i: int) -> str:
         a = cache[arena_keys[i]]
@@ -318,15 +360,16 @@ def _validate_one(path: Path, arena: Arena | str | Path | None, policy: str,
     ok = ~problems.any()
     short = np.zeros(n, dtype=bool)
     short_text: dict[str, str] = {}
-    for run in pd.unique(runs[ok]):
-        rows = ok & (runs == run)
-        tr = t[rows]
-        duration = float(tr.max() - tr.min()) if tr.size else 0.0
-        if tr.size < 2 or duration < min_duration_s:
-            short |= rows
-            short_text[run] = (f"run {run} has {tr.size} valid sample(s) spanning {duration:g} s; "
-                               f"at least 2 samples over {min_duration_s:g} s (one microscopic "
-                               "step) are needed to estimate anything")
+    valid = pd.DataFrame({"run": runs[ok], "t": t[ok]}).groupby("run", sort=False)["t"]
+    span = pd.DataFrame({"size": valid.size(), "duration": valid.max() - valid.min()})
+    too_short = span[(span["size"] < 2) | (span["duration"] < min_duration_s)]
+    if len(too_short):
+        short = ok & np.isin(runs, too_short.index.to_numpy(object))
+        for run, row in too_short.iterrows():
+            short_text[run] = (f"run {run} has {int(row['size'])} valid sample(s) spanning "
+                               f"{float(row['duration']):g} s; at least 2 samples over "
+                               f"{min_duration_s:g} s (one microscopic step) are needed to "
+                               "estimate anything")
     problems.add("run too short", short, lambda i: f"{_where(path, i)}: {short_text[runs[i]]}")
 
     if policy == "stop":

@@ -35,6 +35,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+import pandas as pd
 
 from pfsm.errors import InvalidLog
 from pfsm.grammar import BEHAVIORS
@@ -76,22 +77,17 @@ def contexts_of(run: np.ndarray, behavior: np.ndarray, c: np.ndarray, rule: str)
     until its collision state first changes, 1 from a change of behaviour until the next
     change of collision state, 0 (the behaviour's own stay) otherwise."""
     n = run.size
-    e = np.zeros(n, dtype=np.int64)
     if rule == "none" or n == 0:
-        return e
+        return np.zeros(n, dtype=np.int64)
     first = np.r_[True, run[1:] != run[:-1]]
     switched = np.r_[False, behavior[1:] != behavior[:-1]] & ~first
     moved = np.r_[False, c[1:] != c[:-1]] & ~first
-    cur = 2
-    for i in range(n):  # a short state machine; runs are contiguous
-        if first[i]:
-            cur = 2
-        elif switched[i]:
-            cur = 1
-        elif moved[i]:
-            cur = 0
-        e[i] = cur
-    return e
+    # the context is set where something happens and held until the next event (every run
+    # starts with one, so holding never crosses runs)
+    event = np.select([first, switched, moved], [2, 1, 0], -1)
+    idx = np.where(event >= 0, np.arange(n), 0)
+    np.maximum.accumulate(idx, out=idx)
+    return event[idx].astype(np.int64)
 
 
 @dataclass(frozen=True)
@@ -106,13 +102,13 @@ def count_moves(t: np.ndarray, run: np.ndarray, behavior: np.ndarray, s: np.ndar
                 e: np.ndarray, n_contexts: int, n_states: int, *, max_gap_s: float = 1.0,
                 keep_runs: np.ndarray | None = None) -> MoveCounts:
     """Exposure and moves between consecutive samples of a run (gaps over ``max_gap_s`` and,
-    with ``keep_runs``, other runs are left out); each interval goes to the behaviour, context
-    and state of its first sample."""
+    where the boolean sample mask ``keep_runs`` is False, other runs are left out); each
+    interval goes to the behaviour, context and state of its first sample."""
     same = np.r_[run[1:] == run[:-1], False]
     dt = np.r_[np.diff(t), 0.0]
     ok = same & (dt <= max_gap_s) & (dt > 0)
     if keep_runs is not None:
-        ok &= np.isin(run, keep_runs)
+        ok &= keep_runs  # a boolean mask over the samples
     i = np.flatnonzero(ok)
     expo = np.zeros((3, n_contexts, n_states))
     moves = np.zeros((3, n_contexts, n_states, n_states))
@@ -258,13 +254,10 @@ def _with_stuck_phase(lam: np.ndarray, fit: H2Fit) -> np.ndarray:
 
 def _seen_so_far(run: np.ndarray, f: np.ndarray) -> np.ndarray:
     """Black seen at or before every sample of its run."""
-    first = np.r_[True, run[1:] != run[:-1]]
-    out = np.zeros(run.size, dtype=np.int64)
-    acc = 0
-    for i in range(run.size):
-        acc = int(f[i] == BF) if first[i] else (acc | int(f[i] == BF))
-        out[i] = acc
-    return out
+    first = np.flatnonzero(np.r_[True, run[1:] != run[:-1]])
+    black = np.cumsum(f == BF)
+    before = np.repeat(np.r_[0, black[first[1:] - 1]], np.diff(np.r_[first, run.size]))
+    return (black - before > 0).astype(np.int64)
 
 
 def _step_costs(df: Any, scenario: Any, max_gap_s: float) -> tuple[np.ndarray, np.ndarray]:
@@ -331,22 +324,23 @@ def fit_rates(df: Any, *, scenario: Any, prior: MicroParams, contexts: str = "au
     f = df["f"].to_numpy(np.int64)
     c = df["c"].to_numpy(np.int64)
     s = f * 5 + c
-    runs = np.array(sorted(set(run.tolist()), key=str), dtype=object)
-    fold = gen.integers(0, 2, runs.size)
+    run_code, run_names = pd.factorize(run)
+    fold_of_run = gen.integers(0, 2, len(run_names))
+    fold = fold_of_run[run_code]  # (n,) the fold of every sample's run
 
     # 1. contexts, by held-out log-likelihood over runs
     selection, chosen = [], contexts
     rules = CONTEXT_RULES if contexts == "auto" else (contexts,)
     scores = {}
     for rule in rules:
-        e = contexts_of(run, behavior, c, rule)
+        e = contexts_of(run_code, behavior, c, rule)
         E = 1 if rule == "none" else len(_ORIGIN)
         ll = 0.0
         for k in range(2):
-            tr = count_moves(t, run, behavior, s, e, E, _S, max_gap_s=max_gap_s,
-                             keep_runs=runs[fold != k])
-            te = count_moves(t, run, behavior, s, e, E, _S, max_gap_s=max_gap_s,
-                             keep_runs=runs[fold == k])
+            tr = count_moves(t, run_code, behavior, s, e, E, _S, max_gap_s=max_gap_s,
+                             keep_runs=fold != k)
+            te = count_moves(t, run_code, behavior, s, e, E, _S, max_gap_s=max_gap_s,
+                             keep_runs=fold == k)
             ll += heldout_loglik(tr, te, prior_s)
         scores[rule] = ll
     if contexts == "auto":
@@ -354,9 +348,9 @@ def fit_rates(df: Any, *, scenario: Any, prior: MicroParams, contexts: str = "au
     for rule, ll in scores.items():
         selection.append({"what": "contexts", "rule": rule, "heldout_loglik": ll,
                           "chosen": rule == chosen})
-    e = contexts_of(run, behavior, c, chosen)
+    e = contexts_of(run_code, behavior, c, chosen)
     E = 1 if chosen == "none" else len(_ORIGIN)
-    counts = count_moves(t, run, behavior, s, e, E, _S, max_gap_s=max_gap_s)
+    counts = count_moves(t, run_code, behavior, s, e, E, _S, max_gap_s=max_gap_s)
     lam = shrunk_rates(counts, prior_s)
     intervals = np.full(lam.shape + (2,), np.nan)
     for idx in zip(*np.nonzero(counts.exposure[..., None] * np.ones(_S) > 0)):
@@ -383,7 +377,8 @@ def fit_rates(df: Any, *, scenario: Any, prior: MicroParams, contexts: str = "au
     # 3. the light-following contact: one law or fast-or-stuck, by held-out likelihood
     fit, test = None, {}
     if phases != "none":
-        stays = sojourns(t, run, behavior, c, behavior_id=_LF, states=(OC,), max_gap_s=max_gap_s)
+        stays = sojourns(t, run_code, behavior, c, behavior_id=_LF, states=(OC,),
+                         max_gap_s=max_gap_s)
         test = {"stays": stays.n, "ended": int(stays.ended.sum())}
         if stays.n >= min_stays and stays.ended.sum() >= 2:
             test = compare_phases(stays, rng=gen)
