@@ -105,6 +105,10 @@ def add_model_options(p: argparse.ArgumentParser, *, horizon: bool = True) -> No
     """``--params``, ``--scenario`` and (optionally) ``--horizon`` for microscopic commands."""
     p.add_argument("--params", metavar="P.json",
                    help="calibrated parameter file (docs/cli.md); default: the scenario's analytic prior")
+    p.add_argument("--model", choices=("rates", "paper"), default=None,
+                   help="perceptual model: the parameter file's calibrated rate model (rates; "
+                        "the default when the file has one) or Table IV's PFSMs (paper; the "
+                        "default without a file, so the paper's figures reproduce)")
     p.add_argument("--scenario", metavar="F", help="scenario file (TOML or JSON)")
     if horizon:
         p.add_argument("--horizon", type=float_arg, default=None, metavar="SECONDS",
@@ -142,7 +146,8 @@ def params_from_args(args: argparse.Namespace):
     from pfsm.params import load_params
     from pfsm.scenario import load_scenario
 
-    return load_params(args.params, scenario=load_scenario(getattr(args, "scenario", None)))
+    return load_params(args.params, scenario=load_scenario(getattr(args, "scenario", None)),
+                       model=getattr(args, "model", None))
 
 
 def horizon_steps_from_args(args: argparse.Namespace, params) -> int:

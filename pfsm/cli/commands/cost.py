@@ -59,6 +59,7 @@ def run(args: argparse.Namespace) -> int:
     payload = res.to_dict()
     payload["vector"] = fsm.vector
     payload["params"] = params.name
+    payload["model"] = params.model
     if args.interval:
         found = interval_from_args(args, fsm, T)
         payload["interval"] = found.to_dict()
