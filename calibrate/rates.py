@@ -124,7 +124,10 @@ def shrunk_rates(counts: MoveCounts, prior_s: float) -> np.ndarray:
     expo, moves = counts.exposure, counts.moves
     pe = expo.sum(axis=1)[..., None]
     pooled = np.where(pe > 0, moves.sum(axis=1) / np.maximum(pe, 1e-300), 0.0)
-    lam = (moves + prior_s * pooled[:, None]) / (expo[..., None] + prior_s)
+    denom = expo[..., None] + prior_s
+    with np.errstate(invalid="ignore", divide="ignore"):
+        lam = np.where(denom > 0, (moves + prior_s * pooled[:, None]) / np.where(denom > 0, denom, 1),
+                       np.broadcast_to(pooled[:, None], moves.shape))  # never seen: the pooled rate
     n = lam.shape[-1]
     lam[..., np.arange(n), np.arange(n)] = 0.0
     return lam

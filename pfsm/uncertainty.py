@@ -181,7 +181,7 @@ def parameter_box(data: Mapping[str, Any], *, scenario: Scenario,
     if not isinstance(iv, Mapping) or not iv:
         raise InvalidParams(f"{source}: --interval needs a parameter file with an 'intervals' "
                             "block (pfsm calibrate writes one); this one has none")
-    params = params_from_dict(data, scenario=scenario, source=source)
+    params = params_from_dict(data, scenario=scenario, source=source, model="paper")
     fixed: list[str] = []
     # speeds and delays with an interval: their corners give the formulas' ranges
     knobs: list[tuple[str, str, tuple[float, float]]] = []
@@ -205,7 +205,8 @@ def parameter_box(data: Mapping[str, Any], *, scenario: Scenario,
             for (g, key, _), v in zip(knobs, ends):
                 d[g][key] = v
             try:
-                corner = params_from_dict({**data, **d}, scenario=scenario, source=source)
+                corner = params_from_dict({**data, **d}, scenario=scenario, source=source,
+                                          model="paper")
             except InvalidParams as exc:
                 raise InvalidParams(f"{source}: a corner of the speed and delay intervals is "
                                     f"not a valid parameter set: {exc}") from None

@@ -19,6 +19,7 @@ from pfsm.cli.common import (
     interval_from_args,
     nonnegative_int_arg,
     params_from_args,
+    require_paper_model,
 )
 
 __all__ = ["register", "run"]
@@ -90,6 +91,8 @@ def run(args: argparse.Namespace) -> int:
         raise InvalidOutput("-o needs --sweep (a .csv table or a .png, .svg, .pdf plot) or "
                             "--per-state (a .csv table)")
     spec = swept = None
+    if args.sweep or args.interval:
+        require_paper_model(args, params, "sweeps and intervals")
     if args.sweep:  # first: a bad name or value stops before the verification
         from pfsm.paramfile import read_param_file
         from pfsm.scenario import load_scenario

@@ -190,20 +190,24 @@ class FullChain:
 def full_chain(fsm: Fsm, params: MicroParams) -> FullChain:
     """Build the full product chain of ``fsm`` under ``params`` (see :class:`FullChain`)."""
     params = require_params(params, "full_chain")
-    nq = next_state_table(fsm)
+    space = params.space
+    nq = next_state_table(fsm, space)
     B = np.array(fsm.behaviors)
-    M = product_matrix(nq, B, percept_kernels(params))
-    x0 = initial_distribution(nq, params.P_i, fsm.initial_state)
-    q, f, c, m = _full_states(fsm.shape.n_states)
+    M = product_matrix(nq, B, percept_kernels(params), space.on_switch)
+    x0 = initial_distribution(nq, params.P_i, fsm.initial_state, space.start_percepts())
+    q, f, c, m = _full_states(fsm.shape.n_states, space)
     reward = state_reward(B[q], f, c, m, params)
     done = (f == WF) & (m == 1)
     return FullChain(fsm, params, M, x0, reward, done, nq)
 
 
-def _full_states(n_s: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """``(q, f, c, m)`` of every full index, each ``(n_s * 30,)``."""
-    p = np.tile(np.arange(N_PERCEPTS), n_s)
-    return np.repeat(np.arange(n_s), N_PERCEPTS), P_FLOOR[p], P_COLL[p], P_SEEN[p]
+def _full_states(n_s: int, space: Any = None) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """``(q, f, c, m)`` of every full index, each ``(n_s * n,)``."""
+    if space is None or space.n == N_PERCEPTS:
+        p = np.tile(np.arange(N_PERCEPTS), n_s)
+        return np.repeat(np.arange(n_s), N_PERCEPTS), P_FLOOR[p], P_COLL[p], P_SEEN[p]
+    p = np.tile(np.arange(space.n), n_s)
+    return np.repeat(np.arange(n_s), space.n), space.floor[p], space.collision[p], space.seen[p]
 
 
 # --------------------------------------------------------------------------- derivatives
@@ -245,6 +249,53 @@ def _backward(M: np.ndarray, first: np.ndarray, add: np.ndarray | None, steps: i
         out[s] = y
         y = (add + M @ y) if add is not None else M @ y
     return out
+
+
+def _rate_entries(params: MicroParams, H: np.ndarray, Hd: np.ndarray, T: int
+                  ) -> list[ParameterSensitivity]:
+    """Derivatives with respect to every rate of a calibrated rate model.
+
+    A step is ``K = expm(Q dt)``; the rate ``lambda`` of one move enters ``Q`` at its row (``+1``
+    at the move's target, ``-1`` on the diagonal), so ``dK = L(Q dt, dQ dt)``, the Fréchet
+    derivative of the exponential, expanded over ``m`` as the kernel is.
+    """
+    from scipy.linalg import expm_frechet
+
+    rm = params.rates
+    sp = rm.space
+    S = sp.n_states
+    out: list[ParameterSensitivity] = []
+    for bi, b in enumerate(BEHAVIOR_SHORTS):
+        Q = rm.generator(bi + 1) * params.dt_s
+        for e, s, s2 in zip(*np.nonzero(rm.rates[bi])):
+            z = e * S + s
+            e2 = rm.own_context if sp.obs_c[s2] != sp.obs_c[s] else e
+            dQ = np.zeros_like(Q)
+            dQ[z, e2 * S + s2] += params.dt_s
+            dQ[z, z] -= params.dt_s
+            _, dKz = expm_frechet(Q, dQ)
+            dK = _expand_seen(dKz, sp)
+            name = f"{b} {sp.state_names[s]} -> {sp.state_names[s2]}"
+            if sp.contexts[e]:
+                name += f" [{sp.contexts[e]}]"
+            out.append(ParameterSensitivity(
+                name, "rate", float(rm.rates[bi, e, s, s2]), "per s", rm.name,
+                float(np.sum(dK * H[bi])) / T, float(np.sum(dK * Hd[bi])),
+            ))
+    return out
+
+
+def _expand_seen(Kz: np.ndarray, space: Any) -> np.ndarray:
+    """``(n, n)``: a ``(Z, Z)`` step over perceptual states and contexts with ``m``'s update."""
+    Z = space.n_states * space.n_contexts
+    black = (space.obs_f == BF)[np.arange(Z) % space.n_states]
+    K = np.zeros((space.n, space.n))
+    for m in (0, 1):
+        rows = np.arange(Z) * 2 + m
+        for m2 in (0, 1):
+            allowed = np.full(Z, m2 == 1) if m == 1 else np.where(black, m2 == 1, m2 == 0)
+            K[rows[:, None], (np.arange(Z) * 2 + m2)[None, :]] = Kz * allowed[None, :]
+    return K
 
 
 def sensitivities(fsm_or_chain: Fsm | Chain, params: MicroParams,
@@ -294,20 +345,27 @@ def sensitivities(fsm_or_chain: Fsm | Chain, params: MicroParams,
     p_done = float(x0 @ U[T])
     keep = (~done).astype(float)[:, None]  # done rows of M_d do not move with the parameters
 
-    # per behaviour: H[b][p, p'] = sum over slots q of behaviour b of G[q p, nq(q, p') p']
+    # per behaviour: H[b][p, p'] = sum over slots q of behaviour b of G[q p, nq(q, p') p''],
+    # p'' the landing percept (p' itself, or its switched context after a behaviour switch)
     n_s = fsm.shape.n_states
-    cols_p = np.arange(N_PERCEPTS)
+    space = params.space
+    n = space.n
+    Bq = np.array(fsm.behaviors)
 
     def fold(Gm: np.ndarray) -> np.ndarray:
-        H = np.zeros((3, N_PERCEPTS, N_PERCEPTS))
+        H = np.zeros((3, n, n))
         for q in range(n_s):
-            cols = fc.next_state[q] * N_PERCEPTS + cols_p
-            H[fsm.states[q].behavior - 1] += Gm[q * N_PERCEPTS:(q + 1) * N_PERCEPTS][:, cols]
+            nxt = fc.next_state[q]
+            land = np.where(Bq[nxt] == Bq[q], np.arange(n), space.on_switch)
+            cols = nxt * n + land
+            H[Bq[q] - 1] += Gm[q * n:(q + 1) * n][:, cols]
         return H
 
     H, Hd = fold(G), fold(Gd * keep)
     entries: list[ParameterSensitivity] = []
-    for prob in params.probabilities:
+    if params.rates is not None:
+        entries += _rate_entries(params, H, Hd, T)
+    for prob in (params.probabilities if params.rates is None else ()):
         b = BEHAVIOR_SHORTS.index(prob.behavior)
         if prob.key in FLOOR_TRANSITIONS:
             dK = percept_kernel(_d_floor(prob.key), params.collision_matrices[b])
@@ -320,7 +378,7 @@ def sensitivities(fsm_or_chain: Fsm | Chain, params: MicroParams,
         ))
 
     # rewards: speeds (sigma_mv) and proximity while sensing (sigma_oa), from eq. 1's factors
-    q, f, c, m = _full_states(n_s)
+    q, f, c, m = _full_states(n_s, space)
     B = np.array(fsm.behaviors)[q]
     mv, oa, sf = step_cost_terms(params)
     sigma_mv, sigma_oa, sigma_F = mv[B - 1, c], oa[c], sf[f, m]
@@ -344,7 +402,8 @@ def sensitivities(fsm_or_chain: Fsm | Chain, params: MicroParams,
         # x_0 is linear in P_i: its derivative is the initial distribution of the direction
         dP_i = np.zeros(3)
         dP_i[floor], dP_i[GF] = 1.0, -1.0
-        dx0 = initial_distribution(fc.next_state, dP_i, fsm.initial_state)
+        dx0 = initial_distribution(fc.next_state, dP_i, fsm.initial_state,
+                                   space.start_percepts())
         entries.append(ParameterSensitivity(
             f"P_i {short}", "initial", float(params.P_i[floor]), "",
             params.sources.get("P_i", ""), float(dx0 @ V[T]) / T, float(dx0 @ U[T]),

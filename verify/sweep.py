@@ -248,7 +248,7 @@ def sweep(fsm: Fsm, spec: SweepSpec, *, scenario: Scenario, data: Mapping[str, A
     """
     t0 = time.perf_counter()
     base = prior_file(scenario) if data is None else dict(data)
-    nominal_params = params_from_dict(base, scenario=scenario, source=source)
+    nominal_params = params_from_dict(base, scenario=scenario, source=source, model="paper")
     nominal = get_parameter(base, spec.name, nominal_params)
     T = nominal_params.horizon_steps if horizon_steps is None else int(horizon_steps)
     reqs = [parse_requirement(f'P=? [ F<={T + 1} "done" ]')]
@@ -256,7 +256,8 @@ def sweep(fsm: Fsm, spec: SweepSpec, *, scenario: Scenario, data: Mapping[str, A
     names = tuple(dict.fromkeys(r.text for r in reqs))
     rows = []
     for value in spec.values:
-        params = params_from_dict(set_parameter(base, spec.name, float(value)), scenario=scenario,
+        params = params_from_dict(set_parameter(base, spec.name, float(value)), model="paper",
+                                  scenario=scenario,
                                   source=f"{source} {spec.name}={float(value):g}")
         chain = build_chain(fsm, params)
         row = {"value": float(value), "cost": expected_cost(chain, T).expected_cost}

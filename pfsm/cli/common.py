@@ -29,6 +29,7 @@ __all__ = [
     "params_from_args",
     "horizon_steps_from_args",
     "CallbackBar",
+    "require_paper_model",
     "shape_from_args",
     "vector_from_args",
     "fsm_from_args",
@@ -122,6 +123,19 @@ def add_interval_options(p: argparse.ArgumentParser) -> None:
                         "bounds, attained values and draws)")
     p.add_argument("--samples", type=nonnegative_int_arg, default=200, metavar="N",
                    help="with --interval: parameter sets drawn within the intervals (default 200)")
+
+
+def require_paper_model(args: argparse.Namespace, params, what: str) -> None:
+    """``what`` (intervals, sweeps) ranges over Table IV's quantities: refuse it on a rate model
+    with one line, rather than answer for a model the command does not use."""
+    from pfsm.errors import InvalidParams
+
+    if params.model != "paper":
+        raise InvalidParams(
+            f"{what} range over Table IV's quantities (speeds, delays, probabilities) and the "
+            f"parameter file's model here is its calibrated rate model; add --model paper to "
+            f"ask them of Table IV's model with the file's numbers"
+        )
 
 
 def interval_from_args(args: argparse.Namespace, fsm, horizon_steps: int, properties=()):

@@ -150,3 +150,31 @@ def test_parameters_are_given_and_match_the_chain():
     from_chain = sensitivities(build_chain(MANUAL_FSM, other), other, 50)
     from_fsm = sensitivities(MANUAL_FSM, other, 50)
     assert [e.to_dict() for e in from_chain.entries] == [e.to_dict() for e in from_fsm.entries]
+
+
+def test_rate_model_derivatives_match_central_differences():
+    from pfsm.ratemodel import RateModel
+    from tests.pfsm.test_ratemodel import synthetic
+
+    rm = synthetic(6, density=0.2)
+    params = PRIOR.with_(rates=rm)
+    res = sensitivities(MANUAL_FSM, params, horizon_steps=300)
+    rates = [e for e in res.entries if e.kind == "rate"]
+    assert len(rates) == int(np.count_nonzero(rm.rates))
+    names = {e.name: e for e in rates}
+    sp = rm.space
+    checked = 0
+    for b, e, s, s2 in list(zip(*np.nonzero(rm.rates)))[::37][:6]:
+        name = f"{('BB', 'LF', 'SP')[b]} {sp.state_names[s]} -> {sp.state_names[s2]} [{sp.contexts[e]}]"
+        h = 1e-5 * max(rm.rates[b, e, s, s2], 1e-2)
+
+        def cost(delta, b=b, e=e, s=s, s2=s2):
+            R = np.array(rm.rates)
+            R[b, e, s, s2] += delta
+            p2 = PRIOR.with_(rates=RateModel(sp, R, rm.own_context))
+            return expected_cost(build_chain(MANUAL_FSM, p2), 300).expected_cost
+
+        fd = (cost(h) - cost(-h)) / (2 * h)
+        assert names[name].d_cost == pytest.approx(fd, rel=1e-5, abs=1e-9)
+        checked += 1
+    assert checked >= 3

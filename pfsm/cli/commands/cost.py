@@ -15,6 +15,7 @@ from pfsm.cli.common import (
     int_arg,
     interval_from_args,
     params_from_args,
+    require_paper_model,
 )
 
 __all__ = ["register", "run"]
@@ -61,6 +62,7 @@ def run(args: argparse.Namespace) -> int:
     payload["params"] = params.name
     payload["model"] = params.model
     if args.interval:
+        require_paper_model(args, params, "intervals")
         found = interval_from_args(args, fsm, T)
         payload["interval"] = found.to_dict()
         text += "\n" + found.text()

@@ -10,6 +10,7 @@ from pfsm.cli.common import (
     emit,
     horizon_steps_from_args,
     params_from_args,
+    require_paper_model,
 )
 
 
@@ -57,6 +58,7 @@ def run(args: argparse.Namespace) -> int:
         top = res.top(args.top)
     robust = None
     if args.robust:
+        require_paper_model(args, params, "robust rankings")
         robust = _robust(args, res, reqs, feasible)
         top = robust.top(args.top)
     manual_rank = res.manual_rank()

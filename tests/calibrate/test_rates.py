@@ -1,0 +1,112 @@
+"""The rate model's estimators on logs with known answers."""
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from calibrate.phases import compare_phases, fit_h2, sojourns
+from calibrate.rates import contexts_of, count_moves, fit_rates, shrunk_rates
+from pfsm.errors import InvalidLog
+from pfsm.params import params_from_scenario
+from pfsm.percepts import GF, NO, OC, OS
+from pfsm.scenario import DEFAULT_SCENARIO
+
+PRIOR = params_from_scenario(DEFAULT_SCENARIO)
+DT = 0.032
+
+
+def ctmc_log(rates: dict, behavior: int, runs: int, seconds: float, seed: int) -> pd.DataFrame:
+    """Runs of a continuous-time chain over joint states with the given rates, sampled every
+    32 ms (the simulator's control step): one behaviour, positions at rest."""
+    rng = np.random.default_rng(seed)
+    rows = []
+    for r in range(runs):
+        s, t, clock = 0, 0.0, 0.0
+        while clock < seconds:
+            out = {b: lam for (a, b), lam in rates.items() if a == s}
+            total = sum(out.values())
+            stay = rng.exponential(1 / total) if total > 0 else np.inf
+            end = min(clock + stay, seconds)
+            while t < end:
+                rows.append((f"r{r}", t, s))
+                t += DT
+            clock += stay
+            if total > 0 and clock < seconds:
+                targets = list(out)
+                s = targets[rng.choice(len(targets), p=np.array(list(out.values())) / total)]
+    df = pd.DataFrame(rows, columns=["run", "t", "s"])
+    df["behavior"], df["f"], df["c"] = behavior, df["s"] // 5, df["s"] % 5
+    df["x"] = df["y"] = 1.0
+    df["sigma_oa"] = 0.0
+    return df
+
+
+GF_NO, GF_OS, BF_NO = GF * 5 + NO, GF * 5 + OS, 5 + NO
+RATES = {(GF_NO, GF_OS): 0.5, (GF_OS, GF_NO): 2.0, (GF_NO, BF_NO): 0.05, (BF_NO, GF_NO): 0.25}
+
+
+def test_rates_are_moves_over_exposure_and_hold_their_intervals():
+    df = ctmc_log(RATES, 1, runs=40, seconds=120, seed=1)
+    fit = fit_rates(df, scenario=DEFAULT_SCENARIO, prior=PRIOR, contexts="none", phases="none",
+                    prior_s=0.0, allow_fallback=True)
+    lam = fit.model.rates[0, 0]
+    for (a, b), true in RATES.items():
+        lo, hi = fit.intervals[0, 0, a, b]
+        assert lo <= true <= hi and lam[a, b] == pytest.approx(true, rel=0.15)
+    assert lam.sum() == pytest.approx(sum(RATES.values()), rel=0.1)  # nothing else moves
+    assert "LF" in fit.fallbacks[0]  # light following had no logs: Table IV's rates, recorded
+
+
+def test_a_behaviour_without_logs_is_refused_unless_fallback():
+    df = ctmc_log(RATES, 1, runs=2, seconds=20, seed=2)
+    with pytest.raises(InvalidLog, match=r"rates of BB: 3\d\.\d s of logs"):
+        fit_rates(df, scenario=DEFAULT_SCENARIO, prior=PRIOR)
+
+
+def test_contexts_follow_the_stay_and_the_switch():
+    run = np.array([0, 0, 0, 0, 0, 0, 1, 1])
+    beh = np.array([1, 1, 2, 2, 2, 1, 2, 2])
+    c = np.array([0, 0, 0, 1, 1, 1, 0, 1])
+    # start (2) until c changes; a switch sets 1 until c changes; a change of c sets 0
+    assert contexts_of(run, beh, c, "origin").tolist() == [2, 2, 1, 0, 0, 1, 2, 0]
+    assert contexts_of(run, beh, c, "none").tolist() == [0] * 8
+
+
+def test_shrinkage_borrows_from_the_pooled_rate():
+    t = np.arange(6) * 1.0
+    run = np.zeros(6, dtype=int)
+    beh = np.ones(6, dtype=int)
+    s = np.array([0, 1, 0, 0, 0, 0])
+    e = np.array([0, 0, 1, 1, 1, 1])
+    counts = count_moves(t, run, beh, s, e, 2, 15)
+    assert counts.exposure[0, 0, 0] == 1 and counts.exposure[0, 1, 0] == 3
+    lam = shrunk_rates(counts, prior_s=2.0)
+    pooled = 1 / 4  # one move 0 -> 1 over four seconds in state 0
+    assert lam[0, 1, 0, 1] == pytest.approx((0 + 2 * pooled) / (3 + 2))
+    assert lam[0, 0, 0, 1] == pytest.approx((1 + 2 * pooled) / (1 + 2))
+
+
+def test_fast_or_stuck_contacts_are_told_apart_from_one_law():
+    rng = np.random.default_rng(3)
+    n = 400
+    stuck = rng.random(n) < 0.15
+    d = np.where(stuck, rng.exponential(500.0, n), rng.exponential(1.5, n))
+    cut = np.minimum(d, 60.0)  # a run lasts 60 s at most
+    fit = fit_h2(cut, d <= 60.0)
+    assert fit.pi_stuck == pytest.approx(0.15, abs=0.05)
+    assert 1 / fit.rate_fast == pytest.approx(1.5, rel=0.2) and fit.rate_stuck < 0.01
+    # as samples of a log: held-out likelihood prefers two phases here, one for exponential stays
+    for law, wins in ((cut, True), (np.minimum(rng.exponential(2.0, n), 60.0), False)):
+        t, run, beh, c = [], [], [], []
+        clock = 0.0
+        for i, dur in enumerate(law):
+            k = max(2, int(dur / DT))
+            t += list(clock + DT * np.arange(k + 3))
+            run += [i] * (k + 3)
+            beh += [2] * (k + 3)
+            c += [NO] + [OC] * k + [NO, NO]
+            clock += DT * (k + 3) + 1.0
+        stays = sojourns(np.array(t), np.array(run), np.array(beh), np.array(c), behavior_id=2,
+                         states=(OC,))
+        test = compare_phases(stays, rng=np.random.default_rng(0))
+        assert (test["h2"] > test["exp"] + 2.0) == wins
