@@ -65,7 +65,8 @@ def _sensor_floor(arena: Arena, x: np.ndarray, y: np.ndarray, theta: np.ndarray,
 
 
 def classify(samples: pd.DataFrame, arenas: Mapping[str, Arena],
-             scenario: Scenario, *, sensing: str = "rays", floor: str = "centre") -> pd.DataFrame:
+             scenario: Scenario, *, sensing: str = "rays", floor: str = "centre",
+             sensing_m: float | None = None) -> pd.DataFrame:
     """Add the columns ``f`` (floor code), ``c`` (collision code) and ``sigma_oa`` (proximity).
 
     Parameters
@@ -80,6 +81,10 @@ def classify(samples: pd.DataFrame, arenas: Mapping[str, Arena],
         How the collision state's "in range" is read (module docstring).
     floor : {"centre", "sensors"}
         Which floor ``f`` holds (module docstring; ``f_truth`` is always the centre's).
+    sensing_m : float, optional
+        With ``sensing="rays"``: the sensing distance (default :func:`sensing_distance_m`, the
+        default threshold's); an FSM whose in-range threshold is ``p`` reads
+        ``sensing_distance_m(p)``.
 
     Returns
     -------
@@ -106,7 +111,7 @@ def classify(samples: pd.DataFrame, arenas: Mapping[str, Arena],
         from pfsm.sim.robot import KHEPERA4
 
         angles = np.asarray(KHEPERA4.ir_angles_rad)
-        reach = sensing_distance_m()
+        reach = sensing_distance_m() if sensing_m is None else float(sensing_m)
     codes, uniques = pd.factorize(keys)
     order = np.argsort(codes, kind="stable")
     bounds = np.searchsorted(codes[order], np.arange(len(uniques) + 1))

@@ -69,18 +69,23 @@ LABELS = ("done", "black_seen", "collision")
 _ATOL = 1e-12  # rounding a row sum or the initial distribution may show
 
 
-def next_state_table(fsm: Fsm, space: PerceptSpace = PAPER_SPACE) -> np.ndarray:
+def next_state_table(fsm: Fsm, space: PerceptSpace = PAPER_SPACE,
+                     guards: Any = None) -> np.ndarray:
     """``(N_S, n)`` int: the slot the FSM switches to from ``q`` on percept ``p`` of ``space``.
 
     Transitions of ``q`` are tried in vector order; the first whose conditions all hold (on
-    what the percept shows, ``(f, c, m)``) fires, otherwise the FSM stays in ``q``.
+    what the percept shows, ``(f, c, m)``) fires, otherwise the FSM stays in ``q``.  ``guards``
+    (:class:`pfsm.guards.GuardSemantics`) reads each condition at its own threshold; None reads
+    Table II at its default thresholds.
     """
     n_s = fsm.shape.n_states
     nq = np.repeat(np.arange(n_s)[:, None], N_PERCEPTS, axis=1)
     for q in range(n_s):
         undecided = np.ones(N_PERCEPTS, dtype=bool)
         for t in fsm.transitions_from(q):
-            fires = CONDITIONS_BY_PERCEPT[[g.id for g in t.conditions]].all(axis=0) & undecided
+            rows = (CONDITIONS_BY_PERCEPT[[g.id for g in t.conditions]] if guards is None
+                    else guards.rows(t.conditions))
+            fires = rows.all(axis=0) & undecided
             nq[q, fires] = t.destination
             undecided &= ~fires
     return nq if space is PAPER_SPACE else nq[:, space.observable]
@@ -176,7 +181,7 @@ def build_chain(fsm: Fsm, params: MicroParams) -> Chain:
     params = require_params(params, "build_chain")
     space = params.space
     n = space.n
-    nq = next_state_table(fsm, space)
+    nq = next_state_table(fsm, space, params.guards)
     B = np.array(fsm.behaviors)
     M = product_matrix(nq, B, percept_kernels(params), space.on_switch)
     init = initial_distribution(nq, params.P_i, fsm.initial_state, space.start_percepts())

@@ -138,7 +138,7 @@ def _simulate_rates(fsm: Fsm, params: MicroParams, R: int, T: int, gen: np.rando
         for f in range(3):
             for c in range(5):
                 for m in range(2):
-                    decide[q, f, c, m] = _fsm_step(fsm, q, f, c, m)
+                    decide[q, f, c, m] = _fsm_step(fsm, q, f, c, m, params.guards)
     starts = np.array([int(np.flatnonzero((sp.obs_f == f) & (sp.obs_c == NO))[0]) for f in range(3)])
     f0 = np.searchsorted(np.cumsum(params.P_i)[:-1], gen.random(R), side="right")
     s_ = starts[f0]
@@ -224,15 +224,22 @@ def _run_tables(fsm: Fsm, params: MicroParams) -> _RunTables:
                         coll_cum[s, k] = acc
                         coll_delta[3 * s + k] = (c2 - c) * 2
                     # Outcomes past the exits (and the padding) stay: delta 0.
-                    decide[s] = _state(_fsm_step(fsm, q, f, c, m), f, c, m)
+                    decide[s] = _state(_fsm_step(fsm, q, f, c, m, params.guards), f, c, m)
     return _RunTables(reward, done, floor_cum, coll_cum, floor_delta, coll_delta, decide)
 
 
-def _fsm_step(fsm: Fsm, q: int, f: int, c: int, m: int) -> int:
+def _fsm_step(fsm: Fsm, q: int, f: int, c: int, m: int, guards=None) -> int:
     """The controller's rule: the first transition of ``q`` (vector order) whose conditions
-    all hold on ``(f, c, m)`` fires; otherwise it stays in ``q``."""
+    all hold on ``(f, c, m)`` fires; otherwise it stays in ``q``.  ``guards``
+    (:class:`pfsm.guards.GuardSemantics`) reads conditions at their own thresholds."""
+    p = (f * 5 + c) * 2 + m
     for t in fsm.transitions_from(q):
-        if all(CONDITION_TABLE[g.id, f, c, m] for g in t.conditions):
+        if guards is None:
+            ok = all(CONDITION_TABLE[g.id, f, c, m] for g in t.conditions)
+        else:
+            ok = all(guards.mask(g.id, g.params[0] if g.params else 0.5)[p]
+                     for g in t.conditions)
+        if ok:
             return t.destination
     return q
 

@@ -126,6 +126,9 @@ class MicroParams:
     sources : source of every non-probability number (speeds, P_i, sigma_oa_sensing, dt_s).
     rates : a calibrated rate model (:mod:`pfsm.ratemodel`) that replaces the Table IV PFSMs
         (``model == "rates"``), or None for the paper's model (``model == "paper"``).
+    guards : what the FSM's conditions read at their own thresholds
+        (:class:`pfsm.guards.GuardSemantics`, set for one FSM's continuous part by
+        :mod:`pfsm.surfaces`), or None for Table II at its default thresholds.
     """
 
     probabilities: tuple[Probability, ...]
@@ -138,6 +141,7 @@ class MicroParams:
     sources: Mapping[str, str] = field(default_factory=dict)
     name: str = "geometry"
     rates: RateModel | None = None
+    guards: Any = None
 
     def __post_init__(self) -> None:
         seen = set()

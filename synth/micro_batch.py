@@ -99,7 +99,7 @@ def mc_runs_batch(fsms: Sequence[Fsm], seeds: Sequence[int] | np.ndarray,
     Kcum = np.cumsum(K, axis=2)
     Kcum[:, :, -1] = 2.0
     B = np.array([f.behaviors for f in fsms], dtype=np.intp) - 1  # (k, n_s) behaviour index
-    NQ = np.stack([next_state_table(f, space) for f in fsms])  # (k, n_s, n)
+    NQ = np.stack([next_state_table(f, space, params.guards) for f in fsms])  # (k, n_s, n)
     # Reward of every (row, slot, percept): (k, n_s, n).
     R = state_reward(B[:, :, None] + 1, space.floor, space.collision, space.seen, params)
     on_switch = space.on_switch

@@ -191,7 +191,7 @@ def full_chain(fsm: Fsm, params: MicroParams) -> FullChain:
     """Build the full product chain of ``fsm`` under ``params`` (see :class:`FullChain`)."""
     params = require_params(params, "full_chain")
     space = params.space
-    nq = next_state_table(fsm, space)
+    nq = next_state_table(fsm, space, params.guards)
     B = np.array(fsm.behaviors)
     M = product_matrix(nq, B, percept_kernels(params), space.on_switch)
     x0 = initial_distribution(nq, params.P_i, fsm.initial_state, space.start_percepts())
