@@ -19,6 +19,7 @@ import time
 from collections.abc import Callable, Mapping
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -79,13 +80,16 @@ def _episode(task: tuple):
 def simulated_log(folder: str | Path, *, episodes: int = 20, seed: int = 0,
                   scenario: Scenario, workers: int = 1,
                   controllers: Mapping[str, str] = CONTROLLERS,
-                  progress: Callable[[int, int], None] | None = None) -> tuple[Path, dict]:
+                  progress: Callable[[int, int], None] | None = None,
+                  executor: Any = None) -> tuple[Path, dict]:
     """Simulate the controllers and write one Parquet log with its arena files into ``folder``.
 
     Returns the log path and the provenance (controller vectors, episodes, seeds, mean costs).
     Controller ``i`` gets the seed of child ``i`` of ``SeedSequence(seed)``, and its episode
     ``j`` the seed :func:`pfsm.sim.simulate.simulate` would give it, so the episodes do not
-    depend on which other controllers run or on ``workers``.
+    depend on which other controllers run or on ``workers``.  ``executor`` (anything with a
+    ``concurrent.futures``-style ``map``, such as a Dask client's) runs the episodes instead of
+    ``workers`` local processes; the log is the same.
     """
     if episodes < 1:
         raise InvalidLog(f"--episodes {episodes}; allowed: an integer >= 1")
@@ -104,9 +108,12 @@ def simulated_log(folder: str | Path, *, episodes: int = 20, seed: int = 0,
             owners.append((name, j))
     frames = []
     costs: dict[str, list[float]] = {name: [] for name in controllers}
-    pool = ProcessPoolExecutor(max_workers=workers) if workers > 1 else None
+    pool = ProcessPoolExecutor(max_workers=workers) if workers > 1 and executor is None else None
     try:
-        results = pool.map(_episode, tasks, chunksize=2) if pool else map(_episode, tasks)
+        if executor is not None:
+            results = executor.map(_episode, tasks)
+        else:
+            results = pool.map(_episode, tasks, chunksize=2) if pool else map(_episode, tasks)
         for done, ((name, j), ep) in enumerate(zip(owners, results), start=1):
             run = f"{name}#{j}"
             arena_name = f"arena.{name.replace('->', '-')}.{j}.json"

@@ -29,6 +29,7 @@ __all__ = [
     "INITIAL",
     "SIGMA_OA_SENSING",
     "RATE_MODEL",
+    "SURFACES",
     "REQUIRED_KEYS",
     "REQUIRED_DELAYS",
     "DELAY_MEANINGS",
@@ -47,6 +48,7 @@ LOGS = "logs"  #: the logs the file was calibrated from (its provenance tag)
 INITIAL = "initial"  #: the runs' start states: ``{"P_i": {floor: p}, "collision": {...}}``
 SIGMA_OA_SENSING = "sigma_oa_sensing"  #: mean proximity while an obstacle or wall is sensed
 RATE_MODEL = "rate_model"  #: the calibrated rate model (:mod:`pfsm.ratemodel`), when the file has one
+SURFACES = "surfaces"  #: the model as a function of the behaviours' parameters (:mod:`pfsm.surfaces`)
 
 REQUIRED_KEYS = (SPEEDS, DELAYS, PROBABILITIES, DT_S)
 

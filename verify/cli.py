@@ -13,8 +13,10 @@ from pfsm.cli.common import (
     add_json_option,
     add_model_options,
     add_vector_argument,
+    continuous_text,
     emit,
     fsm_from_args,
+    fsm_params_from_args,
     horizon_steps_from_args,
     interval_from_args,
     nonnegative_int_arg,
@@ -83,7 +85,8 @@ def run(args: argparse.Namespace) -> int:
     from verify import verify_fsm
 
     fsm = fsm_from_args(args)
-    params = params_from_args(args)
+    spec = fsm_params_from_args(args, fsm)
+    params = spec.params
     T = horizon_steps_from_args(args, params)
     if (args.paths != 1 or args.avoid) and not args.witness:
         raise InvalidProperty("--paths and --avoid go with --witness LABEL")
@@ -92,7 +95,7 @@ def run(args: argparse.Namespace) -> int:
                             "--per-state (a .csv table)")
     spec = swept = None
     if args.sweep or args.interval:
-        require_paper_model(args, params, "sweeps and intervals")
+        require_paper_model(args, params_from_args(args), "sweeps and intervals")
     if args.sweep:  # first: a bad name or value stops before the verification
         from pfsm.paramfile import read_param_file
         from pfsm.scenario import load_scenario
@@ -105,7 +108,10 @@ def run(args: argparse.Namespace) -> int:
     result = verify_fsm(fsm, params, properties=args.properties, sensitivity=args.sensitivity,
                         horizon_steps=T)
     payload = result.to_dict()
+    payload["continuous"] = spec.to_dict()
     text = [result.summary(top=args.top)]
+    if continuous_text(spec):
+        text.append(continuous_text(spec))
     table_props = list(args.properties) or [f'P=? [ F<={T + 1} "done" ]']
     if args.per_state or args.witness:
         from pfsm.chain import build_chain

@@ -27,6 +27,8 @@ __all__ = [
     "add_interval_options",
     "interval_from_args",
     "params_from_args",
+    "fsm_params_from_args",
+    "continuous_text",
     "horizon_steps_from_args",
     "CallbackBar",
     "require_paper_model",
@@ -102,8 +104,10 @@ def add_vector_argument(p: argparse.ArgumentParser, *, required: bool = True) ->
     add_shape_options(p)
 
 
-def add_model_options(p: argparse.ArgumentParser, *, horizon: bool = True) -> None:
-    """``--params``, ``--scenario`` and (optionally) ``--horizon`` for microscopic commands."""
+def add_model_options(p: argparse.ArgumentParser, *, horizon: bool = True,
+                      extrapolate: bool = True) -> None:
+    """``--params``, ``--scenario``, (optionally) ``--horizon`` and, for commands that read one
+    vector's continuous part, ``--extrapolate``."""
     p.add_argument("--params", metavar="P.json",
                    help="calibrated parameter file (docs/cli.md); default: the scenario's analytic prior")
     p.add_argument("--model", choices=("rates", "paper"), default=None,
@@ -111,6 +115,10 @@ def add_model_options(p: argparse.ArgumentParser, *, horizon: bool = True) -> No
                         "the default when the file has one) or Table IV's PFSMs (paper; the "
                         "default without a file, so the paper's figures reproduce)")
     p.add_argument("--scenario", metavar="F", help="scenario file (TOML or JSON)")
+    if extrapolate:
+        p.add_argument("--extrapolate", action="store_true",
+                       help="read the parameter file's response surfaces also far outside their "
+                            "design range (recorded in the output) instead of refusing the vector")
     if horizon:
         p.add_argument("--horizon", type=float_arg, default=None, metavar="SECONDS",
                        help="horizon T_E in seconds (default: the scenario's, 120 s)")
@@ -162,6 +170,26 @@ def params_from_args(args: argparse.Namespace):
 
     return load_params(args.params, scenario=load_scenario(getattr(args, "scenario", None)),
                        model=getattr(args, "model", None))
+
+
+def fsm_params_from_args(args: argparse.Namespace, fsm):
+    """The microscopic parameters of ``fsm``'s continuous part (:func:`pfsm.surfaces.specialise`):
+    ``--params`` with its response surfaces read at the FSM's behaviour parameters and sensing
+    distance, its conditions read at their thresholds; a :class:`pfsm.surfaces.Specialised`."""
+    from pfsm.scenario import load_scenario
+    from pfsm.surfaces import load_surfaces, specialise
+
+    params = params_from_args(args)
+    scenario = load_scenario(getattr(args, "scenario", None))
+    surf = load_surfaces(args.params, scenario=scenario) if getattr(args, "params", None) else None
+    return specialise(params, surf, fsm, extrapolate=bool(getattr(args, "extrapolate", False)))
+
+
+def continuous_text(spec) -> str:
+    """What a :class:`pfsm.surfaces.Specialised` approximated or extrapolated, in lines."""
+    lines = [f"approximation: {a}" for a in spec.approximations]
+    lines += [f"extrapolated: {e}" for e in spec.extrapolated]
+    return "\n".join(lines)
 
 
 def horizon_steps_from_args(args: argparse.Namespace, params) -> int:

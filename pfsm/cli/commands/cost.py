@@ -9,12 +9,13 @@ from pfsm.cli.common import (
     add_json_option,
     add_model_options,
     add_vector_argument,
+    continuous_text,
     emit,
+    fsm_params_from_args,
     fsm_from_args,
     horizon_steps_from_args,
     int_arg,
     interval_from_args,
-    params_from_args,
     require_paper_model,
 )
 
@@ -39,7 +40,8 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     fsm = fsm_from_args(args)
-    params = params_from_args(args)
+    spec = fsm_params_from_args(args, fsm)
+    params = spec.params
     T = horizon_steps_from_args(args, params)
     if args.method == "exact":
         from pfsm.chain import build_chain
@@ -61,6 +63,9 @@ def run(args: argparse.Namespace) -> int:
     payload["vector"] = fsm.vector
     payload["params"] = params.name
     payload["model"] = params.model
+    payload["continuous"] = spec.to_dict()
+    if continuous_text(spec):
+        text += "\n" + continuous_text(spec)
     if args.interval:
         require_paper_model(args, params, "intervals")
         found = interval_from_args(args, fsm, T)

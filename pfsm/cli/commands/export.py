@@ -10,8 +10,9 @@ from pfsm.cli.common import (
     add_vector_argument,
     emit,
     fsm_from_args,
+    continuous_text,
+    fsm_params_from_args,
     horizon_steps_from_args,
-    params_from_args,
 )
 
 
@@ -31,10 +32,13 @@ def run(args: argparse.Namespace) -> int:
     from pfsm.export import export_chain
 
     fsm = fsm_from_args(args)
-    params = params_from_args(args)
+    spec = fsm_params_from_args(args, fsm)
+    params = spec.params
     T = horizon_steps_from_args(args, params)
     res = export_chain(build_chain(fsm, params), args.output, args.format, horizon_steps=T)
     text = (f"wrote {res.path} ({res.format}, {res.states} states, {res.transitions} transitions)"
             f"\ncheck with Storm: {res.storm_property}  (= expected cost x {T})")
-    emit(args, res.to_dict(), text)
+    if continuous_text(spec):
+        text += "\n" + continuous_text(spec)
+    emit(args, {**res.to_dict(), "continuous": spec.to_dict()}, text)
     return 0

@@ -34,7 +34,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--robust", action="store_true",
                    help="rank by the worst-case cost over the 95 %% intervals of the --params "
                         "file (sound bounds); with --require, each must hold over the intervals")
-    add_model_options(p)
+    add_model_options(p, extrapolate=False)
     add_json_option(p)
     p.set_defaults(func=run)
 

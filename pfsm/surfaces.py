@@ -1,0 +1,648 @@
+"""The microscopic model as a function of the vector's continuous part: response surfaces.
+
+A calibrated parameter file describes the robot at one setting of the behaviours' parameters
+(their defaults, :func:`pfsm.grammar.default_continuous`).  Its ``surfaces`` block, written by
+``pfsm calibrate`` from pymunk runs on a space-filling design (:mod:`calibrate.design`), says how
+every calibrated quantity moves with them:
+
+- the rate model's rates (:mod:`pfsm.ratemodel`), one surface per behaviour and move between
+  joint floor-and-collision states (shared by the contexts, whose levels stay the file's);
+- eq. 1's calibrated step cost per ``(behaviour, f, c, m)`` cell, and the mean speeds;
+- Table IV's speeds, delays and probabilities (for ``model="paper"``).
+
+Each surface is a low-order polynomial (degree 0, 1 or 2, chosen by held-out error) in the
+behaviour's **inputs**: Braitenberg's aggressivity ``a_BB`` (through ``log a``, as rates scale
+with speed), its distance threshold ``d_BB`` (through the distance it reacts at,
+:func:`pfsm.guards.threshold_distance`), light following's ``a_LF``, and the sensing distance of
+the FSM's in-range conditions ``p_range`` (through its distance): the chain's OS, OC, WS, WC mean
+"within the FSM's threshold distance" (:mod:`pfsm.guards`), and the rates are calibrated at it.
+Every surface is used **anchored**: in its link space (log for rates, speeds and delays, logit
+for probabilities, identity for costs) the file's value plus ``s(x) - s(x_0)``, ``x_0`` the
+defaults, so a discrete-only vector (completed by behaviour) gets exactly the file's model.
+
+:func:`specialise` turns the file's :class:`~pfsm.params.MicroParams` into those of one FSM: its
+behaviours' parameters, its sensing distance and what its conditions read at their thresholds
+(:class:`pfsm.guards.GuardSemantics`).  Limits, said in the result's ``approximations``: one
+parameter set per behaviour (a second slot of the same behaviour with other parameters is read
+with the first slot's), one sensing distance per FSM (:func:`pfsm.guards.fsm_sensing`).  An
+input outside its design range by more than :data:`EXTRAPOLATION_TOLERANCE` is refused with one
+line naming it and the range, unless ``extrapolate=True`` (recorded under ``extrapolated``); a
+block fitted on another scenario or another parameter layout is refused.
+"""
+
+from __future__ import annotations
+
+__all__ = [
+    "SURFACES_KIND",
+    "EXTRAPOLATION_TOLERANCE",
+    "SurfaceInput",
+    "INPUTS",
+    "INPUT_NAMES",
+    "BEHAVIOR_INPUTS",
+    "DEFAULT_INPUTS",
+    "Surface",
+    "ResponseSurfaces",
+    "Specialised",
+    "transform",
+    "d_transform",
+    "features",
+    "surfaces_from_dict",
+    "load_surfaces",
+    "fsm_inputs",
+    "specialise",
+]
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from pfsm.errors import InvalidParams
+from pfsm.guards import GuardSemantics, d_threshold_distance, fsm_sensing, threshold_distance
+from pfsm.percepts import COLLISIONS, FLOORS
+
+#: The ``kind`` of the parameter file's ``surfaces`` block.
+SURFACES_KIND = "pfsm-response-surfaces"
+#: How far (in the vector's units) an input may lie outside its design range before the model
+#: refuses it: a little extrapolation of a low-order surface is harmless, much is not.
+EXTRAPOLATION_TOLERANCE = 0.05
+_LINKS = ("log", "logit", "identity")
+
+
+@dataclass(frozen=True)
+class SurfaceInput:
+    """One input of the surfaces: where it sits in a vector, its default and design range.
+
+    Attributes
+    ----------
+    name : str
+        ``a_BB``, ``d_BB``, ``a_LF`` or ``p_range``.
+    behavior : str or None
+        The behaviour whose parameter it is (None: ``p_range``, the in-range threshold).
+    index : int
+        Which of the behaviour's parameters.
+    default : float
+        Its value in a discrete-only vector (the grammar's default).
+    low, high : float
+        The design range the surfaces were fitted on.
+    kind : str
+        ``"log"`` (``log x``) or ``"distance"`` (the infrared distance of the threshold).
+    """
+
+    name: str
+    behavior: str | None
+    index: int
+    default: float
+    low: float
+    high: float
+    kind: str
+
+    def with_range(self, low: float, high: float) -> SurfaceInput:
+        return SurfaceInput(self.name, self.behavior, self.index, self.default, float(low),
+                            float(high), self.kind)
+
+
+#: The inputs and their default design ranges (``calibrate --design-box`` may narrow them).
+INPUTS = (
+    SurfaceInput("a_BB", "BB", 0, 0.5, 0.1, 1.0, "log"),
+    SurfaceInput("d_BB", "BB", 1, 0.25, 0.13, 0.95, "distance"),
+    SurfaceInput("a_LF", "LF", 0, 0.5, 0.1, 1.0, "log"),
+    SurfaceInput("p_range", None, 0, 0.25, 0.13, 0.9, "distance"),
+)
+INPUT_NAMES = tuple(i.name for i in INPUTS)
+#: The inputs each behaviour's quantities depend on (stop moves nothing by itself).
+BEHAVIOR_INPUTS = {"BB": ("a_BB", "d_BB", "p_range"), "LF": ("a_LF", "p_range"), "SP": ()}
+DEFAULT_INPUTS = {i.name: i.default for i in INPUTS}
+_BEHAVIORS = ("BB", "LF", "SP")
+
+
+def transform(kind: str, x: float) -> float:
+    """The input as a surface reads it: ``log x``, or the threshold's infrared distance (m)."""
+    if kind == "log":
+        return math.log(max(float(x), 1e-6))
+    d = threshold_distance(float(x))
+    return 0.2 if math.isinf(d) else d
+
+
+def d_transform(kind: str, x: float) -> float:
+    """Derivative of :func:`transform` with respect to ``x``."""
+    if kind == "log":
+        return 1.0 / max(float(x), 1e-6)
+    return d_threshold_distance(float(x))
+
+
+def features(z: np.ndarray, degree: int) -> tuple[np.ndarray, np.ndarray]:
+    """Polynomial features of standardised inputs and their Jacobian.
+
+    Parameters
+    ----------
+    z : ndarray, shape (k,)
+        Inputs standardised to ``[-1, 1]`` over the design range.
+    degree : {0, 1, 2}
+
+    Returns
+    -------
+    phi : ndarray, shape (m,)
+        ``1``, then ``z_i``, then ``z_i z_j`` (``i <= j``) up to ``degree``.
+    jac : ndarray, shape (m, k)
+        ``d phi / d z``.
+    """
+    z = np.asarray(z, dtype=float)
+    k = z.size
+    phi, jac = [1.0], [np.zeros(k)]
+    if degree >= 1:
+        for i in range(k):
+            phi.append(z[i])
+            e = np.zeros(k)
+            e[i] = 1.0
+            jac.append(e)
+    if degree >= 2:
+        for i in range(k):
+            for j in range(i, k):
+                phi.append(z[i] * z[j])
+                e = np.zeros(k)
+                e[i] += z[j]
+                e[j] += z[i]
+                jac.append(e)
+    return np.array(phi), np.array(jac)
+
+
+@dataclass(frozen=True, eq=False)
+class Surface:
+    """``s(x) = beta . phi(z(x))`` over some of the inputs, in a link space.
+
+    Attributes
+    ----------
+    inputs : tuple of str
+        The inputs it reads, in order.
+    degree : int
+        Polynomial degree (0: constant; then the anchored value never moves).
+    coef : ndarray, shape (m,)
+    cov : ndarray, shape (m, m), or None
+        Covariance of ``coef`` (from the fit's curvature), for standard errors.
+    link : str
+        ``log``, ``logit`` or ``identity``: the space the anchored sum is taken in.
+    """
+
+    inputs: tuple[str, ...]
+    degree: int
+    coef: np.ndarray
+    cov: np.ndarray | None = None
+    link: str = "log"
+
+    def __post_init__(self) -> None:
+        if self.link not in _LINKS:
+            raise InvalidParams(f"surface link {self.link!r}; allowed: {', '.join(_LINKS)}")
+        coef = np.asarray(self.coef, dtype=float).reshape(-1)
+        m = features(np.zeros(len(self.inputs)), self.degree)[0].size
+        if coef.size != m or not np.isfinite(coef).all():
+            raise InvalidParams(f"a surface of degree {self.degree} over {len(self.inputs)} "
+                                f"input(s) needs {m} finite coefficients, not {coef.size}")
+        object.__setattr__(self, "coef", coef)
+        if self.cov is not None:
+            cov = np.asarray(self.cov, dtype=float)
+            if cov.shape != (m, m) or not np.isfinite(cov).all():
+                raise InvalidParams(f"a surface's covariance must be a finite {m} x {m} matrix")
+            object.__setattr__(self, "cov", cov)
+
+    def to_dict(self) -> dict[str, Any]:
+        out: dict[str, Any] = {"inputs": list(self.inputs), "degree": self.degree,
+                               "coef": self.coef.tolist(), "link": self.link}
+        if self.cov is not None:
+            out["cov"] = self.cov.tolist()
+        return out
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any]) -> Surface:
+        return cls(tuple(str(x) for x in d["inputs"]), int(d["degree"]),
+                   np.asarray(d["coef"], dtype=float),
+                   None if d.get("cov") is None else np.asarray(d["cov"], dtype=float),
+                   str(d.get("link", "log")))
+
+
+def _link(link: str, v: float) -> float:
+    if link == "log":
+        return math.log(v)
+    if link == "logit":
+        return math.log(v / (1.0 - v))
+    return v
+
+
+def _unlink(link: str, y: float) -> float:
+    if link == "log":
+        return math.exp(min(y, 700.0))
+    if link == "logit":
+        return 1.0 / (1.0 + math.exp(-y))
+    return y
+
+
+@dataclass(frozen=True, eq=False)
+class ResponseSurfaces:
+    """Every surface of a parameter file, its inputs, design and provenance.
+
+    Attributes
+    ----------
+    inputs : tuple of SurfaceInput
+        The inputs with the design ranges the surfaces were fitted on.
+    rates : dict
+        ``{(behavior, from, to): Surface}``, states named ``"GF NO"`` (the joint floor and
+        collision state, ``f * 5 + c``); a hidden copy of a state moves as its observable state.
+    step_cost : dict
+        ``{(behavior, f, c, m): Surface}`` (identity link) for eq. 1's calibrated step cost.
+    speeds : dict
+        ``{behavior: Surface}`` (log link) for the mean speeds.
+    table_iv : dict
+        ``{"speeds.BB" | "delays.T_OS_NO_BB" | "probabilities.BB.GF-BF": Surface}`` for Table
+        IV's quantities (log link for speeds and delays, logit for probabilities).
+    scenario : dict
+        The base quantities of the scenario the design ran in.
+    parameter_layout : tuple of int
+        ``(N_BP, N_CP)`` of the vectors the inputs are read from.
+    design : dict
+        How the surfaces were obtained: method, points, episodes, seed, wall time.
+    selection : dict
+        The held-out error of every candidate family, and which was chosen.
+    base : dict
+        The parameter file's own numbers (for ``model="paper"``, laid over again per FSM).
+    """
+
+    inputs: tuple[SurfaceInput, ...]
+    rates: dict = field(default_factory=dict)
+    step_cost: dict = field(default_factory=dict)
+    speeds: dict = field(default_factory=dict)
+    table_iv: dict = field(default_factory=dict)
+    scenario: dict = field(default_factory=dict)
+    parameter_layout: tuple[int, int] = (2, 1)
+    design: dict = field(default_factory=dict)
+    selection: dict = field(default_factory=dict)
+    base: dict = field(default_factory=dict, repr=False)
+
+    def input(self, name: str) -> SurfaceInput:
+        for i in self.inputs:
+            if i.name == name:
+                return i
+        raise KeyError(name)
+
+    # -- evaluation ----------------------------------------------------------------------
+
+    def _z(self, names: Sequence[str], x: Mapping[str, float]) -> tuple[np.ndarray, np.ndarray]:
+        """Standardised inputs and ``dz/dx`` (per input) at ``x``."""
+        z, dz = np.empty(len(names)), np.empty(len(names))
+        for k, n in enumerate(names):
+            inp = self.input(n)
+            lo, hi = transform(inp.kind, inp.low), transform(inp.kind, inp.high)
+            c, h = 0.5 * (lo + hi), 0.5 * (hi - lo)
+            if h == 0:
+                z[k], dz[k] = 0.0, 0.0
+                continue
+            z[k] = (transform(inp.kind, x[n]) - c) / h
+            dz[k] = d_transform(inp.kind, x[n]) / h
+        return z, dz
+
+    def delta(self, s: Surface, x: Mapping[str, float],
+              grad: bool = False) -> float | tuple[float, dict[str, float]]:
+        """``s(x) - s(x_0)`` in the link space, and with ``grad`` its derivative per input."""
+        if s.degree == 0:
+            return (0.0, {n: 0.0 for n in s.inputs}) if grad else 0.0
+        z, dz = self._z(s.inputs, x)
+        z0, _ = self._z(s.inputs, DEFAULT_INPUTS)
+        phi, jac = features(z, s.degree)
+        phi0, _ = features(z0, s.degree)
+        d = float(s.coef @ (phi - phi0))
+        if not grad:
+            return d
+        g = s.coef @ jac  # d s / d z
+        return d, {n: float(g[k] * dz[k]) for k, n in enumerate(s.inputs)}
+
+    def std_error(self, s: Surface, x: Mapping[str, float]) -> float:
+        """Standard error of ``s(x) - s(x_0)`` from the coefficients' covariance (0 without)."""
+        if s.cov is None or s.degree == 0:
+            return 0.0
+        z, _ = self._z(s.inputs, x)
+        z0, _ = self._z(s.inputs, DEFAULT_INPUTS)
+        dphi = features(z, s.degree)[0] - features(z0, s.degree)[0]
+        return float(math.sqrt(max(0.0, dphi @ s.cov @ dphi)))
+
+    def anchored(self, s: Surface, value: float, x: Mapping[str, float]) -> float:
+        """The file's ``value`` moved by the surface to ``x`` (in the surface's link space)."""
+        if value is None or not math.isfinite(value):
+            return value
+        if s.link == "log" and value <= 0:
+            return value  # a move the file never shows stays closed
+        if s.link == "logit" and not 0.0 < value < 1.0:
+            return value
+        return _unlink(s.link, _link(s.link, value) + self.delta(s, x))
+
+    # -- file ----------------------------------------------------------------------------
+
+    def to_dict(self) -> dict[str, Any]:
+        """The parameter file's ``surfaces`` block."""
+        return {
+            "kind": SURFACES_KIND,
+            "inputs": [{"name": i.name, "behavior": i.behavior, "index": i.index,
+                        "default": i.default, "low": i.low, "high": i.high, "transform": i.kind}
+                       for i in self.inputs],
+            "parameter_layout": {"N_BP": self.parameter_layout[0],
+                                 "N_CP": self.parameter_layout[1]},
+            "scenario": dict(self.scenario),
+            "design": dict(self.design),
+            "selection": dict(self.selection),
+            "rates": [{"behavior": b, "from": s, "to": t, **v.to_dict()}
+                      for (b, s, t), v in self.rates.items()],
+            "step_cost": [{"behavior": b, "floor": FLOORS[f], "collision": COLLISIONS[c],
+                           "black_seen": m, **v.to_dict()}
+                          for (b, f, c, m), v in self.step_cost.items()],
+            "speeds": {b: v.to_dict() for b, v in self.speeds.items()},
+            "table_iv": {k: v.to_dict() for k, v in self.table_iv.items()},
+        }
+
+
+def surfaces_from_dict(block: Any, *, where: str, base: Mapping[str, Any] | None = None
+                       ) -> ResponseSurfaces:
+    """A :class:`ResponseSurfaces` from a parameter file's ``surfaces`` block (one
+    :class:`InvalidParams` naming what is wrong otherwise)."""
+    if not isinstance(block, Mapping) or block.get("kind") != SURFACES_KIND:
+        raise InvalidParams(f"{where}: surfaces.kind must be {SURFACES_KIND!r}")
+    try:
+        known = {i.name: i for i in INPUTS}
+        inputs = []
+        for d in block["inputs"]:
+            ref = known[str(d["name"])]
+            lo, hi = float(d["low"]), float(d["high"])
+            if not lo <= ref.default <= hi:
+                raise ValueError(f"input {ref.name}: its default {ref.default:g} lies outside "
+                                 f"[{lo:g}, {hi:g}]")
+            inputs.append(ref.with_range(lo, hi))
+        layout = block["parameter_layout"]
+        out = ResponseSurfaces(
+            inputs=tuple(inputs),
+            rates={(r["behavior"], r["from"], r["to"]): Surface.from_dict(r)
+                   for r in block.get("rates", [])},
+            step_cost={(r["behavior"], FLOORS.index(r["floor"]), COLLISIONS.index(r["collision"]),
+                        int(r["black_seen"])): Surface.from_dict(r)
+                       for r in block.get("step_cost", [])},
+            speeds={b: Surface.from_dict(v) for b, v in block.get("speeds", {}).items()},
+            table_iv={k: Surface.from_dict(v) for k, v in block.get("table_iv", {}).items()},
+            scenario=dict(block.get("scenario", {})),
+            parameter_layout=(int(layout["N_BP"]), int(layout["N_CP"])),
+            design=dict(block.get("design", {})),
+            selection=dict(block.get("selection", {})),
+            base=dict(base or {}),
+        )
+    except InvalidParams as exc:
+        raise InvalidParams(f"{where}: surfaces: {exc}") from None
+    except (KeyError, TypeError, ValueError) as exc:
+        raise InvalidParams(f"{where}: surfaces block is malformed ({exc})") from None
+    for s in list(out.rates.values()) + list(out.step_cost.values()) + \
+            list(out.speeds.values()) + list(out.table_iv.values()):
+        unknown = [n for n in s.inputs if n not in INPUT_NAMES]
+        if unknown:
+            raise InvalidParams(f"{where}: surfaces read unknown input(s) {', '.join(unknown)}; "
+                                f"allowed: {', '.join(INPUT_NAMES)}")
+    return out
+
+
+def load_surfaces(path: str | Path | None, *, scenario: Any) -> ResponseSurfaces | None:
+    """The ``surfaces`` block of the parameter file at ``path`` (None: no file, or no block).
+
+    A block fitted in another scenario than ``scenario`` is an :class:`InvalidParams`.
+    """
+    if path is None:
+        return None
+    from pfsm.paramfile import SURFACES, read_param_file
+
+    data = read_param_file(path)
+    block = data.get(SURFACES)
+    if block is None:
+        return None
+    where = f"parameter file {str(path)!r}"
+    surf = surfaces_from_dict(block, where=where, base=data)
+    check_scenario(surf, scenario, where)
+    return surf
+
+
+def check_scenario(surf: ResponseSurfaces, scenario: Any, where: str) -> None:
+    """Refuse surfaces fitted in another scenario (one line naming the first difference)."""
+    if not surf.scenario:
+        return
+    mine = scenario.base()
+    for k, v in surf.scenario.items():
+        if k == "name":
+            continue
+        if k not in mine or _differs(mine[k], v):
+            raise InvalidParams(
+                f"{where}: its surfaces were fitted in another scenario ({k} = {v!r} there, "
+                f"{mine.get(k)!r} here); calibrate them in this scenario")
+
+
+def _differs(a: Any, b: Any) -> bool:
+    try:
+        return not np.allclose(np.asarray(a, dtype=float), np.asarray(b, dtype=float),
+                               rtol=1e-9, atol=1e-12)
+    except (TypeError, ValueError):
+        return a != b
+
+
+# --------------------------------------------------------------------------- one FSM
+
+
+@dataclass(frozen=True, eq=False)
+class Specialised:
+    """The microscopic parameters of one FSM's continuous part.
+
+    Attributes
+    ----------
+    params : MicroParams
+        Rates, step costs and speeds at the FSM's inputs, its conditions read at their
+        thresholds (``params.guards``); the file's own parameters when nothing moves.
+    inputs : dict
+        ``{input: value}`` the surfaces were read at (absent behaviours keep their defaults).
+    sensing_m : float
+        The sensing distance the chain's OS, OC, WS, WC mean.
+    approximations : tuple of str
+        What the model reads differently from the robot, in words.
+    extrapolated : tuple of str
+        Inputs outside their design range (allowed by ``extrapolate``).
+    """
+
+    params: Any
+    inputs: dict
+    sensing_m: float
+    approximations: tuple[str, ...] = ()
+    extrapolated: tuple[str, ...] = ()
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"inputs": dict(self.inputs), "sensing_m": self.sensing_m,
+                "approximations": list(self.approximations),
+                "extrapolated": list(self.extrapolated)}
+
+
+def fsm_inputs(fsm: Any) -> tuple[dict[str, float], tuple[str, ...]]:
+    """The surfaces' inputs of an FSM, and what had to be approximated to get one value each.
+
+    A behaviour's parameters come from its first slot; a later slot of the same behaviour with
+    other values is read with the first slot's (an approximation, named).  ``p_range`` is the
+    threshold of the first in-range condition at a finite distance
+    (:func:`pfsm.guards.fsm_sensing`), the default without one.
+    """
+    x = dict(DEFAULT_INPUTS)
+    approx: list[str] = []
+    first: dict[str, tuple[int, tuple[float, ...]]] = {}
+    for st in fsm.states:
+        b = _BEHAVIORS[st.behavior - 1]
+        names = [i for i in INPUTS if i.behavior == b]
+        vals = tuple(float(st.params[i.index]) if i.index < len(st.params) else i.default
+                     for i in names)
+        if b not in first:
+            first[b] = (st.index, vals)
+            for i, v in zip(names, vals):
+                x[i.name] = v
+        elif names and any(abs(v - w) > 1e-12 for v, w in zip(vals, first[b][1])):
+            approx.append(f"slot {st.index} ({b}) is read with slot {first[b][0]}'s parameters "
+                          f"{', '.join(f'{v:g}' for v in first[b][1])}: the model has one "
+                          "parameter set per behaviour")
+    sens = fsm_sensing(fsm)
+    if sens.distance_m is not None:
+        for t in fsm.transitions:
+            p = [float(g.params[0]) for g in t.conditions if g.id in (3, 4) and g.params
+                 and 0.0 < threshold_distance(float(g.params[0])) < math.inf]
+            if p:
+                x["p_range"] = p[0]
+                break
+    approx.extend(sens.approximated)
+    return x, tuple(approx)
+
+
+def _check_range(surf: ResponseSurfaces, name: str, value: float, extrapolate: bool,
+                 out: list[str]) -> None:
+    inp = surf.input(name)
+    if inp.low <= value <= inp.high:
+        return
+    text = (f"{name} = {value:g} lies outside the surfaces' design range "
+            f"[{inp.low:g}, {inp.high:g}]")
+    far = value < inp.low - EXTRAPOLATION_TOLERANCE or value > inp.high + EXTRAPOLATION_TOLERANCE
+    if far and not extrapolate:
+        raise InvalidParams(text + f" by more than {EXTRAPOLATION_TOLERANCE:g}; keep it within "
+                            "the range, or allow extrapolation (--extrapolate)")
+    out.append(text)
+
+
+def specialise(params: Any, surfaces: ResponseSurfaces | None, fsm: Any, *,
+               extrapolate: bool = False) -> Specialised:
+    """The microscopic parameters of ``fsm``'s continuous part (see the module docstring).
+
+    Parameters
+    ----------
+    params : MicroParams
+        The parameter file's model (``load_params``), at the default parameters.
+    surfaces : ResponseSurfaces or None
+        The file's surfaces; None reads only the conditions' thresholds (the model's sensing
+        distance then stays the default one).
+    fsm : Fsm
+    extrapolate : bool
+        Allow inputs far outside the design range (recorded) instead of refusing them.
+
+    Raises
+    ------
+    InvalidParams
+        An input far outside its design range; surfaces fitted on another parameter layout.
+    """
+    s0 = threshold_distance(DEFAULT_INPUTS["p_range"])
+    x, approx = fsm_inputs(fsm)
+    approx = list(approx)
+    used = {_BEHAVIORS[s.behavior - 1] for s in fsm.states}
+    sens = fsm_sensing(fsm)
+    names = sorted({n for b in used for n in BEHAVIOR_INPUTS[b]} |
+                   ({"p_range"} if sens.distance_m is not None else set()),
+                   key=INPUT_NAMES.index)
+    extrapolated: list[str] = []
+    if surfaces is not None:
+        layout = (fsm.shape.n_behavior_params, fsm.shape.n_condition_params)
+        if layout != surfaces.parameter_layout:
+            raise InvalidParams(
+                f"the parameter file's surfaces read vectors with {surfaces.parameter_layout[0]} "
+                f"behaviour and {surfaces.parameter_layout[1]} condition parameter(s) per slot "
+                f"and condition; this FSM's shape has {layout[0]} and {layout[1]}")
+        for n in names:
+            _check_range(surfaces, n, x[n], extrapolate, extrapolated)
+        sensing = threshold_distance(x["p_range"]) if "p_range" in names else s0
+        moved = any(x[n] != DEFAULT_INPUTS[n] for n in names)
+    else:
+        sensing, moved = s0, False
+        off = [n for n in names if n != "p_range" and x[n] != DEFAULT_INPUTS[n]]
+        if off:
+            approx.append(f"{', '.join(off)} read at the default(s): the parameters have no "
+                          "response surfaces (pfsm calibrate writes them)")
+        if sens.distance_m is not None and abs(sens.distance_m - s0) > 1e-9:
+            approx.append(f"in-range conditions ({sens.distance_m:.3f} m) read at the model's "
+                          f"sensing distance {s0:.3f} m: the parameters have no response surfaces")
+    guards = GuardSemantics(sensing)
+    standard = all(guards.standard(g.id, float(g.params[0]) if g.params else 0.5)
+                   for t in fsm.transitions for g in t.conditions)
+    p = _moved_params(params, surfaces, x) if moved else params
+    if not standard:
+        p = p.with_(guards=guards)
+    return Specialised(p, {n: x[n] for n in names}, sensing, tuple(approx),
+                       tuple(extrapolated))
+
+
+def _moved_params(params: Any, surf: ResponseSurfaces, x: Mapping[str, float]) -> Any:
+    """``params`` with every surface read at ``x`` (rate model or Table IV's quantities)."""
+    speeds = dict(params.speeds_m_s)
+    for b, s in surf.speeds.items():
+        if b in speeds and speeds[b] > 0:
+            speeds[b] = min(params.V_max_m_s, surf.anchored(s, speeds[b], x))
+    if params.rates is None:
+        return _moved_paper(params, surf, x)
+    from pfsm.ratemodel import RateModel
+
+    rm = params.rates
+    R = np.array(rm.rates)
+    obs = [f"{FLOORS[f]} {COLLISIONS[c]}" for f, c in zip(rm.space.obs_f, rm.space.obs_c)]
+    for bi, b in enumerate(_BEHAVIORS):
+        for e, s, s2 in zip(*np.nonzero(R[bi])):
+            sf = surf.rates.get((b, obs[s], obs[s2]))
+            if sf is not None:
+                R[bi, e, s, s2] = surf.anchored(sf, float(R[bi, e, s, s2]), x)
+    cost = None if rm.step_cost is None else np.array(rm.step_cost)
+    if cost is not None:
+        for (b, f, c, m), sf in surf.step_cost.items():
+            bi = _BEHAVIORS.index(b)
+            if np.isfinite(cost[bi, f, c, m]):
+                cost[bi, f, c, m] = min(1.0, max(0.0, surf.anchored(sf, cost[bi, f, c, m], x)))
+    moved = RateModel(rm.space, R, rm.own_context, cost, rm.name)
+    return params.with_(rates=moved, speeds_m_s=speeds)
+
+
+def _moved_paper(params: Any, surf: ResponseSurfaces, x: Mapping[str, float]) -> Any:
+    """Table IV's quantities of the file moved to ``x``, loaded as the file is."""
+    import copy
+
+    from pfsm.params import params_from_dict
+
+    data = copy.deepcopy(surf.base)
+    for key, s in surf.table_iv.items():
+        parts = key.split(".", 2)
+        node = data
+        try:
+            for k in parts[:-1]:
+                node = node[k]
+            v = node[parts[-1]]
+        except (KeyError, TypeError):
+            continue
+        if isinstance(v, (int, float)) and not isinstance(v, bool):
+            new = surf.anchored(s, float(v), x)
+            if parts[0] == "speeds":
+                new = min(new, params.V_max_m_s)
+            node[parts[-1]] = new
+    data.pop("rate_model", None)
+    from pfsm.scenario import Scenario
+
+    scenario = Scenario.from_dict(surf.scenario, source="surfaces") if surf.scenario else None
+    if scenario is None:
+        raise InvalidParams("the surfaces record no scenario; Table IV's model cannot be laid out")
+    out = params_from_dict(data, scenario=scenario, source="surfaces", model="paper")
+    return out.with_(name=params.name, P_i=params.P_i, sources=params.sources)
