@@ -285,7 +285,7 @@ def fit_surfaces(points: Sequence[PointStats], *, scenario: Scenario,
     inputs = tuple(inputs)
     selection: dict[str, Any] = {"families": []}
     rates: dict = {}
-    for b, fam in _rate_families(points, min_events).items():
+    for fam in _rate_families(points, min_events).values():
         if not fam.keys:
             continue
         deg, lam, scores = _select_poisson(fam, points, inputs)

@@ -8,9 +8,9 @@ from pfsm.cli.common import (
     add_json_option,
     add_model_options,
     add_vector_argument,
+    continuous_text,
     emit,
     fsm_from_args,
-    continuous_text,
     fsm_params_from_args,
     horizon_steps_from_args,
 )
