@@ -35,7 +35,12 @@ from .pipeline import calibrate_logset
 from .result import CalibrationResult
 from .stats import clopper_pearson
 
-__all__ = ["CONTROLLERS", "simulated_log", "calibrate_from_sim"]
+__all__ = ["CONTROLLERS", "DESIGN_POINTS", "DESIGN_EPISODES", "simulated_log",
+           "calibrate_from_sim", "contexts_rule", "surfaces_of"]
+
+#: The default design of ``--from-sim``'s response surfaces: points, episodes per controller.
+DESIGN_POINTS = 12
+DESIGN_EPISODES = 8
 
 #: Controllers of ``--from-sim``: name -> discrete part (default shape).  The continuous part is
 #: the grammar's completion by behaviour, except for the manual FSM (Fig. 2 in full).
@@ -162,7 +167,11 @@ def calibrate_from_sim(*, episodes: int = 20, seed: int = 0,
                        log_dir: str | Path | None = None,
                        progress: Callable[[int, int], None] | None = None,
                        replicates: int = 1000, first_black: bool = False, model: str = "rates",
-                       allow_fallback: bool = False, start_samples: int = 20_000
+                       allow_fallback: bool = False, start_samples: int = 20_000,
+                       surfaces: bool = True, design_points: int = DESIGN_POINTS,
+                       design_episodes: int = DESIGN_EPISODES, design_method: str = "lhs",
+                       design_dir: str | Path | None = None, executor: Any = None,
+                       design_progress: Callable[[int, int], None] | None = None
                        ) -> CalibrationResult:
     """Simulate, log and calibrate (``pfsm calibrate --from-sim``).
 
@@ -179,6 +188,14 @@ def calibrate_from_sim(*, episodes: int = 20, seed: int = 0,
     start_samples : int
         Worlds drawn from the simulator's start rule for the start distribution ``initial``
         (0: the logged runs' own first samples, a few hundred at most).
+    surfaces : bool
+        Also fit the response surfaces (:mod:`calibrate.surfaces`) on a space-filling design
+        of ``design_points`` points (``design_method``: ``lhs`` or ``sobol``) with
+        ``design_episodes`` episodes per controller and point, each point kept in
+        ``design_dir`` (resumable; a temporary folder without it).
+    executor : optional
+        Anything with a ``concurrent.futures``-style ``map`` (a Dask client's) for the episodes,
+        instead of ``workers`` local processes.
     """
     start = time.perf_counter()
     seed = resolve_seed(seed)
@@ -191,7 +208,7 @@ def calibrate_from_sim(*, episodes: int = 20, seed: int = 0,
         folder = Path(log_dir)
     try:
         log, provenance = simulated_log(folder, episodes=episodes, seed=seed, scenario=scenario,
-                                        workers=workers, progress=progress)
+                                        workers=workers, progress=progress, executor=executor)
         logset = read_logs(log, None, min_duration_s=scenario.dt_micro_s)
         result = calibrate_logset(logset, scenario=scenario, rng=seed, replicates=replicates,
                                   first_black=first_black, model=model,
@@ -199,6 +216,41 @@ def calibrate_from_sim(*, episodes: int = 20, seed: int = 0,
     finally:
         if tmp is not None:
             tmp.cleanup()
+    surf = None
+    if surfaces:
+        surf = surfaces_of(result.rate_fit, scenario=scenario, points=design_points,
+                           episodes=design_episodes, method=design_method, seed=seed,
+                           workers=workers, executor=executor, folder=design_dir,
+                           progress=design_progress)
+        provenance["design"] = {"points": design_points, "episodes": design_episodes,
+                                "method": design_method,
+                                "wall_seconds": surf.design.get("wall_seconds")}
     logs = (f"pymunk:seed={seed},episodes={episodes}" if log_dir is None else str(log),)
     return CalibrationResult(**{**result.__dict__, "logs": logs, "extra": provenance,
-                                "wall_seconds": time.perf_counter() - start})
+                                "surfaces": surf, "wall_seconds": time.perf_counter() - start})
+
+
+def contexts_rule(rate_model: Any) -> str:
+    """The context rule (``origin`` or ``none``) of a rate model (a :class:`RateFit`, a
+    :class:`pfsm.ratemodel.RateModel` or its file block), ``origin`` without one."""
+    if rate_model is None:
+        return "origin"
+    model = getattr(rate_model, "model", rate_model)
+    contexts = getattr(getattr(model, "space", None), "contexts", None)
+    if contexts is None and isinstance(rate_model, Mapping):
+        contexts = rate_model.get("contexts")
+    return "origin" if contexts is not None and len(contexts) > 1 else "none"
+
+
+def surfaces_of(rate_model: Any, *, scenario: Scenario, points: int = 12, episodes: int = 8,
+                method: str = "lhs", seed: int = 0, workers: int = 1, executor: Any = None,
+                folder: str | Path | None = None,
+                progress: Callable[[int, int], None] | None = None) -> Any:
+    """The response surfaces of a calibration whose rate model is ``rate_model`` (its context
+    rule is the design's), from a space-filling design in pymunk."""
+    from .surfaces import calibrate_surfaces
+
+    return calibrate_surfaces(scenario=scenario, contexts=contexts_rule(rate_model),
+                              points=points, episodes=episodes, method=method, seed=seed,
+                              workers=workers, executor=executor, folder=folder,
+                              progress=progress).surfaces

@@ -66,6 +66,9 @@ class CalibrationResult:
     initial : Mapping or None
         A start distribution to write instead of the runs' own first samples (``--from-sim``:
         the simulator's start rule sampled many times).
+    surfaces : pfsm.surfaces.ResponseSurfaces or None
+        The model as a function of the behaviours' parameters (:mod:`calibrate.surfaces`),
+        written as ``surfaces``.
     """
 
     estimates: Estimates
@@ -82,6 +85,7 @@ class CalibrationResult:
     min_floor_steps: int = 200
     rate_fit: Any = None  # calibrate.rates.RateFit, when the rate model was calibrated
     initial: Mapping[str, Any] | None = None  # a start distribution better than the runs' own
+    surfaces: Any = None  # pfsm.surfaces.ResponseSurfaces, from a space-filling design
 
     @property
     def source_tag(self) -> str:
@@ -202,6 +206,7 @@ class CalibrationResult:
             "message": self.message,
             **({"generated": dict(self.extra)} if self.extra else {}),
             **({pf.RATE_MODEL: self.rate_fit.to_dict()} if self.rate_fit is not None else {}),
+            **({pf.SURFACES: self.surfaces.to_dict()} if self.surfaces is not None else {}),
         }
 
     def to_json(self, path: str | Path | None = None) -> str:

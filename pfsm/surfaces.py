@@ -50,6 +50,8 @@ __all__ = [
     "load_surfaces",
     "fsm_inputs",
     "specialise",
+    "expm_small",
+    "MovedRateModel",
 ]
 
 import math
@@ -63,6 +65,7 @@ import numpy as np
 from pfsm.errors import InvalidParams
 from pfsm.guards import GuardSemantics, d_threshold_distance, fsm_sensing, threshold_distance
 from pfsm.percepts import COLLISIONS, FLOORS
+from pfsm.ratemodel import RateModel
 
 #: The ``kind`` of the parameter file's ``surfaces`` block.
 SURFACES_KIND = "pfsm-response-surfaces"
@@ -279,6 +282,7 @@ class ResponseSurfaces:
     design: dict = field(default_factory=dict)
     selection: dict = field(default_factory=dict)
     base: dict = field(default_factory=dict, repr=False)
+    _cache: dict = field(default_factory=dict, repr=False, compare=False)
 
     def input(self, name: str) -> SurfaceInput:
         for i in self.inputs:
@@ -316,6 +320,56 @@ class ResponseSurfaces:
             return d
         g = s.coef @ jac  # d s / d z
         return d, {n: float(g[k] * dz[k]) for k, n in enumerate(s.inputs)}
+
+    def feature_deltas(self, keys, x: Mapping[str, float]) -> dict:
+        """``{(inputs, degree): (dphi, jac)}``: ``phi(z(x)) - phi(z(x_0))`` ``(m,)`` and its
+        derivative with respect to the raw inputs ``(m, k)``, once per surface family."""
+        out = {}
+        for key in keys:
+            names, degree = key
+            z, dz = self._z(names, x)
+            phi, jac = features(z, degree)
+            phi0 = self._cache.get(("phi0", key))
+            if phi0 is None:
+                phi0 = self._cache[("phi0", key)] = features(self._z(names, DEFAULT_INPUTS)[0],
+                                                             degree)[0]
+            out[key] = (phi - phi0, jac * dz[None, :])
+        return out
+
+    def compiled_rates(self, rm: Any) -> list:
+        """Per family: ``(key, index arrays (b, e, s, s'), coefficients (k, m))`` of every
+        open move of rate model ``rm`` that has a surface (computed once per model)."""
+        ck = ("rates", id(rm))
+        hit = self._cache.get(ck)
+        if hit is not None and hit[0] is rm:
+            return hit[1]
+        obs = [f"{FLOORS[f]} {COLLISIONS[c]}" for f, c in zip(rm.space.obs_f, rm.space.obs_c)]
+        groups: dict = {}
+        for bi, b in enumerate(_BEHAVIORS):
+            for e, s, s2 in zip(*np.nonzero(rm.rates[bi])):
+                sf = self.rates.get((b, obs[s], obs[s2]))
+                if sf is not None and sf.degree > 0:
+                    g = groups.setdefault((sf.inputs, sf.degree), ([], []))
+                    g[0].append((bi, e, s, s2))
+                    g[1].append(sf.coef)
+        out = [(k, tuple(np.array(i).T), np.array(c)) for k, (i, c) in groups.items()]
+        self._cache[ck] = (rm, out)
+        return out
+
+    def compiled_costs(self) -> list:
+        """Per family: ``(key, index arrays (b, f, c, m), coefficients (k, m))``."""
+        hit = self._cache.get("costs")
+        if hit is not None:
+            return hit
+        groups: dict = {}
+        for (b, f, c, m), sf in self.step_cost.items():
+            if sf.degree > 0:
+                g = groups.setdefault((sf.inputs, sf.degree), ([], []))
+                g[0].append((_BEHAVIORS.index(b), f, c, m))
+                g[1].append(sf.coef)
+        out = [(k, tuple(np.array(i).T), np.array(c)) for k, (i, c) in groups.items()]
+        self._cache["costs"] = out
+        return out
 
     def std_error(self, s: Surface, x: Mapping[str, float]) -> float:
         """Standard error of ``s(x) - s(x_0)`` from the coefficients' covariance (0 without)."""
@@ -589,6 +643,47 @@ def specialise(params: Any, surfaces: ResponseSurfaces | None, fsm: Any, *,
                        tuple(extrapolated))
 
 
+class _FastRateModel:
+    """Mixin: one step by :func:`expm_small` (numpy's BLAS: scipy's threads cost a 45 x 45
+    exponential 12 ms on a loaded machine, numpy's 0.2 ms); behaviours that move nothing step
+    by the identity."""
+
+    def step_kernels(self, dt_s: float) -> np.ndarray:
+        Z = self.space.n_states * self.space.n_contexts
+        out = []
+        for b in (1, 2, 3):
+            if not self.rates[b - 1].any():
+                out.append(np.eye(Z))
+                continue
+            out.append(expm_small(self.generator(b) * dt_s))
+        K = np.clip(np.stack(out), 0.0, None)  # rounding
+        return K / K.sum(axis=2, keepdims=True)
+
+
+def expm_small(A: np.ndarray) -> np.ndarray:
+    """``exp(A)`` by scaling and squaring with the degree-13 Pade approximant (Higham 2005), in
+    numpy; agrees with :func:`scipy.linalg.expm` to rounding."""
+    b = (64764752532480000.0, 32382376266240000.0, 7771770303897600.0, 1187353796428800.0,
+         129060195264000.0, 10559470521600.0, 670442572800.0, 33522128640.0, 1323241920.0,
+         40840800.0, 960960.0, 16380.0, 182.0, 1.0)
+    norm = float(np.abs(A).sum(axis=0).max())
+    s = max(0, int(math.ceil(math.log2(norm / 5.371920351148152)))) if norm > 5.371920351148152 \
+        else 0
+    A = A / (2.0 ** s)
+    ident = np.eye(A.shape[0])
+    A2 = A @ A
+    A4 = A2 @ A2
+    A6 = A4 @ A2
+    U = A @ (A6 @ (b[13] * A6 + b[11] * A4 + b[9] * A2) + b[7] * A6 + b[5] * A4 + b[3] * A2
+             + b[1] * ident)
+    V = A6 @ (b[12] * A6 + b[10] * A4 + b[8] * A2) + b[6] * A6 + b[4] * A4 + b[2] * A2 \
+        + b[0] * ident
+    R = np.linalg.solve(V - U, V + U)
+    for _ in range(s):
+        R = R @ R
+    return R
+
+
 def _moved_params(params: Any, surf: ResponseSurfaces, x: Mapping[str, float]) -> Any:
     """``params`` with every surface read at ``x`` (rate model or Table IV's quantities)."""
     speeds = dict(params.speeds_m_s)
@@ -597,24 +692,22 @@ def _moved_params(params: Any, surf: ResponseSurfaces, x: Mapping[str, float]) -
             speeds[b] = min(params.V_max_m_s, surf.anchored(s, speeds[b], x))
     if params.rates is None:
         return _moved_paper(params, surf, x)
-    from pfsm.ratemodel import RateModel
-
     rm = params.rates
+    rates_c, costs_c = surf.compiled_rates(rm), surf.compiled_costs()
+    dphi = surf.feature_deltas({k for k, _, _ in rates_c} | {k for k, _, _ in costs_c}, x)
     R = np.array(rm.rates)
-    obs = [f"{FLOORS[f]} {COLLISIONS[c]}" for f, c in zip(rm.space.obs_f, rm.space.obs_c)]
-    for bi, b in enumerate(_BEHAVIORS):
-        for e, s, s2 in zip(*np.nonzero(R[bi])):
-            sf = surf.rates.get((b, obs[s], obs[s2]))
-            if sf is not None:
-                R[bi, e, s, s2] = surf.anchored(sf, float(R[bi, e, s, s2]), x)
+    for key, idx, C in rates_c:
+        R[idx] = R[idx] * np.exp(np.minimum(C @ dphi[key][0], 700.0))
     cost = None if rm.step_cost is None else np.array(rm.step_cost)
     if cost is not None:
-        for (b, f, c, m), sf in surf.step_cost.items():
-            bi = _BEHAVIORS.index(b)
-            if np.isfinite(cost[bi, f, c, m]):
-                cost[bi, f, c, m] = min(1.0, max(0.0, surf.anchored(sf, cost[bi, f, c, m], x)))
-    moved = RateModel(rm.space, R, rm.own_context, cost, rm.name)
+        for key, idx, C in costs_c:
+            cost[idx] = np.clip(cost[idx] + C @ dphi[key][0], 0.0, 1.0)  # NaN stays NaN
+    moved = MovedRateModel(rm.space, R, rm.own_context, cost, rm.name)
     return params.with_(rates=moved, speeds_m_s=speeds)
+
+
+class MovedRateModel(_FastRateModel, RateModel):
+    """A rate model read at a vector's continuous part (the file's, moved by the surfaces)."""
 
 
 def _moved_paper(params: Any, surf: ResponseSurfaces, x: Mapping[str, float]) -> Any:

@@ -74,7 +74,7 @@ class _Run:
 
     def __init__(self, approach, preset, stages, seed, shape, scenario, params, params_file,
                  horizon_s, episodes, rundir, progress, workers, scheduler, reqs=None,
-                 require_episodes=20) -> None:
+                 require_episodes=20, surfaces=None) -> None:
         self.approach, self.preset, self.stages, self.seed = approach, preset, stages, seed
         self.shape, self.scenario, self.params, self.params_file = shape, scenario, params, \
             params_file
@@ -101,6 +101,9 @@ class _Run:
         if self.reqs is not None:
             self.config["requirements"] = self.reqs.texts
             self.config["require_episodes"] = require_episodes
+        self.surfaces = surfaces  # A4: the parameter file's response surfaces, or calibrated
+        if surfaces is not None:
+            self.config["surfaces_digest"] = config_fingerprint(to_jsonable(surfaces.to_dict()))[:16]
         self.ledger = Ledger(approach)
         self.stage_index = 0
         self.done: list[dict] = []  # finished stages: summary plus what they found
@@ -150,6 +153,9 @@ class _Run:
                 f"checkpoint {path} is at stage {self.stage_index} with {len(self.done)} "
                 f"finished stages; this approach has {len(self.stages)}"
             )
+        for d in self.done:
+            if d.get("calibrated") is not None:
+                self._use_calibration(d["calibrated"])
 
     def save(self, *, force_tables: bool = True) -> None:
         if self.rundir is None:
@@ -208,8 +214,16 @@ class _Run:
         return pid
 
     def _run_pso(self, spec: StageSpec, index: int, t0: float, bar) -> dict:
-        vmap = self._vmap(spec)
-        fun = self._objective(spec, vmap)
+        if spec.kind == "mdpso-full":
+            from synth.fullmodel import BoxedVectorMap, SurfaceExactObjective
+
+            vmap = BoxedVectorMap(self.surfaces, self.shape)
+            fun = AccountedObjective(SurfaceExactObjective(vmap, self.params, self.surfaces,
+                                                           self.micro_T),
+                                     self.ledger, spec.name, noise_free=True)
+        else:
+            vmap = self._vmap(spec)
+            fun = self._objective(spec, vmap)
         violation = self._violation(vmap)
         if self.current is not None:
             opt = PsoOcba.from_state(self.current, fun, violation=violation)
@@ -220,6 +234,12 @@ class _Run:
                 std_prior_weight=STD_PRIOR_WEIGHT if spec.kind == "pso" else 0.0)
             x0 = (default_continuous(vmap.fixed, self.shape) if spec.part == "continuous"
                   else None)
+            if spec.kind == "mdpso-full":
+                x0 = self._full_x0(vmap, spec)
+            elif spec.part == "continuous" and self.approach == "A4":
+                # the winner's own continuous part, then the defaults
+                won = np.asarray(self.done[-1]["vector"], dtype=float)[self.shape.n_discrete:]
+                x0 = np.unique(np.vstack([won, x0]), axis=0)
             opt = PsoOcba(fun, stage_space(spec.part, self.shape), settings=settings,
                           rng=_stage_seed(self.seed, self.approach, index), x0=x0,
                           problem_id=self._problem_id(spec), violation=violation)
@@ -237,6 +257,12 @@ class _Run:
         out = {"vector": full.tolist(), "discrete": full[: self.shape.n_discrete].tolist(),
                "cost": r.fun, "samples": len(r.samples), "iterations": r.nit,
                "message": r.message}
+        if spec.kind == "mdpso-full":
+            memo = self.current["state"]["memo"] if self.current else []
+            rows = _best_distinct_rows([m[0] for m in memo], [m[1] for m in memo], spec.top_k,
+                                       self.shape)
+            out["top_full"] = [vmap.full(np.asarray(memo[i][0])).tolist() for i in rows]
+            out["top_costs"] = [float(memo[i][1]) for i in rows]
         if spec.kind == "mdpso-exact":
             memo = self.current["state"]["memo"] if self.current else []
             vectors = [m[0] for m in memo]
@@ -275,10 +301,58 @@ class _Run:
                         for t in top[:k]],
                 "top_costs": [t["cost"] for t in top[:k]]}
 
+    def _full_x0(self, vmap, spec: StageSpec) -> np.ndarray:
+        """A4's swarm starts on the ranking's best structures, each with its defaults."""
+        from pfsm.grammar import join
+        from synth.fullmodel import u_of_vector
+
+        rows = []
+        for d in self.done[-1]["top"][: spec.particles]:
+            d = np.asarray(d, dtype=float)
+            rows.append(u_of_vector(vmap, join(d, default_continuous(d, self.shape), self.shape)))
+        return np.asarray(rows)
+
+    def _use_calibration(self, data: dict) -> None:
+        """Take the parameter file a ``calibrate`` stage wrote (also when resuming)."""
+        from pfsm.params import params_from_dict
+        from pfsm.surfaces import check_scenario, surfaces_from_dict
+
+        where = "A4's calibration"
+        self.params = params_from_dict(data, scenario=self.scenario, source=where)
+        self.surfaces = surfaces_from_dict(data["surfaces"], where=where, base=data)
+        check_scenario(self.surfaces, self.scenario, where)
+        if self.micro_T is not None:
+            self.micro_T = horizon_steps(self.horizon_s, self.params.dt_s)
+
+    def _run_calibrate(self, spec: StageSpec, index: int, bar) -> dict:
+        """Reuse the parameters' surfaces, or calibrate them (and, without a calibrated rate
+        model, the model itself) from pymunk, seeded by the stage."""
+        if self.surfaces is not None:
+            return {"reused": True, "episodes": 0, "vector": None, "cost": None,
+                    "params": self.params.name, "calibrated": None}
+        from synth.calibration import calibrate_for_run
+
+        seed = _stage_seed(self.seed, self.approach, index)
+        folder = None if self.rundir is None else self.rundir.path / layout.A4_DESIGN
+        points, episodes = spec.design
+        data, n_episodes = calibrate_for_run(
+            self.params, self.params_file, scenario=self.scenario, points=points,
+            episodes=episodes, seed=seed, executor=self.executor().executor,
+            workers=self.executor().n_workers or 1, folder=folder, bar=bar)
+        if self.rundir is not None:
+            self.rundir.write_json(layout.A4_CALIBRATION, data)
+        self._use_calibration(data)
+        return {"reused": False, "episodes": n_episodes, "vector": None, "cost": None,
+                "params": self.params.name, "design": [points, episodes], "calibrated": data}
+
     def _run_screen(self, spec: StageSpec, index: int, t0: float, bar) -> dict:
         prev = self.done[-1]
-        cands = np.asarray(prev["top"][: spec.top_k], dtype=float)
-        vmap = VectorMap("discrete", self.shape)
+        if "top_full" in prev:  # A4: whole designs, each with its own continuous part
+            cands = np.asarray(prev["top_full"][: spec.top_k], dtype=float)
+            vmap = VectorMap("full", self.shape)
+        else:
+            cands = np.asarray(prev["top"][: spec.top_k], dtype=float)
+            vmap = VectorMap("discrete", self.shape)
         fun = self._objective(spec, vmap)
         viol = (None if self.reqs is None
                 else [self.reqs.violation(vmap.full(c)) for c in cands])
@@ -296,7 +370,7 @@ class _Run:
             self.save(force_tables=False)
         b = scr.best
         full = vmap.full(cands[b])
-        return {"vector": full.tolist(), "discrete": cands[b].tolist(),
+        return {"vector": full.tolist(), "discrete": full[: self.shape.n_discrete].tolist(),
                 "cost": float(scr.means()[b]), "samples": [len(s) for s in scr.samples],
                 "means": scr.means().tolist(), "candidates": cands.tolist()}
 
@@ -310,18 +384,21 @@ class _Run:
             bar = StageProgress(f"{self.approach} {spec.name} ({spec.level})", spec.budget,
                                 enabled=self.progress)
             try:
-                if spec.kind in ("pso", "mdpso-exact"):
+                if spec.kind in ("pso", "mdpso-exact", "mdpso-full"):
                     found = self._run_pso(spec, i, t0, bar)
                 elif spec.kind == "rank":
                     found = self._run_rank(spec, t0, bar)
+                elif spec.kind == "calibrate":
+                    found = self._run_calibrate(spec, i, bar)
                 else:
                     found = self._run_screen(spec, i, t0, bar)
             finally:
                 bar.close()
             wall = self.stage_wall_before + time.perf_counter() - t0
             counts = self.ledger.counts(spec.name)
+            n_eval = counts.get(spec.level, found.get("episodes", 0))
             self.done.append({"name": spec.name, "level": spec.level,
-                              "evaluations": counts[spec.level], "wall_seconds": wall, **found})
+                              "evaluations": n_eval, "wall_seconds": wall, **found})
             self.stage_index += 1
             self.current, self.stage_wall_before, self._stage_t0 = None, 0.0, None
             self.save()
@@ -378,6 +455,21 @@ def _top_distinct(vectors, costs, k, shape: FsmShape, violations=None) -> list[l
     return out
 
 
+def _best_distinct_rows(vectors, costs, k, shape: FsmShape) -> list[int]:
+    """Indices of the ``k`` cheapest rows with distinct (canonical) discrete parts."""
+    order = np.argsort(np.asarray(costs, dtype=float), kind="stable")
+    seen, out = set(), []
+    for i in order:
+        d = np.asarray(vectors[i], dtype=float)[: shape.n_discrete]
+        key = tuple(canonical_discrete(d, shape).tolist())
+        if key not in seen:
+            seen.add(key)
+            out.append(int(i))
+        if len(out) >= (k or 1):
+            break
+    return out
+
+
 def _result_from(final: dict, ledger: Ledger, run_dir: Path | None,
                  shape: FsmShape) -> ApproachResult:
     ratio = final["time_ratio"]
@@ -415,7 +507,7 @@ def run_approach(approach: str, *, preset: str = "quick", seed: int = 0,
                  scenario: Scenario | None = None, shape: FsmShape = DEFAULT_SHAPE,
                  horizon_s: float | None = None, episodes: int = 1,
                  command: list[str] | None = None, requirements: Sequence[str] = (),
-                 require_episodes: int = 20) -> ApproachResult:
+                 require_episodes: int = 20, surfaces=None) -> ApproachResult:
     """Run one synthesis approach.
 
     Parameters
@@ -460,6 +552,9 @@ def run_approach(approach: str, *, preset: str = "quick", seed: int = 0,
         (:mod:`synth.constraints`); none: the run is exactly the unconstrained one.
     require_episodes : int
         pymunk episodes of the final FSM that estimate each requirement (with requirements).
+    surfaces : pfsm.surfaces.ResponseSurfaces, optional
+        A4: the response surfaces of ``params`` (None: those of ``params_file``, or, without
+        any, A4's ``calibrate`` stage fits them from pymunk).
 
     Returns
     -------
@@ -490,6 +585,10 @@ def run_approach(approach: str, *, preset: str = "quick", seed: int = 0,
     if params is None:
         params = load_params(params_file, scenario=scenario) if params_file else \
             params_from_scenario(scenario)
+    if approach == "A4" and surfaces is None and params_file:
+        from pfsm.surfaces import load_surfaces
+
+        surfaces = load_surfaces(params_file, scenario=scenario)
     reqs = None
     if requirements:
         from synth.constraints import Requirements
@@ -506,7 +605,8 @@ def run_approach(approach: str, *, preset: str = "quick", seed: int = 0,
     if resume and rundir is None:
         raise SynthesisError("resume needs the run directory (out / --out) of the run")
     run = _Run(approach, preset, stages, seed, shape, scenario, params, params_file, horizon_s,
-               episodes, rundir, progress, workers, scheduler, reqs, int(require_episodes))
+               episodes, rundir, progress, workers, scheduler, reqs, int(require_episodes),
+               surfaces if approach == "A4" else None)
     try:
         return _run_in(run, rundir, resume, command)
     finally:

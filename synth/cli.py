@@ -53,11 +53,12 @@ def _collect(values):
 
 def register_synth(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
-        "synth", help="one synthesis run: A1, A2, A3 (the paper's) or A3x (exact discrete part)",
+        "synth", help="one synthesis run: A1, A2, A3 (the paper's), A3x (exact discrete part) or "
+                      "A4 (the whole vector on the exact calibrated model)",
         description="Synthesise an FSM with MDPSO + OCBA. Budgets: --budget N sets the last "
                     "(submicroscopic) stage; --budget STAGE=N (repeatable) sets stages by name "
                     "(full, discrete, screen, continuous). --particles N sets every swarm.")
-    p.add_argument("--approach", required=True, metavar="A1|A2|A3|A3x",
+    p.add_argument("--approach", required=True, metavar="A1|A2|A3|A3x|A4",
                    help="which approach (see docs/synthesis.md)")
     p.add_argument("--preset", default="quick", metavar="quick|paper",
                    help="budgets and swarm sizes: quick (default) or paper (Table III)")
@@ -67,7 +68,8 @@ def register_synth(sub: argparse._SubParsersAction) -> None:
                    help="swarm size override")
     p.add_argument("--seed", type=nonnegative_int_arg, default=0, help="run seed (default 0)")
     p.add_argument("--params", metavar="P.json",
-                   help="microscopic parameter file (pfsm calibrate -o P.json) for A3/A3x")
+                   help="microscopic parameter file (pfsm calibrate -o P.json) for A3, A3x and "
+                        "A4 (A4 reads its response surfaces, or calibrates them without)")
     p.add_argument("--out", metavar="DIR", help="run directory (docs/results-format.md)")
     p.add_argument("--resume", action="store_true", help="continue the run in --out")
     p.add_argument("--workers", type=positive_int_arg, metavar="W",

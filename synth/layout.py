@@ -23,6 +23,8 @@ __all__ = [
     "CHECKPOINT",
     "RESULT",
     "FINAL_FSM",
+    "A4_CALIBRATION",
+    "A4_DESIGN",
     "CAMPAIGN",
     "RUNS",
     "REPETITION_PREFIX",
@@ -65,6 +67,10 @@ CHECKPOINT = "checkpoint.json"
 RESULT = "result.json"
 #: The final FSM as ``pfsm decode --json`` prints it.
 FINAL_FSM = "final_fsm.json"
+#: A4 without response surfaces: the parameter file its ``calibrate`` stage wrote.
+A4_CALIBRATION = "a4_calibration.json"
+#: A4's design points (one JSON file each), so a killed calibration resumes.
+A4_DESIGN = "a4_design"
 
 # --------------------------------------------------------------------------- campaign directory
 

@@ -14,6 +14,15 @@
   distinct structures in pymunk with the default continuous part (the exact ranking is exact for
   the *model*, and the model may order close structures differently from pymunk); stage
   ``continuous`` on the winner, as in A2.
+- **A4** -- stage ``calibrate``: the parameter file's response surfaces (:mod:`pfsm.surfaces`),
+  reused when it has them, else calibrated from pymunk on a small space-filling design
+  (:mod:`calibrate.surfaces`; the episodes are counted apart from the evaluations); stage
+  ``discrete``: the exact ranking, as A3x's; stage ``full``: MDPSO without replications over the
+  **whole** vector on the exact calibrated model (level ``micro-exact``), its swarm started
+  from the ranking's best structures with their defaults (:mod:`synth.fullmodel`); stage
+  ``screen``: OCBA in pymunk over the ``top_k`` best distinct designs it found (whole vectors);
+  stage ``continuous``: a small PSO-OCBA refinement of the winner's continuous part in pymunk,
+  started from it and from the defaults.
 
 Presets (:data:`PRESETS`): ``paper`` is Table III (particles by the paper's rule, which gives
 Table III's 32 / 16, 8 / 16, 8 for the default shape); ``quick`` is scaled down so a whole A3x
@@ -46,8 +55,8 @@ from synth.mdpso import default_n_particles
 from synth.ocba import OcbaSettings
 from synth.space import SearchSpace
 
-APPROACHES = ("A1", "A2", "A3", "A3x")
-STAGE_KINDS = ("pso", "rank", "mdpso-exact", "screen")
+APPROACHES = ("A1", "A2", "A3", "A3x", "A4")
+STAGE_KINDS = ("pso", "rank", "mdpso-exact", "screen", "calibrate", "mdpso-full")
 #: Shapes with at most this many discrete vectors are ranked exhaustively in A3x.
 RANK_LIMIT = 1_000_000
 
@@ -72,7 +81,11 @@ class StageSpec:
     particles : int or None
         Swarm size (None: the paper's rule, one per dimension, doubled with discrete ones).
     top_k : int or None
-        ``rank``/``mdpso-exact``: structures handed to the screen; ``screen``: candidates.
+        ``rank``/``mdpso-exact``/``mdpso-full``: structures (designs) handed on; ``screen``:
+        candidates.
+    design : tuple of int or None
+        ``calibrate``: ``(points, episodes)`` of the space-filling design when the parameters
+        have no surfaces (episodes per controller and point).
     """
 
     name: str
@@ -82,13 +95,19 @@ class StageSpec:
     budget: int | None = None
     particles: int | None = None
     top_k: int | None = None
+    design: tuple[int, int] | None = None
 
     def __post_init__(self) -> None:
         if self.kind not in STAGE_KINDS:
             raise SynthesisError(f"stage kind {self.kind!r}; allowed: {', '.join(STAGE_KINDS)}")
 
     def to_dict(self) -> dict:
-        return dataclasses.asdict(self)
+        out = dataclasses.asdict(self)
+        if out["design"] is None:  # the stages of A1-A3x keep their recorded form
+            del out["design"]
+        else:
+            out["design"] = list(out["design"])
+        return out
 
 
 def _pso(name, level, part, budget, particles=None) -> StageSpec:
@@ -106,6 +125,11 @@ PRESETS: dict[str, dict[str, tuple[StageSpec, ...]]] = {
         "A3x": (StageSpec("discrete", "micro-exact", "rank", "discrete", 40000, None, 8),
                 StageSpec("screen", "submicro", "screen", "discrete", 160, None, 8),
                 _pso("continuous", "submicro", "continuous", 1000)),
+        "A4": (StageSpec("calibrate", "calibration", "calibrate", "full", design=(16, 10)),
+               StageSpec("discrete", "micro-exact", "rank", "discrete", 40000, None, 16),
+               StageSpec("full", "micro-exact", "mdpso-full", "full", 20000, None, 8),
+               StageSpec("screen", "submicro", "screen", "full", 160, None, 8),
+               _pso("continuous", "submicro", "continuous", 240, 8)),
     },
     "quick": {
         "A1": (_pso("full", "submicro", "full", 2000),),
@@ -116,6 +140,11 @@ PRESETS: dict[str, dict[str, tuple[StageSpec, ...]]] = {
         "A3x": (StageSpec("discrete", "micro-exact", "rank", "discrete", 2000, None, 6),
                 StageSpec("screen", "submicro", "screen", "discrete", 40, None, 6),
                 _pso("continuous", "submicro", "continuous", 144)),
+        "A4": (StageSpec("calibrate", "calibration", "calibrate", "full", design=(8, 6)),
+               StageSpec("discrete", "micro-exact", "rank", "discrete", 2000, None, 16),
+               StageSpec("full", "micro-exact", "mdpso-full", "full", 3000, None, 6),
+               StageSpec("screen", "submicro", "screen", "full", 60, None, 6),
+               _pso("continuous", "submicro", "continuous", 40, 4)),
     },
 }
 
@@ -170,13 +199,14 @@ def resolve_stages(approach: str, preset: str = "quick", *,
         raise SynthesisError(f"preset {preset!r} is unknown; allowed: {', '.join(PRESETS)}")
     stages = list(PRESETS[preset][approach])
     names = [s.name for s in stages]
-    if approach == "A3x":
+    if approach in ("A3x", "A4"):
         from pfsm.rank import discrete_key_count
 
+        i = names.index("discrete")
         if discrete_key_count(shape) > RANK_LIMIT:
-            stages[0] = dataclasses.replace(stages[0], kind="mdpso-exact")
+            stages[i] = dataclasses.replace(stages[i], kind="mdpso-exact")
         else:
-            stages[0] = dataclasses.replace(stages[0], budget=None)
+            stages[i] = dataclasses.replace(stages[i], budget=None)
 
     def overrides(value, what):
         if value is None:
@@ -192,7 +222,7 @@ def resolve_stages(approach: str, preset: str = "quick", *,
         v = _positive(what, value)
         if what == "budget":
             return {names[-1]: v}
-        return {s.name: v for s in stages if s.kind in ("pso", "mdpso-exact")}
+        return {s.name: v for s in stages if s.kind in ("pso", "mdpso-exact", "mdpso-full")}
 
     for k, v in overrides(budget, "budget").items():
         i = names.index(k)
@@ -200,16 +230,21 @@ def resolve_stages(approach: str, preset: str = "quick", *,
             raise SynthesisError(
                 f"stage {k} of {approach} ranks every discrete vector exactly; it has no budget"
             )
+        if stages[i].kind == "calibrate":
+            raise SynthesisError(
+                f"stage {k} of {approach} reuses or calibrates the response surfaces; its "
+                "size is the design's, not a budget"
+            )
         stages[i] = dataclasses.replace(stages[i], budget=v)
     for k, v in overrides(particles, "particles").items():
         i = names.index(k)
-        if stages[i].kind not in ("pso", "mdpso-exact"):
+        if stages[i].kind not in ("pso", "mdpso-exact", "mdpso-full"):
             raise SynthesisError(f"stage {k} of {approach} has no swarm; particles do not apply")
         stages[i] = dataclasses.replace(stages[i], particles=v)
     # Resolve swarm sizes and check that every budget pays for at least one iteration.
     n0 = OcbaSettings().n0
     for i, s in enumerate(stages):
-        if s.kind in ("pso", "mdpso-exact"):
+        if s.kind in ("pso", "mdpso-exact", "mdpso-full"):
             n_p = s.particles or default_n_particles(stage_space(s.part, shape))
             stages[i] = s = dataclasses.replace(s, particles=int(n_p))
             first = n_p * (n0 if s.kind == "pso" else 1)

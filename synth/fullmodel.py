@@ -1,0 +1,177 @@
+"""A4's search space and objective: whole vectors on the exact calibrated model.
+
+The microscopic model knows the vector's continuous part through the parameter file's response
+surfaces (:mod:`pfsm.surfaces`), so one exact evaluation prices a whole vector.  It knows it
+inside the surfaces' design ranges, with one parameter set per behaviour and one in-range
+threshold per FSM.  :class:`BoxedVectorMap` makes the searched vectors exactly those the model
+reads exactly: a row's continuous values ``u`` in ``[0, 1]`` become
+
+- behaviour parameters with a surface input: ``low + u (high - low)`` over the input's design
+  range, the same values in every slot of that behaviour (the first slot's);
+- parameters no behaviour reads (light following's second, stop's): their defaults;
+- in-range thresholds (conditions 3 and 4): the design range of ``p_range``, one value for the
+  whole FSM (the first in-range condition's);
+- floor thresholds (conditions 1, 2, 5, 6): ``[0.05, 0.95]`` (their meaning changes at one half,
+  :mod:`pfsm.guards`); "always" keeps its default.
+
+:class:`SurfaceExactObjective` is the exact expected cost (:func:`pfsm.evaluate.expected_cost`)
+of :func:`pfsm.surfaces.specialise`'s parameters: noise-free, seeds ignored.
+"""
+
+from __future__ import annotations
+
+__all__ = ["FLOOR_RANGE", "BoxedVectorMap", "SurfaceExactObjective", "u_of_vector"]
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from pfsm.errors import SynthesisError
+from pfsm.grammar import BEHAVIORS, CONDITIONS, DEFAULT_SHAPE, FsmShape, decode, join
+from pfsm.surfaces import ResponseSurfaces
+
+#: The range searched for floor-condition thresholds.
+FLOOR_RANGE = (0.05, 0.95)
+_SHORT = {i: BEHAVIORS[i].short for i in BEHAVIORS.ids}
+
+
+@dataclass(frozen=True, eq=False)
+class BoxedVectorMap:
+    """Rows ``[B D C u]`` (``u`` in ``[0, 1]``, one per continuous value) to full vectors.
+
+    Parameters
+    ----------
+    surfaces : ResponseSurfaces
+        Their inputs' design ranges.
+    shape : FsmShape
+    """
+
+    surfaces: ResponseSurfaces
+    shape: FsmShape = DEFAULT_SHAPE
+    part: str = field(default="full", init=False)
+
+    def continuous(self, discrete: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """The continuous part of discrete part ``discrete`` at ``u``."""
+        sh = self.shape
+        d = np.asarray(discrete, dtype=float)
+        u = np.clip(np.asarray(u, dtype=float), 0.0, 1.0)
+        sl = sh.slices
+        B = d[sl["B"]].astype(int)
+        C = d[sl["C"]].astype(int)
+        nbp, ncp = sh.n_behavior_params, sh.n_condition_params
+        ins = {(i.behavior, i.index): i for i in self.surfaces.inputs if i.behavior}
+        ab = np.empty(sh.n_states * nbp)
+        first: dict[int, np.ndarray] = {}
+        for q, b in enumerate(B):
+            vals = np.empty(nbp)
+            for k in range(nbp):
+                inp = ins.get((_SHORT[int(b)], k))
+                defaults = BEHAVIORS[int(b)].defaults
+                if inp is None:
+                    vals[k] = defaults[k] if k < len(defaults) else 0.5
+                else:
+                    vals[k] = inp.low + u[q * nbp + k] * (inp.high - inp.low)
+            if int(b) in first:
+                vals = first[int(b)]  # one parameter set per behaviour
+            else:
+                first[int(b)] = vals
+            ab[q * nbp:(q + 1) * nbp] = vals
+        off = sh.n_states * nbp
+        pr = self.surfaces.input("p_range")
+        ac = np.empty(C.size * ncp)
+        p_range = None
+        for j, c in enumerate(C):
+            for k in range(ncp):
+                x = u[off + j * ncp + k]
+                if k > 0 or int(c) == 0:
+                    defaults = CONDITIONS[int(c)].defaults
+                    ac[j * ncp + k] = defaults[k] if k < len(defaults) else 0.5
+                elif int(c) in (3, 4):
+                    if p_range is None:
+                        p_range = pr.low + x * (pr.high - pr.low)
+                    ac[j * ncp + k] = p_range  # one in-range threshold per FSM
+                else:
+                    ac[j * ncp + k] = FLOOR_RANGE[0] + x * (FLOOR_RANGE[1] - FLOOR_RANGE[0])
+        return np.r_[ab, ac]
+
+    def full(self, x: np.ndarray) -> np.ndarray:
+        """The full validated vector of one row, shape (n_vars,)."""
+        x = np.asarray(x, dtype=float)
+        nd = self.shape.n_discrete
+        return join(x[:nd], self.continuous(x[:nd], x[nd:]), self.shape)
+
+
+def u_of_vector(vmap: BoxedVectorMap, vector: np.ndarray) -> np.ndarray:
+    """A row ``[B D C u]`` whose :meth:`BoxedVectorMap.full` is as close as the box allows to
+    ``vector`` (its continuous values clipped into their ranges)."""
+    sh = vmap.shape
+    v = np.asarray(vector, dtype=float)
+    nd, nbp, ncp = sh.n_discrete, sh.n_behavior_params, sh.n_condition_params
+    d, c = v[:nd], v[nd:]
+    sl = sh.slices
+    B = d[sl["B"]].astype(int)
+    C = d[sl["C"]].astype(int)
+    ins = {(i.behavior, i.index): i for i in vmap.surfaces.inputs if i.behavior}
+    u = np.full(c.size, 0.5)
+    for q, b in enumerate(B):
+        for k in range(nbp):
+            inp = ins.get((_SHORT[int(b)], k))
+            if inp is not None:
+                u[q * nbp + k] = (c[q * nbp + k] - inp.low) / (inp.high - inp.low)
+    off = sh.n_states * nbp
+    pr = vmap.surfaces.input("p_range")
+    for j, cid in enumerate(C):
+        i = off + j * ncp
+        if int(cid) in (3, 4):
+            u[i] = (c[i] - pr.low) / (pr.high - pr.low)
+        elif int(cid) != 0:
+            u[i] = (c[i] - FLOOR_RANGE[0]) / (FLOOR_RANGE[1] - FLOOR_RANGE[0])
+    return np.r_[d, np.clip(u, 0.0, 1.0)]
+
+
+@dataclass(frozen=True, eq=False)
+class SurfaceExactObjective:
+    """Exact expected cost of whole vectors on the calibrated model with its surfaces.
+
+    Parameters
+    ----------
+    vmap : BoxedVectorMap
+    params : MicroParams
+        The parameter file's model (at the default parameters).
+    surfaces : ResponseSurfaces
+    horizon_steps : int, optional
+    """
+
+    vmap: BoxedVectorMap
+    params: object
+    surfaces: ResponseSurfaces
+    horizon_steps: int | None = None
+
+    level = "micro-exact"
+
+    def __post_init__(self) -> None:
+        if self.surfaces is None:
+            raise SynthesisError("the exact evaluation of whole vectors needs response surfaces")
+
+    def cost(self, vector: np.ndarray) -> float:
+        from pfsm.chain import build_chain
+        from pfsm.evaluate import expected_cost
+        from pfsm.surfaces import specialise
+
+        fsm = decode(np.asarray(vector, dtype=float), self.vmap.shape)
+        p = specialise(self.params, self.surfaces, fsm).params
+        return float(expected_cost(build_chain(fsm, p), self.horizon_steps).expected_cost)
+
+    def __call__(self, X, seeds=None) -> np.ndarray:
+        X = np.atleast_2d(np.asarray(X, dtype=float))
+        return np.array([self.cost(self.vmap.full(x)) for x in X])
+
+    def timed(self, X, seeds=None) -> np.ndarray:
+        X = np.atleast_2d(np.asarray(X, dtype=float))
+        out = np.empty((X.shape[0], 2))
+        for i, x in enumerate(X):
+            t0 = time.perf_counter()
+            out[i, 0] = self.cost(self.vmap.full(x))
+            out[i, 1] = time.perf_counter() - t0
+        return out
