@@ -85,8 +85,8 @@ def run(args: argparse.Namespace) -> int:
     from verify import verify_fsm
 
     fsm = fsm_from_args(args)
-    spec = fsm_params_from_args(args, fsm)
-    params = spec.params
+    reading = fsm_params_from_args(args, fsm)
+    params = reading.params
     T = horizon_steps_from_args(args, params)
     if (args.paths != 1 or args.avoid) and not args.witness:
         raise InvalidProperty("--paths and --avoid go with --witness LABEL")
@@ -108,10 +108,10 @@ def run(args: argparse.Namespace) -> int:
     result = verify_fsm(fsm, params, properties=args.properties, sensitivity=args.sensitivity,
                         horizon_steps=T)
     payload = result.to_dict()
-    payload["continuous"] = spec.to_dict()
+    payload["continuous"] = reading.to_dict()
     text = [result.summary(top=args.top)]
-    if continuous_text(spec):
-        text.append(continuous_text(spec))
+    if continuous_text(reading):
+        text.append(continuous_text(reading))
     table_props = list(args.properties) or [f'P=? [ F<={T + 1} "done" ]']
     if args.per_state or args.witness:
         from pfsm.chain import build_chain

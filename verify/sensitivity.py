@@ -64,6 +64,9 @@ __all__ = [
     "sensitivities",
     "full_chain",
     "FullChain",
+    "Adjoint",
+    "adjoint",
+    "expand_seen",
 ]
 
 
@@ -274,7 +277,7 @@ def _rate_entries(params: MicroParams, H: np.ndarray, Hd: np.ndarray, T: int
             dQ[z, e2 * S + s2] += params.dt_s
             dQ[z, z] -= params.dt_s
             _, dKz = expm_frechet(Q, dQ)
-            dK = _expand_seen(dKz, sp)
+            dK = expand_seen(dKz, sp)
             name = f"{b} {sp.state_names[s]} -> {sp.state_names[s2]}"
             if sp.contexts[e]:
                 name += f" [{sp.contexts[e]}]"
@@ -285,7 +288,7 @@ def _rate_entries(params: MicroParams, H: np.ndarray, Hd: np.ndarray, T: int
     return out
 
 
-def _expand_seen(Kz: np.ndarray, space: Any) -> np.ndarray:
+def expand_seen(Kz: np.ndarray, space: Any) -> np.ndarray:
     """``(n, n)``: a ``(Z, Z)`` step over perceptual states and contexts with ``m``'s update."""
     Z = space.n_states * space.n_contexts
     black = (space.obs_f == BF)[np.arange(Z) % space.n_states]
@@ -298,33 +301,39 @@ def _expand_seen(Kz: np.ndarray, space: Any) -> np.ndarray:
     return K
 
 
-def sensitivities(fsm_or_chain: Fsm | Chain, params: MicroParams,
-                  horizon_steps: int | None = None) -> SensitivityResult:
-    """Exact derivatives of the expected cost and completion probability of an FSM.
+@dataclass(frozen=True, eq=False)
+class Adjoint:
+    """The adjoint quantities of the exact finite-horizon evaluation of one FSM.
 
-    Parameters
+    Attributes
     ----------
-    fsm_or_chain : Fsm or Chain
-        The FSM, or a chain built from it with ``params`` (only its FSM is read: the
-        derivatives need the full product space).
-    params : MicroParams
-        The parameter set differentiated; a chain must have been built with this one.
-    horizon_steps : int, optional
-        ``T``; the parameters' horizon (1200 steps) by default.
-
-    Returns
-    -------
-    SensitivityResult
-        One entry per parameter, sorted by ``|d_cost|`` (then ``|d_completion|``), largest first.
+    cost, completion : float
+        ``J`` and ``p`` (module docstring).
+    T : int
+    full : FullChain
+    H, Hd : ndarray, shape (3, n, n)
+        ``<dK_b, H[b]> = T dJ`` and ``<dK_b, Hd[b]> = dp`` for a change ``dK_b`` of behaviour
+        ``b``'s percept kernel (``n``: the percepts of the parameters' space).
+    visits : ndarray, shape (N_S n,)
+        Expected visits of every full state over the horizon (``T dJ = visits . dr``).
+    V, U : ndarray
+        The backward recursions (``V[T]``: summed rewards, ``U[T]``: completion).
     """
-    t0 = time.perf_counter()
-    params = require_params(params, "sensitivities")
-    fsm = fsm_or_chain
-    if isinstance(fsm_or_chain, Chain):
-        if fsm_or_chain.params is not params:
-            raise InvalidParams(f"the chain was built with the parameters {fsm_or_chain.params.name!r}, "
-                                f"not with the {params.name!r} given; pass the FSM, or the same set")
-        fsm = fsm_or_chain.fsm
+
+    cost: float
+    completion: float
+    T: int
+    full: FullChain
+    H: np.ndarray
+    Hd: np.ndarray
+    visits: np.ndarray
+    V: np.ndarray
+    U: np.ndarray
+
+
+def adjoint(fsm: Fsm, params: MicroParams, horizon_steps: int | None = None) -> Adjoint:
+    """The adjoint of ``J`` and ``p`` on the full product chain (what every derivative reads)."""
+    params = require_params(params, "adjoint")
     T = resolve_horizon(params.horizon_steps, horizon_steps)
     fc = full_chain(fsm, params)
     M, x0, r, done = fc.M, fc.x0, fc.reward, fc.done
@@ -361,7 +370,39 @@ def sensitivities(fsm_or_chain: Fsm | Chain, params: MicroParams,
             H[Bq[q] - 1] += Gm[q * n:(q + 1) * n][:, cols]
         return H
 
-    H, Hd = fold(G), fold(Gd * keep)
+    return Adjoint(J, p_done, T, fc, fold(G), fold(Gd * keep), visits, V, U)
+
+
+def sensitivities(fsm_or_chain: Fsm | Chain, params: MicroParams,
+                  horizon_steps: int | None = None) -> SensitivityResult:
+    """Exact derivatives of the expected cost and completion probability of an FSM.
+
+    Parameters
+    ----------
+    fsm_or_chain : Fsm or Chain
+        The FSM, or a chain built from it with ``params`` (only its FSM is read: the
+        derivatives need the full product space).
+    params : MicroParams
+        The parameter set differentiated; a chain must have been built with this one.
+    horizon_steps : int, optional
+        ``T``; the parameters' horizon (1200 steps) by default.
+
+    Returns
+    -------
+    SensitivityResult
+        One entry per parameter, sorted by ``|d_cost|`` (then ``|d_completion|``), largest first.
+    """
+    t0 = time.perf_counter()
+    params = require_params(params, "sensitivities")
+    fsm = fsm_or_chain
+    if isinstance(fsm_or_chain, Chain):
+        if fsm_or_chain.params is not params:
+            raise InvalidParams(f"the chain was built with the parameters {fsm_or_chain.params.name!r}, "
+                                f"not with the {params.name!r} given; pass the FSM, or the same set")
+        fsm = fsm_or_chain.fsm
+    adj = adjoint(fsm, params, horizon_steps)
+    T, fc, H, Hd, visits, V, U = adj.T, adj.full, adj.H, adj.Hd, adj.visits, adj.V, adj.U
+    J, p_done, n_s, space = adj.cost, adj.completion, fsm.shape.n_states, params.space
     entries: list[ParameterSensitivity] = []
     if params.rates is not None:
         entries += _rate_entries(params, H, Hd, T)
