@@ -112,6 +112,13 @@ def run(args: argparse.Namespace) -> int:
     text = [result.summary(top=args.top)]
     if continuous_text(reading):
         text.append(continuous_text(reading))
+    if args.sensitivity:
+        grad = _continuous_gradient(args, fsm, T)
+        if grad is not None:
+            payload["sensitivity"]["continuous"] = grad.to_dict()
+            text += ["derivatives of the cost with respect to the continuous part (exact):"]
+            text += [f"  position {j} ({name} = {grad.inputs[name]:g}): {grad.d_vector[j]:+.6g}"
+                     for j, name in sorted(grad.positions.items())]
     table_props = list(args.properties) or [f'P=? [ F<={T + 1} "done" ]']
     if args.per_state or args.witness:
         from pfsm.chain import build_chain
@@ -157,6 +164,22 @@ def run(args: argparse.Namespace) -> int:
         text.append(f"wrote {payload['output']}")
     emit(args, payload, "\n".join(text))
     return 0
+
+
+def _continuous_gradient(args: argparse.Namespace, fsm, T: int):
+    """``dJ/dx`` of the continuous part when the parameter file has surfaces and a rate model."""
+    from pfsm.scenario import load_scenario
+    from pfsm.surfaces import load_surfaces
+    from verify.continuous import continuous_gradient
+
+    if not getattr(args, "params", None):
+        return None
+    surf = load_surfaces(args.params, scenario=load_scenario(args.scenario))
+    anchor = params_from_args(args)
+    if surf is None or anchor.rates is None:
+        return None
+    return continuous_gradient(fsm, anchor, surf, horizon_steps=T,
+                               extrapolate=bool(args.extrapolate))
 
 
 def _write_table(path: str, text: str):
