@@ -63,6 +63,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                         "instead of stopping with an error")
     p.add_argument("--bootstrap", type=int, default=1000, metavar="B",
                    help="bootstrap replicates for the intervals (default 1000)")
+    _add_design_options(p)
     add_json_option(p)
     p.set_defaults(func=run)
     actions = p.add_subparsers(dest="calibrate_action", metavar="ACTION")
@@ -102,6 +103,26 @@ def register(sub: argparse._SubParsersAction) -> None:
     v.set_defaults(func=run_validate)
 
 
+def _add_design_options(p: argparse.ArgumentParser) -> None:
+    """The response surfaces' design (``--from-sim``; :mod:`calibrate.surfaces`)."""
+    from calibrate.fromsim import DESIGN_EPISODES, DESIGN_POINTS
+
+    p.add_argument("--no-surfaces", action="store_true",
+                   help="--from-sim: do not fit the response surfaces (the model then knows "
+                        "only the default parameters)")
+    p.add_argument("--design-points", type=int, default=DESIGN_POINTS, metavar="N",
+                   help=f"--from-sim: points of the surfaces' space-filling design (default "
+                        f"{DESIGN_POINTS})")
+    p.add_argument("--design-episodes", type=int, default=DESIGN_EPISODES, metavar="E",
+                   help=f"--from-sim: episodes per controller and design point (default "
+                        f"{DESIGN_EPISODES})")
+    p.add_argument("--design", choices=("lhs", "sobol"), default="lhs",
+                   help="--from-sim: Latin hypercube (default) or scrambled Sobol' points")
+    p.add_argument("--design-dir", metavar="DIR",
+                   help="--from-sim: keep each design point here, so a killed calibration "
+                        "resumes (default: a temporary folder)")
+
+
 def run(args: argparse.Namespace) -> int:
     from calibrate.fromsim import calibrate_from_sim
     from calibrate.pipeline import calibrate_logs
@@ -116,15 +137,25 @@ def run(args: argparse.Namespace) -> int:
     if args.from_sim:
         if args.episodes < 1:
             raise InvalidLog(f"--episodes {args.episodes}; allowed: an integer >= 1")
+        if args.design_points < 3 or args.design_episodes < 1:
+            raise InvalidLog(f"--design-points {args.design_points} --design-episodes "
+                             f"{args.design_episodes}; allowed: at least 3 points and 1 episode")
+        surfaces = not args.no_surfaces and args.model == "rates"
         bar = CallbackBar("pymunk episodes")
+        design_bar = CallbackBar("design episodes (surfaces)")
         try:
             result = calibrate_from_sim(episodes=args.episodes, seed=args.seed, scenario=scenario,
                                         model=args.model, allow_fallback=args.fallback,
                                         workers=max(1, args.workers), log_dir=args.log_dir,
                                         progress=bar, replicates=args.bootstrap,
-                                        first_black=args.first_black)
+                                        first_black=args.first_black, surfaces=surfaces,
+                                        design_points=args.design_points,
+                                        design_episodes=args.design_episodes,
+                                        design_method=args.design, design_dir=args.design_dir,
+                                        design_progress=design_bar)
         finally:
             bar.close()
+            design_bar.close()
     elif args.log:
         result = calibrate_logs(args.log, args.arena, scenario=scenario, model=args.model,
                                 allow_fallback=args.fallback,

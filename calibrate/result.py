@@ -20,7 +20,7 @@ from pfsm import paramfile as pf
 
 from .estimate import Estimate, Estimates
 
-__all__ = ["CalibrationResult", "write_params", "format_result"]
+__all__ = ["CalibrationResult", "write_params", "format_result", "surfaces_lines"]
 
 
 def _finite(x: float) -> bool:
@@ -258,6 +258,24 @@ def format_result(result: CalibrationResult, *, behaviours: Sequence[str] | None
         lines.append("jumps the model has no arc for (counted as its first hop): "
                      + "; ".join(f"{b}: " + ", ".join(f"{k} x{v}" for k, v in d.items())
                                  for b, d in unm.items()))
+    if result.surfaces is not None:
+        lines += surfaces_lines(result.surfaces)
     if result.message:
         lines.append(result.message)
     return "\n".join(lines)
+
+
+def surfaces_lines(surf) -> list[str]:
+    """The response surfaces in a few lines: design, inputs and the families chosen."""
+    d = surf.design
+    out = [f"response surfaces: {len(d.get('points', []))} design points ({d.get('method')}), "
+           f"{d.get('episodes')} episodes per controller and point, "
+           f"{d.get('wall_seconds', 0.0):.0f} s"]
+    out.append("  inputs: " + ", ".join(f"{i.name} in [{i.low:g}, {i.high:g}]"
+                                        for i in surf.inputs))
+    for f in surf.selection.get("families", []):
+        if f.get("chosen"):
+            err = (f"held-out log-likelihood {f['heldout_loglik']:.1f}" if "heldout_loglik" in f
+                   else f"held-out mse {f['heldout_mse']:.4g}")
+            out.append(f"  {f['family']}: degree {f['degree']}, ridge {f['ridge']:g} ({err})")
+    return out
