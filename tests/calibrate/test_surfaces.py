@@ -1,0 +1,112 @@
+"""Fitting the response surfaces: the penalised Poisson regression recovers known slopes, a rare
+move keeps a flat surface, the held-out selection prefers the true degree, the design is seeded
+and resumable, and ``--from-sim`` writes surfaces the model reads."""
+
+import json
+
+import numpy as np
+import pytest
+
+from calibrate.design import PointStats, design_points, point_controllers, run_design
+from calibrate.surfaces import fit_poisson, fit_surfaces, fit_wls
+from pfsm.cli.main import main
+from pfsm.grammar import decode
+from pfsm.scenario import DEFAULT_SCENARIO
+from pfsm.surfaces import INPUTS, features
+
+
+def test_poisson_regression_recovers_slopes_and_shrinks_rare_moves():
+    rng = np.random.default_rng(0)
+    n, E = 40, 2
+    z = rng.uniform(-1, 1, (n, 2))
+    X = np.stack([features(r, 1)[0] for r in z])
+    beta = np.array([0.8, -0.5])
+    alpha = np.log([2.0, 0.5])
+    expo = rng.uniform(50, 100, (n, E))
+    counts = rng.poisson(expo * np.exp(alpha[None, :] + (z @ beta)[:, None]))
+    a, b, cov = fit_poisson(counts, expo, X, lam=0.01)
+    assert np.allclose(b, beta, atol=4 * np.sqrt(np.diag(cov)).max())
+    assert np.allclose(a, alpha, atol=0.1)
+    rare = rng.poisson(0.002 * expo * np.exp((z @ beta)[:, None]))  # a handful of events
+    _, b_rare, _ = fit_poisson(rare, expo, X, lam=10.0)
+    assert np.abs(b_rare).max() < 0.5 * np.abs(beta).max()
+
+
+def test_weighted_least_squares_is_exact_on_exact_data():
+    z = np.linspace(-1, 1, 7)[:, None]
+    X = np.stack([features(r, 2)[0] for r in z])
+    y = 0.3 + 0.2 * z[:, 0] - 0.1 * z[:, 0] ** 2
+    coef, cov = fit_wls(y, np.ones(7), X, 0.0)
+    assert np.allclose(coef, [0.3, 0.2, -0.1]) and cov.shape == (3, 3)
+
+
+def _points(slope: float, n: int = 8, seed: int = 0):
+    """Design points whose BB NO->OS rate moves with log a_BB by ``slope``."""
+    rng = np.random.default_rng(seed)
+    X = design_points(n, seed=seed)
+    out = []
+    for j, row in enumerate(X):
+        x = dict(zip([i.name for i in INPUTS], row))
+        expo = np.zeros((3, 3, 15))
+        moves = np.zeros((3, 3, 15, 15))
+        expo[0, 0, 0] = 200.0
+        moves[0, 0, 0, 1] = rng.poisson(200 * 1.5 * x["a_BB"] ** slope)
+        cs = np.zeros((3, 3, 5, 2))
+        cs[0, 0, 0, 0], steps = (1 - 0.2 * x["a_BB"]) * 1000, np.zeros((3, 3, 5, 2))
+        steps[0, 0, 0, 0] = 1000
+        out.append(PointStats(j, x, 0.088, expo, moves, cs, steps, {},
+                              {"BB": [0.1 * x["a_BB"], 1000.0]}))
+    return out
+
+
+def test_the_selection_follows_the_data():
+    flat = fit_surfaces(_points(0.0, 10), scenario=DEFAULT_SCENARIO, table_iv=False)
+    steep = fit_surfaces(_points(1.0, 10), scenario=DEFAULT_SCENARIO, table_iv=False)
+    chosen = {s["family"]: s for s in steep.selection["families"] if s["chosen"]}
+    assert chosen["rates BB"]["degree"] >= 1
+    # exp(s(x) - s(x0)) follows a_BB^1 between the defaults and a faster robot
+    sf = steep.rates[("BB", "GF NO", "GF OS")]
+    ratio = np.exp(steep.delta(sf, {"a_BB": 0.9, "d_BB": 0.25, "p_range": 0.25}))
+    assert ratio == pytest.approx(0.9 / 0.5, rel=0.25)
+    sf0 = flat.rates[("BB", "GF NO", "GF OS")]
+    assert abs(flat.delta(sf0, {"a_BB": 0.9, "d_BB": 0.25, "p_range": 0.25})) < 0.2
+
+
+def test_design_points_are_seeded_and_in_range():
+    for method in ("lhs", "sobol"):
+        a, b = design_points(9, method=method, seed=3), design_points(9, method=method, seed=3)
+        assert np.array_equal(a, b)
+        lo, hi = np.array([i.low for i in INPUTS]), np.array([i.high for i in INPUTS])
+        assert ((a >= lo) & (a <= hi)).all()
+    x = dict(zip([i.name for i in INPUTS], design_points(2, seed=0)[0]))
+    for v in point_controllers(x).values():
+        decode(v)  # every controller is a valid vector
+
+
+def test_a_design_resumes_from_its_points(tmp_path):
+    X = design_points(3, seed=1)[:1]
+    kw = {"episodes": 1, "seed": 4, "scenario": DEFAULT_SCENARIO.with_(horizon_s=6.0),
+          "contexts": "origin", "folder": tmp_path, "table_iv": False}
+    first = run_design(X, **kw)[0]
+    cached = json.loads((tmp_path / "point-0.json").read_text())
+    again = run_design(X, **kw)[0]  # read back, not simulated
+    assert np.array_equal(first.moves, again.moves) and cached["stats"]["index"] == 0
+    assert again.wall_seconds == first.wall_seconds
+
+
+def test_from_sim_writes_surfaces_the_model_reads(tmp_path, capsys):
+    out = tmp_path / "P.json"
+    code = main(["calibrate", "--from-sim", "--episodes", "3", "--design-points", "3",
+                 "--design-episodes", "1", "--bootstrap", "10", "--seed", "2", "-o", str(out)])
+    assert code == 0
+    data = json.loads(out.read_text())
+    assert data["surfaces"]["kind"] == "pfsm-response-surfaces"
+    assert len(data["surfaces"]["design"]["points"]) == 3
+    capsys.readouterr()
+    assert main(["cost", "[1 2 1 0 4 6 3 3 0.7 0.3 0.6 0 0.3 0.35 0.3 0.3]", "--params",
+                 str(out), "--json"]) == 0
+    got = json.loads(capsys.readouterr().out)
+    assert got["continuous"]["inputs"] == {"a_BB": 0.7, "d_BB": 0.3, "a_LF": 0.6, "p_range": 0.3}
+    assert main(["cost", "[1 2 1 0 4 6 3 3]", "--params", str(out), "--json"]) == 0
+    default = json.loads(capsys.readouterr().out)["expected_cost"]
+    assert default != got["expected_cost"]

@@ -1,0 +1,149 @@
+"""Response surfaces: the file's model at the defaults, the model of a whole vector, refusals,
+the file block, the fast exponential, and the exact derivatives against central differences."""
+
+import json
+import pickle
+
+import numpy as np
+import pytest
+from scipy.linalg import expm
+
+from pfsm.chain import build_chain, check_chain
+from pfsm.cli.main import main
+from pfsm.errors import InvalidParams
+from pfsm.evaluate import expected_cost
+from pfsm.grammar import MANUAL_FSM, FsmShape, complete, decode
+from pfsm.montecarlo import simulate
+from pfsm.params import load_params
+from pfsm.scenario import DEFAULT_SCENARIO
+from pfsm.surfaces import (
+    DEFAULT_INPUTS,
+    expm_small,
+    load_surfaces,
+    specialise,
+    surfaces_from_dict,
+)
+from tests.pfsm import surface_files
+
+VECTORS = ["[1 2 1 0 4 6 3 3 0.8 0.3 0.7 0 0.3 0.35 0.3 0.3]",
+           "[2 1 1 0 3 0 4 0 0.6 0 0.4 0.5 0.45 0.25 0.45 0.25]",
+           "[1 2 1 0 0 5 1 2 0.54 0.47 0.3 0 0.25 0.3 0.9 0.74]"]
+
+
+@pytest.fixture(scope="module")
+def pfile(tmp_path_factory):
+    return surface_files.write(tmp_path_factory.mktemp("surf") / "P.json")
+
+
+@pytest.fixture(scope="module")
+def model(pfile):
+    return load_params(pfile, scenario=DEFAULT_SCENARIO), \
+        load_surfaces(pfile, scenario=DEFAULT_SCENARIO)
+
+
+def _cost(fsm, params, surf):
+    return expected_cost(build_chain(fsm, specialise(params, surf, fsm).params)).expected_cost
+
+
+def test_a_discrete_only_vector_is_the_files_model(model):
+    params, surf = model
+    for v in ("[1 2 1 0 4 6 3 3]", "[2 1 1 0 2 4 0 6]", "[1 1 0 1 0 4 6 4]", "[3 2 1 0 5 0 6 0]"):
+        fsm = decode(complete(v))
+        sp = specialise(params, surf, fsm)
+        assert sp.params is params and not sp.approximations
+        assert _cost(fsm, params, surf) == expected_cost(build_chain(fsm, params)).expected_cost
+    assert specialise(params, surf, MANUAL_FSM).params is params
+
+
+def test_the_moved_model_is_the_anchor_times_the_surface(model):
+    params, surf = model
+    fsm = decode(VECTORS[0])
+    sp = specialise(params, surf, fsm)
+    x = sp.inputs
+    R0, R = params.rates.rates, sp.params.rates.rates
+    assert ((R0 == 0) == (R == 0)).all()  # a move the file never shows stays closed
+    b = 0
+    e, s, s2 = (int(i[0]) for i in np.nonzero(R0[0]))
+    sf = surf.rates[("BB", surface_files.NAMES[s], surface_files.NAMES[s2])]
+    assert R[b, e, s, s2] == pytest.approx(R0[b, e, s, s2] * np.exp(surf.delta(sf, x)))
+    assert sp.sensing_m == pytest.approx(0.0762, abs=1e-4)
+    chain = build_chain(fsm, sp.params)
+    check_chain(chain)
+    mc = simulate(fsm, sp.params, runs=3000, rng=2)
+    assert abs(mc.mean - expected_cost(chain).expected_cost) < 4.5 * mc.std_error
+    pickle.loads(pickle.dumps(sp.params))  # moved models travel to worker processes
+
+
+def test_the_numpy_exponential_is_scipys():
+    rng = np.random.default_rng(0)
+    for scale in (0.01, 1.0, 30.0):
+        A = rng.normal(0, scale, (20, 20))
+        assert np.allclose(expm_small(A), expm(A), rtol=1e-10, atol=1e-12 * np.abs(expm(A)).max())
+
+
+def test_refusals_name_the_input_and_its_range(model, tmp_path):
+    params, surf = model
+    with pytest.raises(InvalidParams, match=r"a_BB = 0.01 lies outside .* \[0.1, 1\]"):
+        specialise(params, surf, decode("[1 2 1 0 4 6 3 3 0.01 0.3 0.7 0 0.3 0.35 0.3 0.3]"))
+    sp = specialise(params, surf, decode("[1 2 1 0 4 6 3 3 0.01 0.3 0.7 0 0.3 0.35 0.3 0.3]"),
+                    extrapolate=True)
+    assert "a_BB = 0.01" in sp.extrapolated[0]
+    near = specialise(params, surf, decode("[1 2 1 0 4 6 3 3 0.08 0.3 0.7 0 0.3 0.35 0.3 0.3]"))
+    assert near.extrapolated  # within the tolerance: allowed, recorded
+    other = DEFAULT_SCENARIO.with_(obstacle_count=5)
+    with pytest.raises(InvalidParams, match="another scenario .*obstacle_count"):
+        load_surfaces(surface_files.write(tmp_path / "P.json"), scenario=other)
+    big = FsmShape(2, 2, 1, 1)
+    with pytest.raises(InvalidParams, match="1 and 1"):
+        specialise(params, surf, decode(complete("[1 2 1 0 4 6 3 3]", big), big))
+
+
+def test_the_command_line_refuses_with_one_line(pfile, capsys):
+    v = "[1 2 1 0 4 6 3 3 0.01 0.3 0.7 0 0.3 0.35 0.3 0.3]"
+    assert main(["cost", v, "--params", str(pfile)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "a_BB" in err[0] and "[0.1, 1]" in err[0]
+    assert main(["cost", v, "--params", str(pfile), "--extrapolate", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["continuous"]["extrapolated"] and out["continuous"]["inputs"]["a_BB"] == 0.01
+
+
+def test_the_block_round_trips(model):
+    params, surf = model
+    back = surfaces_from_dict(json.loads(json.dumps(surf.to_dict())), where="P.json")
+    fsm = decode(VECTORS[1])
+    assert _cost(fsm, params, back) == _cost(fsm, params, surf)
+    with pytest.raises(InvalidParams, match="surfaces.kind"):
+        surfaces_from_dict({"kind": "x"}, where="P.json")
+
+
+def test_two_slots_of_one_behaviour_and_two_distances_are_named(model):
+    params, surf = model
+    sp = specialise(params, surf, decode("[1 1 0 1 3 4 4 3 0.5 0.3 0.7 0.4 0.3 0.3 0.5 0.5]"))
+    assert any("slot 1 (BB)" in a for a in sp.approximations)
+    assert any("read at" in a for a in sp.approximations)
+
+
+def test_derivatives_match_central_differences(model):
+    from verify.continuous import continuous_gradient
+
+    params, surf = model
+    for v in VECTORS:
+        fsm = decode(v)
+        g = continuous_gradient(fsm, params, surf)
+        assert g.cost == pytest.approx(_cost(fsm, params, surf), abs=1e-12)
+        assert g.positions
+        vec = fsm.vector.astype(float)
+        for j in range(8, 16):
+            h = 1e-5
+            if not h <= vec[j] <= 1 - h:
+                continue
+            a, b = vec.copy(), vec.copy()
+            a[j] += h
+            b[j] -= h
+            fd = (_cost(decode(a), params, surf) - _cost(decode(b), params, surf)) / (2 * h)
+            assert g.d_vector[j] == pytest.approx(fd, abs=1e-7), (v, j)
+
+
+def test_defaults_have_every_input():
+    assert set(DEFAULT_INPUTS) == {"a_BB", "d_BB", "a_LF", "p_range"}
