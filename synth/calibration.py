@@ -68,6 +68,7 @@ def calibrate_for_run(params: Any, params_file: str | None, *, scenario: Any, po
     anchor = max(ANCHOR_EPISODES, episodes)
     res = calibrate_from_sim(episodes=anchor, seed=seed, scenario=scenario, workers=workers,
                              executor=executor, replicates=100, design_points=points,
+                             allow_fallback=True,
                              design_episodes=episodes, design_dir=folder,
                              progress=lambda k, n: done.__setitem__(0, k) or tick(0, n),
                              design_progress=tick)

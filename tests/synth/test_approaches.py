@@ -77,7 +77,7 @@ def test_overrides():
 
 
 @pytest.mark.parametrize("kw, words", [
-    ({"approach": "A4"}, "unknown; allowed: A1, A2, A3, A3x"),
+    ({"approach": "A5"}, "unknown; allowed: A1, A2, A3, A3x, A4"),
     ({"approach": "A1", "preset": "fast"}, "preset 'fast' is unknown"),
     ({"approach": "A1", "budget": 10}, "allows no iteration; allowed: >= 64"),
     ({"approach": "A1", "budget": 0}, "allowed: an integer >= 1"),

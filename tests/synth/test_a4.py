@@ -1,0 +1,119 @@
+"""A4: its stages and what flows between them, reproducible, resumable after a crash, the same
+on local processes and on Dask, and calibrating its surfaces when the parameters lack them."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from pfsm.errors import SynthesisError
+from pfsm.grammar import decode
+from pfsm.scenario import DEFAULT_SCENARIO
+from synth import approaches
+from synth.approaches import run_approach
+from synth.presets import resolve_stages
+from tests.pfsm import surface_files
+from tests.synth.tiny import tiny
+
+
+@pytest.fixture(scope="module")
+def pfile(tmp_path_factory):
+    return str(surface_files.write(tmp_path_factory.mktemp("a4") / "P.json"))
+
+
+def _same(a, b):
+    assert a.vector.tolist() == b.vector.tolist()
+    assert a.cost == b.cost and a.evaluations == b.evaluations
+    assert [h["best_cost"] for h in a.history] == [h["best_cost"] for h in b.history]
+
+
+def test_presets():
+    for preset in ("quick", "paper"):
+        st = resolve_stages("A4", preset)
+        assert [s.name for s in st] == ["calibrate", "discrete", "full", "screen", "continuous"]
+        assert [s.kind for s in st] == ["calibrate", "rank", "mdpso-full", "screen", "pso"]
+    quick = resolve_stages("A4", "quick")
+    assert sum(s.budget for s in quick if s.level == "submicro") <= 100
+    with pytest.raises(SynthesisError, match="calibrate"):
+        resolve_stages("A4", budget={"calibrate": 3})
+
+
+def test_stages_hand_on_whole_designs(pfile, tmp_path):
+    res = run_approach("A4", seed=3, params_file=pfile, out=tmp_path, **tiny("A4"))
+    names = [s["name"] for s in res.stages]
+    assert names == ["calibrate", "discrete", "full", "screen", "continuous"]
+    assert res.evaluations["submicro"] == 12 + 16
+    decode(res.vector)
+    import json
+
+    done = json.loads((tmp_path / "checkpoint.json").read_text())["state"]["done"]
+    assert done[0]["reused"] and done[0]["episodes"] == 0
+    full, screen = done[2], done[3]
+    assert screen["candidates"] == full["top_full"][: len(screen["candidates"])]
+    # the swarm's designs read one parameter set per behaviour, within the design box
+    v = np.asarray(full["vector"])
+    assert 0.1 <= v[8] <= 1.0
+
+
+def test_same_seed_same_run(pfile):
+    _same(run_approach("A4", seed=8, params_file=pfile, **tiny("A4")),
+          run_approach("A4", seed=8, params_file=pfile, **tiny("A4")))
+
+
+class _Crash(Exception):
+    pass
+
+
+@pytest.mark.parametrize("crash_after", [3, 7])
+def test_a_crashed_run_resumes_to_the_uninterrupted_result(pfile, tmp_path, monkeypatch,
+                                                           crash_after):
+    ref = run_approach("A4", seed=5, params_file=pfile, **tiny("A4"))
+    real_save = approaches._Run.save
+    calls = {"n": 0}
+
+    def crashing_save(self, **kw):
+        real_save(self, **kw)
+        calls["n"] += 1
+        if calls["n"] == crash_after:
+            raise _Crash
+
+    monkeypatch.setattr(approaches._Run, "save", crashing_save)
+    with pytest.raises(_Crash):
+        run_approach("A4", seed=5, params_file=pfile, out=tmp_path, **tiny("A4"))
+    monkeypatch.setattr(approaches._Run, "save", real_save)
+    got = run_approach("A4", seed=5, params_file=pfile, out=tmp_path, resume=True,
+                       **tiny("A4"))
+    _same(got, ref)
+
+
+def test_processes_and_dask_agree(pfile):
+    distributed = pytest.importorskip("distributed")
+    serial = run_approach("A4", seed=21, params_file=pfile, **tiny("A4"))
+    procs = run_approach("A4", seed=21, params_file=pfile, **tiny("A4", workers=2))
+    _same(serial, procs)
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                  host="127.0.0.1", dashboard_address=None) as cluster:
+        dask = run_approach("A4", seed=21, params_file=pfile,
+                            **tiny("A4", workers=None, scheduler=cluster.scheduler_address))
+    _same(serial, dask)
+
+
+def test_without_surfaces_a4_calibrates_them(tmp_path, monkeypatch):
+    import dataclasses
+
+    from synth import calibration, presets
+
+    quick = list(presets.PRESETS["quick"]["A4"])
+    quick[0] = dataclasses.replace(quick[0], design=(3, 1))
+    monkeypatch.setitem(presets.PRESETS["quick"], "A4", tuple(quick))
+    monkeypatch.setattr(calibration, "ANCHOR_EPISODES", 3)
+    scenario = DEFAULT_SCENARIO.with_(horizon_s=20.0)
+    kw = tiny("A4", horizon_s=None)
+    res = run_approach("A4", seed=1, out=tmp_path / "run", scenario=scenario, **kw)
+    cal = res.stages[0]
+    assert cal["name"] == "calibrate" and cal["evaluations"] > 0
+    assert (tmp_path / "run" / "a4_calibration.json").exists()
+    assert len(list((tmp_path / "run" / "a4_design").glob("point-*.json"))) == 3
+    again = run_approach("A4", seed=1, out=tmp_path / "run", resume=True, scenario=scenario,
+                         **kw)
+    assert again.vector.tolist() == res.vector.tolist()
