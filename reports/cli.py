@@ -42,7 +42,7 @@ def run_report(args: argparse.Namespace) -> int:
 
 def register_run(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("run", help="the main job: a quick campaign and its HTML report")
-    add_campaign_options(p, default_out="out/campaign", default_approaches=("A3x", "A3", "A1"))
+    add_campaign_options(p, default_out="out/campaign", default_approaches=("A3x", "A3", "A1", "A4"))
     p.add_argument("-o", "--report", default=None, metavar="F.html",
                    help="report file (default: report.html beside the campaign directory)")
     add_json_option(p)

@@ -33,7 +33,7 @@ from synth import layout
 from synth.layout import REFERENCE
 
 APPROACH_COLORS = {"A1": "#d62728", "A2": "#9467bd", "A3": "#2ca02c", "A3x": "#17becf",
-                   REFERENCE: "#444444"}
+                   "A4": "#bcbd22", REFERENCE: "#444444"}
 #: Fig. 4's colours: discrete part only (blue) and full vector (orange), as in the paper.
 VARIANT_COLORS = {"discrete": "#1f77b4", "full": "#ff7f0e"}
 LEVEL_COLORS = {"micro-exact": "#2ca02c", "micro-mc": "#98df8a", "submicro": "#ff7f0e"}

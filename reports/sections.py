@@ -151,8 +151,8 @@ def _summary_row(r: ApproachSummary, levels: list[str], baseline: str | None) ->
     else:
         save_w, save_s = _pct(r.wall_saving_pct), _pct(r.submicro_saving_pct)
     paper = "—" if r.paper_saving_pct is None else f"≈ {r.paper_saving_pct:.0f} %"
-    if r.approach == "A3x":
-        paper = "not in the paper"  # this toolkit's exact variant of A3
+    if r.approach in ("A3x", "A4"):
+        paper = "not in the paper"  # this toolkit's exact variants of A3
     if r.approach == "A1":
         paper = "baseline"
     wall = r.wall_seconds

@@ -51,7 +51,7 @@ class CampaignSettings:
 
     preset: str = "quick"
     repetitions: int = 2
-    approaches: tuple[str, ...] = ("A1", "A2", "A3", "A3x")
+    approaches: tuple[str, ...] = ("A1", "A2", "A3", "A3x", "A4")
     seed: int = 0
     reeval_episodes: int = 20
     fixed_layout_episodes: int = 20
@@ -126,6 +126,19 @@ class CampaignResult:
 def _read_csv_rows(path: Path) -> list[dict[str, str]]:
     with open(path, newline="") as fh:
         return list(csv.DictReader(fh))
+
+
+#: The manual FSM's key in the re-evaluation seeds: the index after A1..A3x, kept when
+#: approaches are added so the reference is re-evaluated on the same episodes as before.
+_REFERENCE_KEY = 4
+
+
+def _reeval_key(approach: str) -> int:
+    """An approach's key in the re-evaluation seeds (approaches after A3x skip the reference's)."""
+    from synth.presets import APPROACHES
+
+    i = APPROACHES.index(approach)
+    return i if i < _REFERENCE_KEY else i + 1
 
 
 # --------------------------------------------------------------------------- campaign
@@ -312,7 +325,6 @@ def run_campaign(out: str | Path, settings: CampaignSettings = CampaignSettings(
     from pfsm.params import load_params, params_from_scenario
     from synth.approaches import run_approach
     from synth.executors import open_executor
-    from synth.presets import APPROACHES
 
     say = log or (lambda msg: print(msg, file=sys.stderr, flush=True))
     t0 = time.perf_counter()
@@ -365,10 +377,10 @@ def run_campaign(out: str | Path, settings: CampaignSettings = CampaignSettings(
                 finals.setdefault(a, []).append((k, vector))
         # 2. re-evaluations (Fig. 4), the manual FSM as reference
         say("re-evaluating the final candidates in pymunk (Fig. 4) ...")
-        jobs = [(REFERENCE, 0, MANUAL_VECTOR.copy(), (len(APPROACHES), 0))]
+        jobs = [(REFERENCE, 0, MANUAL_VECTOR.copy(), (_REFERENCE_KEY, 0))]
         for a in settings.approaches:
             for k, v in finals[a]:
-                jobs.append((a, k, v, (APPROACHES.index(a), k)))
+                jobs.append((a, k, v, (_reeval_key(a), k)))
         means: dict[tuple[str, int], float] = {}
         for label, k, v, key in jobs:
             was, costs = _reevaluate(out, label, k, v, settings, scenario, executor, key)
@@ -392,7 +404,7 @@ def run_campaign(out: str | Path, settings: CampaignSettings = CampaignSettings(
                 "verification": _verification(v, params, horizon_steps),
             }
             if settings.requirements:
-                key = (len(APPROACHES), 0) if label == REFERENCE else (APPROACHES.index(label), k)
+                key = (_REFERENCE_KEY, 0) if label == REFERENCE else (_reeval_key(label), k)
                 best[label]["constraints"] = _constraints(v, settings, scenario, params,
                                                           executor, key)
         _gather(out, layout.FIXED_LAYOUT_PARTS, layout.FIXED_LAYOUT)

@@ -137,14 +137,16 @@ def constraint_lines(constraints) -> list[str]:
 
 
 def add_campaign_options(p: argparse.ArgumentParser, *, default_out: str | None = None,
-                         default_approaches: tuple[str, ...] = ("A1", "A2", "A3", "A3x")) -> None:
+                         default_approaches: tuple[str, ...] = ("A1", "A2", "A3", "A3x", "A4")
+                         ) -> None:
     p.add_argument("--out", required=default_out is None, default=default_out, metavar="DIR",
                    help="campaign directory (an existing one with the same options is resumed)")
     p.add_argument("--preset", default="quick", help="quick or paper (Table III budgets)")
     p.add_argument("--repetitions", type=int, default=2, metavar="N",
                    help="runs per approach (paper: 20; default 2)")
     p.add_argument("--approaches", nargs="+", default=list(default_approaches), metavar="A",
-                   help=f"approaches to run, of A1 A2 A3 A3x (default {' '.join(default_approaches)})")
+                   help=f"approaches to run, of A1 A2 A3 A3x A4 (default "
+                        f"{' '.join(default_approaches)})")
     p.add_argument("--seed", type=int, default=0, help="root seed of the campaign")
     p.add_argument("--reeval-episodes", type=int, default=20, metavar="N",
                    help="pymunk episodes per final candidate and variant (paper: 20)")

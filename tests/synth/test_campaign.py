@@ -106,7 +106,7 @@ def test_other_settings_in_the_same_directory_are_refused(campaign):
 
 
 @pytest.mark.parametrize("changes,match", [
-    ({"preset": "fast"}, "preset"), ({"approaches": ("A4",)}, "approaches"),
+    ({"preset": "fast"}, "preset"), ({"approaches": ("A5",)}, "approaches"),
     ({"approaches": ()}, "approaches"), ({"repetitions": 0}, "repetitions"),
     ({"approaches": ("A3x", "A3x")}, "repeat"), ({"seed": -1}, "seed"),
 ])
