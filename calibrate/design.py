@@ -239,13 +239,13 @@ def run_design(points: np.ndarray, *, episodes: int, seed: int, scenario: Scenar
     progress : callable, optional
         ``progress(done_episodes, total_episodes)``.
     """
-    from .fromsim import _SHARE, simulated_log
     from .logs import read_logs
+    from .simlog import episodes_per_controller, simulated_log
 
     if isinstance(episodes, bool) or not isinstance(episodes, int) or episodes < 1:
         raise InvalidLog(f"design episodes = {episodes!r}; allowed: an integer >= 1")
     names = [i.name for i in inputs]
-    per_point = sum(max(1, round(episodes * _SHARE.get(c, 1.0))) for c in _SHARE)
+    per_point = sum(episodes_per_controller(episodes).values())
     total = per_point * len(points)
     keep = Path(folder) if folder is not None else None
     if keep is not None:

@@ -274,8 +274,7 @@ def surfaces_lines(surf) -> list[str]:
     out.append("  inputs: " + ", ".join(f"{i.name} in [{i.low:g}, {i.high:g}]"
                                         for i in surf.inputs))
     for f in surf.selection.get("families", []):
-        if f.get("chosen"):
-            err = (f"held-out log-likelihood {f['heldout_loglik']:.1f}" if "heldout_loglik" in f
-                   else f"held-out mse {f['heldout_mse']:.4g}")
-            out.append(f"  {f['family']}: degree {f['degree']}, ridge {f['ridge']:g} ({err})")
+        chosen = ", ".join(f"{k}: {v}" for k, v in f.get("chosen", {}).items())
+        out.append(f"  {f['family']} ({f['keys']} surfaces, {f['criterion']} "
+                   f"{f['per_key']:.4g}): {chosen}")
     return out

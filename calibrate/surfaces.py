@@ -15,11 +15,14 @@ behaviours' parameters.  Their fits:
   of a logit), probabilities clipped to ``[1e-5, 1 - 1e-5]``.
 
 ``phi`` is a polynomial of degree 0, 1 or 2 in the behaviour's standardised inputs
-(:func:`pfsm.surfaces.features`).  The degree and the ridge weight are chosen per family
-(rates of a behaviour, step costs, speeds, Table IV) by the error on held-out design points
-(leave one point out: Poisson deviance for rates, weighted squared error for the others),
-recorded under ``selection``.  Each surface keeps the covariance of its coefficients (the
-inverse curvature of the penalised fit; for least squares scaled by the residual variance).
+(:func:`pfsm.surfaces.features`).  The degree and the ridge weight are chosen per surface by
+the error on held-out design points (leave one point out: Poisson log-likelihood for rates,
+weighted squared error for the others): the simplest candidate (lowest degree, strongest ridge)
+within :data:`POISSON_TOLERANCE` (:data:`WLS_TOLERANCE`) of the best, so a move seen thousands of
+times gets the slopes its data show and a rare one stays flat; ``selection`` records, per
+family, every candidate's summed held-out score and how many surfaces chose each.  Each surface
+keeps the covariance of its coefficients (the inverse curvature of the penalised fit; for least
+squares scaled by the residual variance).
 """
 
 from __future__ import annotations
@@ -27,6 +30,8 @@ from __future__ import annotations
 __all__ = [
     "DEGREES",
     "RIDGE",
+    "POISSON_TOLERANCE",
+    "WLS_TOLERANCE",
     "SurfaceFit",
     "fit_poisson",
     "fit_wls",
@@ -58,7 +63,11 @@ from pfsm.surfaces import (
 from .design import PointStats
 
 DEGREES = (0, 1, 2)
-RIDGE = (0.3, 1.0, 3.0, 10.0, 30.0)
+RIDGE = (0.1, 0.3, 1.0, 3.0, 10.0, 30.0, 100.0)
+#: Held-out log-likelihood a wigglier rate surface must gain to be chosen.
+POISSON_TOLERANCE = 1.0
+#: Relative held-out error a wigglier least-squares surface must gain to be chosen.
+WLS_TOLERANCE = 0.05
 _NAMES15 = [f"{FLOORS[s // 5]} {COLLISIONS[s % 5]}" for s in range(15)]
 _BEHAVIORS = ("BB", "LF", "SP")
 
@@ -204,57 +213,76 @@ def _rate_families(points: Sequence[PointStats], min_events: int) -> dict[str, _
     return out
 
 
-def _select_poisson(fam: _Family, points, inputs) -> tuple[int, float, list[dict]]:
-    """The (degree, ridge) of the best held-out Poisson log-likelihood (leave one point out)."""
-    n = len(points)
-    scores = []
-    best = None
-    for deg in DEGREES:
-        X = _design_matrix(points, inputs, fam.names, deg)
-        for lam in (RIDGE if deg > 0 else (0.0,)):
-            ll = 0.0
-            for counts, expo in fam.data:
-                for j in range(n):
-                    tr = np.arange(n) != j
-                    a, b_, _ = fit_poisson(counts[tr], expo[tr], X[tr], lam)
-                    mu = expo[j] * np.exp(np.clip(a + X[j, 1:] @ b_, -50, 50))
-                    ll += _poisson_loglik(counts[j], mu)
-            scores.append({"family": fam.name, "degree": deg, "ridge": lam,
-                           "heldout_loglik": ll})
-            if best is None or ll > best[2]:
-                best = (deg, lam, ll)
-    for s in scores:
-        s["chosen"] = (s["degree"], s["ridge"]) == best[:2]
-    return best[0], best[1], scores
+def _candidates() -> list[tuple[int, float]]:
+    return [(d, lam) for d in DEGREES for lam in (RIDGE if d > 0 else (0.0,))]
 
 
-def _select_wls(fam: _Family, points, inputs) -> tuple[int, float, list[dict]]:
+def _heldout_poisson(fam: _Family, points, inputs) -> np.ndarray:
+    """``(keys, candidates)`` held-out Poisson log-likelihood, leaving one point out."""
     n = len(points)
-    scores = []
-    best = None
-    for deg in DEGREES:
-        X = _design_matrix(points, inputs, fam.names, deg)
-        for lam in (RIDGE if deg > 0 else (0.0,)):
-            err, wsum = 0.0, 0.0
-            for y, w in fam.data:
-                for j in range(n):
-                    if not (w[j] > 0 and np.isfinite(y[j])):
-                        continue
-                    tr = np.arange(n) != j
-                    if np.count_nonzero(w[tr] > 0) == 0:
-                        continue
-                    coef, _ = fit_wls(y[tr], w[tr], X[tr], lam)
-                    wj = w[j] / np.mean(w[w > 0])
-                    err += wj * float(y[j] - X[j] @ coef) ** 2
-                    wsum += wj
-            mse = err / wsum if wsum > 0 else math.inf
-            scores.append({"family": fam.name, "degree": deg, "ridge": lam,
-                           "heldout_mse": mse})
-            if best is None or mse < best[2]:
-                best = (deg, lam, mse)
-    for s in scores:
-        s["chosen"] = (s["degree"], s["ridge"]) == best[:2]
-    return best[0], best[1], scores
+    cands = _candidates()
+    out = np.zeros((len(fam.keys), len(cands)))
+    mats = {d: _design_matrix(points, inputs, fam.names, d) for d in DEGREES}
+    for c, (deg, lam) in enumerate(cands):
+        X = mats[deg]
+        for k, (counts, expo) in enumerate(fam.data):
+            for j in range(n):
+                tr = np.arange(n) != j
+                a, b_, _ = fit_poisson(counts[tr], expo[tr], X[tr], lam)
+                mu = expo[j] * np.exp(np.clip(a + X[j, 1:] @ b_, -50, 50))
+                out[k, c] += _poisson_loglik(counts[j], mu)
+    return out
+
+
+def _heldout_wls(fam: _Family, points, inputs) -> np.ndarray:
+    """``(keys, candidates)`` held-out weighted squared error, leaving one point out."""
+    n = len(points)
+    cands = _candidates()
+    out = np.zeros((len(fam.keys), len(cands)))
+    mats = {d: _design_matrix(points, inputs, fam.names, d) for d in DEGREES}
+    for c, (deg, lam) in enumerate(cands):
+        X = mats[deg]
+        for k, (y, w) in enumerate(fam.data):
+            mean_w = np.mean(w[w > 0]) if np.any(w > 0) else 1.0
+            for j in range(n):
+                if not (w[j] > 0 and np.isfinite(y[j])):
+                    continue
+                tr = np.arange(n) != j
+                if np.count_nonzero(w[tr] > 0) == 0:
+                    continue
+                coef, _ = fit_wls(y[tr], w[tr], X[tr], lam)
+                out[k, c] += (w[j] / mean_w) * float(y[j] - X[j] @ coef) ** 2
+    return out
+
+
+def _choose(scores: np.ndarray, higher_better: bool, tolerance: float) -> list[int]:
+    """Per key, the simplest candidate (lowest degree, then strongest ridge) whose held-out
+    score is within ``tolerance`` of the key's best: a small gain on held-out points does not
+    buy a wigglier surface."""
+    cands = _candidates()
+    order = sorted(range(len(cands)), key=lambda c: (cands[c][0], -cands[c][1]))
+    out = []
+    for row in scores:
+        best = row.max() if higher_better else row.min()
+        for c in order:
+            ok = row[c] >= best - tolerance if higher_better else \
+                row[c] <= best + tolerance * max(abs(best), 1e-12)
+            if ok:
+                out.append(c)
+                break
+    return out
+
+
+def _selection_record(fam: _Family, scores: np.ndarray, chosen: list[int], what: str) -> dict:
+    cands = _candidates()
+    per = scores[np.arange(len(chosen)), chosen].sum()
+    counts = {f"degree {d}, ridge {lam:g}": int(sum(1 for c in chosen if cands[c] == (d, lam)))
+              for d, lam in cands}
+    return {"family": fam.name, "keys": len(fam.keys), "criterion": what,
+            "per_key": float(per),
+            "global": {f"degree {d}, ridge {lam:g}": float(scores[:, c].sum())
+                       for c, (d, lam) in enumerate(cands)},
+            "chosen": {k: v for k, v in counts.items() if v}}
 
 
 def _logit(p: np.ndarray) -> np.ndarray:
@@ -285,13 +313,17 @@ def fit_surfaces(points: Sequence[PointStats], *, scenario: Scenario,
     inputs = tuple(inputs)
     selection: dict[str, Any] = {"families": []}
     rates: dict = {}
+    cands = _candidates()
     for fam in _rate_families(points, min_events).values():
         if not fam.keys:
             continue
-        deg, lam, scores = _select_poisson(fam, points, inputs)
-        selection["families"] += scores
-        X = _design_matrix(points, inputs, fam.names, deg)
-        for key, (counts, expo) in zip(fam.keys, fam.data):
+        scores = _heldout_poisson(fam, points, inputs)
+        chosen = _choose(scores, True, POISSON_TOLERANCE)
+        selection["families"].append(_selection_record(fam, scores, chosen,
+                                                       "held-out Poisson log-likelihood"))
+        for key, (counts, expo), c in zip(fam.keys, fam.data, chosen):
+            deg, lam = cands[c]
+            X = _design_matrix(points, inputs, fam.names, deg)
             a, beta, cov = fit_poisson(counts, expo, X, lam)
             coef = np.r_[a[0] if a.size else 0.0, beta]
             full = np.zeros((coef.size, coef.size))
@@ -302,12 +334,14 @@ def fit_surfaces(points: Sequence[PointStats], *, scenario: Scenario,
         fam = _Family(name, names, list(keys), list(data))
         if not fam.keys:
             return {}
-        deg, lam, scores = _select_wls(fam, points, inputs)
-        selection["families"].extend(scores)
-        X = _design_matrix(points, inputs, names, deg)
+        scores = _heldout_wls(fam, points, inputs)
+        chosen = _choose(scores, False, WLS_TOLERANCE)
+        selection["families"].append(_selection_record(fam, scores, chosen,
+                                                       "held-out weighted squared error"))
         out = {}
-        for key, (y, w) in zip(fam.keys, fam.data):
-            coef, cov = fit_wls(y, w, X, lam)
+        for key, (y, w), c in zip(fam.keys, fam.data, chosen):
+            deg, lam = cands[c]
+            coef, cov = fit_wls(y, w, _design_matrix(points, inputs, names, deg), lam)
             out[key] = Surface(names, deg, coef, cov, link)
         return out
 

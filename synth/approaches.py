@@ -456,14 +456,17 @@ def _top_distinct(vectors, costs, k, shape: FsmShape, violations=None) -> list[l
 
 
 def _best_distinct_rows(vectors, costs, k, shape: FsmShape) -> list[int]:
-    """Indices of the ``k`` cheapest rows with distinct (canonical) discrete parts."""
-    order = np.argsort(np.asarray(costs, dtype=float), kind="stable")
-    seen, out = set(), []
+    """Indices of the ``k`` cheapest rows with distinct (canonical) discrete parts and distinct
+    exact costs (two structures of one cost are, but for a coincidence, one behaviour)."""
+    costs = np.asarray(costs, dtype=float)
+    order = np.argsort(costs, kind="stable")
+    seen, taken, out = set(), [], []
     for i in order:
         d = np.asarray(vectors[i], dtype=float)[: shape.n_discrete]
         key = tuple(canonical_discrete(d, shape).tolist())
-        if key not in seen:
+        if key not in seen and all(abs(costs[i] - c) > 1e-9 for c in taken):
             seen.add(key)
+            taken.append(float(costs[i]))
             out.append(int(i))
         if len(out) >= (k or 1):
             break

@@ -21,11 +21,11 @@ ANCHOR_EPISODES = 20
 
 
 def _episodes_of(design: dict | None) -> int:
-    from calibrate.fromsim import _SHARE
+    from calibrate.simlog import episodes_per_controller
 
     if not design:
         return 0
-    per = sum(max(1, round(design["episodes"] * _SHARE.get(c, 1.0))) for c in _SHARE)
+    per = sum(episodes_per_controller(int(design["episodes"])).values())
     return per * int(design["points"])
 
 
@@ -50,7 +50,8 @@ def calibrate_for_run(params: Any, params_file: str | None, *, scenario: Any, po
         Keeps the design points (resumable).
     bar : StageProgress, optional
     """
-    from calibrate.fromsim import _SHARE, calibrate_from_sim, surfaces_of
+    from calibrate.fromsim import calibrate_from_sim, surfaces_of
+    from calibrate.simlog import episodes_per_controller
 
     done = [0]
 
@@ -72,5 +73,5 @@ def calibrate_for_run(params: Any, params_file: str | None, *, scenario: Any, po
                              design_episodes=episodes, design_dir=folder,
                              progress=lambda k, n: done.__setitem__(0, k) or tick(0, n),
                              design_progress=tick)
-    n_anchor = sum(max(1, round(anchor * _SHARE.get(c, 1.0))) for c in _SHARE)
+    n_anchor = sum(episodes_per_controller(anchor).values())
     return res.to_dict(), n_anchor + _episodes_of({"points": points, "episodes": episodes})

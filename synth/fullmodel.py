@@ -11,8 +11,9 @@ reads exactly: a row's continuous values ``u`` in ``[0, 1]`` become
 - parameters no behaviour reads (light following's second, stop's): their defaults;
 - in-range thresholds (conditions 3 and 4): the design range of ``p_range``, one value for the
   whole FSM (the first in-range condition's);
-- floor thresholds (conditions 1, 2, 5, 6): ``[0.05, 0.95]`` (their meaning changes at one half,
-  :mod:`pfsm.guards`); "always" keeps its default.
+- floor thresholds (conditions 1, 2, 5, 6): ``[0.15, 0.45]`` for ``u < 1/2`` (the colour's band),
+  ``[0.55, 0.85]`` above (the band takes grey in too, :mod:`pfsm.guards`), never the band around
+  one half where the robot's reading is a coin flip; "always" keeps its default.
 
 :class:`SurfaceExactObjective` is the exact expected cost (:func:`pfsm.evaluate.expected_cost`)
 of :func:`pfsm.surfaces.specialise`'s parameters: noise-free, seeds ignored.
@@ -31,8 +32,21 @@ from pfsm.errors import SynthesisError
 from pfsm.grammar import BEHAVIORS, CONDITIONS, DEFAULT_SHAPE, FsmShape, decode, join
 from pfsm.surfaces import ResponseSurfaces
 
-#: The range searched for floor-condition thresholds.
-FLOOR_RANGE = (0.05, 0.95)
+#: The floor-condition thresholds searched: a band read as its colour, or one that takes grey
+#: in too (:mod:`pfsm.guards`); the coin-flip band around one half is left out.
+FLOOR_RANGE = ((0.15, 0.45), (0.55, 0.85))
+
+
+def _floor_threshold(u: float) -> float:
+    (a, b), (c, d) = FLOOR_RANGE
+    return a + 2 * u * (b - a) if u < 0.5 else c + 2 * (u - 0.5) * (d - c)
+
+
+def _floor_u(p: float) -> float:
+    (a, b), (c, d) = FLOOR_RANGE
+    if p <= 0.5:
+        return 0.5 * (min(max(p, a), b) - a) / (b - a)
+    return 0.5 + 0.5 * (min(max(p, c), d) - c) / (d - c)
 _SHORT = {i: BEHAVIORS[i].short for i in BEHAVIORS.ids}
 
 
@@ -92,7 +106,7 @@ class BoxedVectorMap:
                         p_range = pr.low + x * (pr.high - pr.low)
                     ac[j * ncp + k] = p_range  # one in-range threshold per FSM
                 else:
-                    ac[j * ncp + k] = FLOOR_RANGE[0] + x * (FLOOR_RANGE[1] - FLOOR_RANGE[0])
+                    ac[j * ncp + k] = _floor_threshold(x)
         return np.r_[ab, ac]
 
     def full(self, x: np.ndarray) -> np.ndarray:
@@ -126,7 +140,7 @@ def u_of_vector(vmap: BoxedVectorMap, vector: np.ndarray) -> np.ndarray:
         if int(cid) in (3, 4):
             u[i] = (c[i] - pr.low) / (pr.high - pr.low)
         elif int(cid) != 0:
-            u[i] = (c[i] - FLOOR_RANGE[0]) / (FLOOR_RANGE[1] - FLOOR_RANGE[0])
+            u[i] = _floor_u(c[i])
     return np.r_[d, np.clip(u, 0.0, 1.0)]
 
 
