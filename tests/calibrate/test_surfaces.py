@@ -62,14 +62,14 @@ def _points(slope: float, n: int = 8, seed: int = 0):
 def test_the_selection_follows_the_data():
     flat = fit_surfaces(_points(0.0, 10), scenario=DEFAULT_SCENARIO, table_iv=False)
     steep = fit_surfaces(_points(1.0, 10), scenario=DEFAULT_SCENARIO, table_iv=False)
-    chosen = {s["family"]: s for s in steep.selection["families"] if s["chosen"]}
-    assert chosen["rates BB"]["degree"] >= 1
+    assert steep.rates[("BB", "GF NO", "GF OS")].degree >= 1
+    assert flat.rates[("BB", "GF NO", "GF OS")].degree == 0  # no gain, no slope
+    fam = {f["family"]: f for f in steep.selection["families"]}["rates BB"]
+    assert fam["keys"] == 1 and fam["per_key"] >= max(fam["global"].values()) - 1.0
     # exp(s(x) - s(x0)) follows a_BB^1 between the defaults and a faster robot
     sf = steep.rates[("BB", "GF NO", "GF OS")]
     ratio = np.exp(steep.delta(sf, {"a_BB": 0.9, "d_BB": 0.25, "p_range": 0.25}))
     assert ratio == pytest.approx(0.9 / 0.5, rel=0.25)
-    sf0 = flat.rates[("BB", "GF NO", "GF OS")]
-    assert abs(flat.delta(sf0, {"a_BB": 0.9, "d_BB": 0.25, "p_range": 0.25})) < 0.2
 
 
 def test_design_points_are_seeded_and_in_range():
