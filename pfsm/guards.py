@@ -203,12 +203,16 @@ class FsmSensing:
 def fsm_sensing(fsm, tolerance_m: float = DISTANCE_TOLERANCE_M) -> FsmSensing:
     """The sensing distance an FSM's in-range conditions (3 and 4) need.
 
-    Thresholds below :data:`FAR_READING` (always in range) or at 1 (never) need no distance.
-    When the others do not share one distance (within ``tolerance_m``), the model reads them
-    all at the distance of the first in vector order, and ``approximated`` names the others.
+    Thresholds below :data:`FAR_READING` (always in range) or at 1 (never) need no distance,
+    nor do the conditions of a self-loop (the controller stays in its slot whether it fires or
+    not, so they change nothing).  When the others do not share one distance (within
+    ``tolerance_m``), the model reads them all at the distance of the first in vector order, and
+    ``approximated`` names the others.
     """
     found: list[tuple[int, float, float]] = []
     for t in fsm.transitions:
+        if t.destination == t.source:
+            continue
         for g in t.conditions:
             if g.id in (_IN, _OUT):
                 p = float(g.params[0]) if g.params else 0.5

@@ -539,7 +539,7 @@ def fsm_inputs(fsm: Any) -> tuple[dict[str, float], tuple[str, ...]]:
 
     A behaviour's parameters come from its first slot; a later slot of the same behaviour with
     other values is read with the first slot's (an approximation, named).  ``p_range`` is the
-    threshold of the first in-range condition at a finite distance
+    threshold of the first in-range condition at a finite distance outside a self-loop
     (:func:`pfsm.guards.fsm_sensing`), the default without one.
     """
     x = dict(DEFAULT_INPUTS)
@@ -561,6 +561,8 @@ def fsm_inputs(fsm: Any) -> tuple[dict[str, float], tuple[str, ...]]:
     sens = fsm_sensing(fsm)
     if sens.distance_m is not None:
         for t in fsm.transitions:
+            if t.destination == t.source:
+                continue  # a self-loop changes nothing (pfsm.guards.fsm_sensing)
             p = [float(g.params[0]) for g in t.conditions if g.id in (3, 4) and g.params
                  and 0.0 < threshold_distance(float(g.params[0])) < math.inf]
             if p:

@@ -455,19 +455,32 @@ def _top_distinct(vectors, costs, k, shape: FsmShape, violations=None) -> list[l
     return out
 
 
-def _best_distinct_rows(vectors, costs, k, shape: FsmShape) -> list[int]:
-    """Indices of the ``k`` cheapest rows with distinct (canonical) discrete parts and distinct
-    exact costs (two structures of one cost are, but for a coincidence, one behaviour)."""
+#: A4's screen takes designs at least this far apart (largest difference of one searched
+#: continuous value, in [0, 1]): the model's errors are smooth, so its best few designs, if
+#: alike, would all share one error.
+SCREEN_SPREAD = 0.2
+
+
+def _best_distinct_rows(vectors, costs, k, shape: FsmShape,
+                        spread: float = SCREEN_SPREAD) -> list[int]:
+    """Indices of ``k`` cheap, different rows: by exact cost, each with a canonical discrete
+    part, an exact cost (two structures of one cost are, but for a coincidence, one behaviour)
+    and a continuous part (at least ``spread`` apart in one value) unlike those taken before."""
     costs = np.asarray(costs, dtype=float)
     order = np.argsort(costs, kind="stable")
+    nd = shape.n_discrete
     seen, taken, out = set(), [], []
     for i in order:
-        d = np.asarray(vectors[i], dtype=float)[: shape.n_discrete]
-        key = tuple(canonical_discrete(d, shape).tolist())
-        if key not in seen and all(abs(costs[i] - c) > 1e-9 for c in taken):
-            seen.add(key)
-            taken.append(float(costs[i]))
-            out.append(int(i))
+        row = np.asarray(vectors[i], dtype=float)
+        key = tuple(canonical_discrete(row[:nd], shape).tolist())
+        if key in seen or any(abs(costs[i] - costs[j]) <= 1e-6 for j in out):
+            continue
+        if any(np.max(np.abs(row[nd:] - np.asarray(vectors[j], dtype=float)[nd:])) < spread
+               for j in out):
+            continue
+        seen.add(key)
+        taken.append(float(costs[i]))
+        out.append(int(i))
         if len(out) >= (k or 1):
             break
     return out

@@ -95,6 +95,14 @@ class BoxedVectorMap:
         pr = self.surfaces.input("p_range")
         ac = np.empty(C.size * ncp)
         p_range = None
+        n_d = sh.n_states - 1
+        D = d[sl["D"]].astype(int)
+        # the FSM's one in-range threshold: the first outside a self-loop sets it
+        effective = [j for j, c in enumerate(C) if int(c) in (3, 4)
+                     and D[j // sh.n_conditions] != (j // sh.n_conditions) // max(n_d, 1)]
+        if effective:
+            j0 = effective[0]
+            p_range = pr.low + u[off + j0 * ncp] * (pr.high - pr.low)
         for j, c in enumerate(C):
             for k in range(ncp):
                 x = u[off + j * ncp + k]
@@ -102,9 +110,9 @@ class BoxedVectorMap:
                     defaults = CONDITIONS[int(c)].defaults
                     ac[j * ncp + k] = defaults[k] if k < len(defaults) else 0.5
                 elif int(c) in (3, 4):
-                    if p_range is None:
-                        p_range = pr.low + x * (pr.high - pr.low)
-                    ac[j * ncp + k] = p_range  # one in-range threshold per FSM
+                    # one in-range threshold per FSM (a self-loop's, changing nothing, too)
+                    ac[j * ncp + k] = p_range if p_range is not None else \
+                        pr.low + x * (pr.high - pr.low)
                 else:
                     ac[j * ncp + k] = _floor_threshold(x)
         return np.r_[ab, ac]

@@ -101,3 +101,9 @@ def test_chain_and_monte_carlo_read_the_thresholds_alike():
     mc = simulate(fsm, params, runs=3000, rng=1)
     assert abs(mc.mean - exact) < 4.5 * mc.std_error
     assert exact > expected_cost(build_chain(fsm, PRIOR)).expected_cost + 0.1
+
+
+def test_a_self_loops_conditions_need_no_distance():
+    # slot 1 loops on itself: its threshold changes nothing, so it must not set the model's
+    fsm = decode("[1 2 1 1 0 5 1 4 0.5 0.25 0.5 0 0.25 0.25 0.6 0.13]")
+    assert fsm_sensing(fsm).distance_m is None

@@ -119,7 +119,7 @@ def test_the_block_round_trips(model):
 
 def test_two_slots_of_one_behaviour_and_two_distances_are_named(model):
     params, surf = model
-    sp = specialise(params, surf, decode("[1 1 0 1 3 4 4 3 0.5 0.3 0.7 0.4 0.3 0.3 0.5 0.5]"))
+    sp = specialise(params, surf, decode("[1 1 1 0 3 4 4 3 0.5 0.3 0.7 0.4 0.3 0.3 0.5 0.5]"))
     assert any("slot 1 (BB)" in a for a in sp.approximations)
     assert any("read at" in a for a in sp.approximations)
 
