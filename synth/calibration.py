@@ -17,7 +17,7 @@ from typing import Any
 from pfsm.paramfile import SURFACES, read_param_file
 
 #: Episodes per controller of the anchor calibration when a run has no calibrated rate model.
-ANCHOR_EPISODES = 20
+ANCHOR_EPISODES = 60
 
 
 def _episodes_of(design: dict | None) -> int:
