@@ -88,6 +88,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     v.add_argument("--scenario", metavar="F", help="scenario file (default: the built-in one)")
     v.add_argument("--workers", type=int, default=1, metavar="W")
     v.add_argument("--picture", metavar="F.png", help="scatter plot (png, svg or pdf)")
+    v.add_argument("--explain", metavar="F.png",
+                   help="also put micro and pymunk side by side per FSM on the same episodes: "
+                        "P(black seen by t), P(done by t), cumulative cost by t, the share of "
+                        "time per (behaviour, floor, collision, black seen) and the largest "
+                        "contributions to the cost error in words; a figure (png, svg, pdf) and "
+                        "its JSON beside it (F.json)")
     v.add_argument("--initial", action="store_true",
                    help="lay the file's calibrated start distribution (initial.P_i) over the "
                         "geometric one (pfsm cost --params does not read it)")
@@ -164,15 +170,36 @@ def run_validate(args: argparse.Namespace) -> int:
         raise InvalidLog(f"--panel {args.panel}; allowed: an integer >= 0")
     if args.episodes < 2:
         raise InvalidLog(f"--episodes {args.episodes}; allowed: an integer >= 2 (for an interval)")
+    if args.explain:  # refuse a bad path before the panel runs
+        from pfsm.files import output_path
+
+        output_path(args.explain, what="--explain figure")
+        if Path(args.explain).suffix.lower() not in (".png", ".svg", ".pdf"):
+            raise InvalidLog(f"--explain {args.explain!r}; allowed: a .png, .svg or .pdf file")
     bar = CallbackBar("panel FSMs")
     try:
         result = validate(args.params, panel=args.panel, episodes=args.episodes, seed=args.seed,
                           scenario=scenario,
                           workers=max(1, args.workers), continuous=args.continuous,
-                          initial=args.initial, progress=bar)
+                          initial=args.initial, explain=bool(args.explain), progress=bar)
     finally:
         bar.close()
     payload = result.to_dict()
+    if args.explain:
+        import json
+
+        from calibrate.explain import save_figure
+        from pfsm.files import atomic_write_text
+        from pfsm.jsonable import to_jsonable
+
+        ex = result.explanation
+        figure = save_figure(ex, args.explain)
+        data_path = Path(args.explain).with_suffix(".json")
+        atomic_write_text(data_path, json.dumps(to_jsonable(ex.to_dict()), indent=2) + "\n",
+                          what="--explain data")
+        payload["explain"] = {"picture": str(figure), "data": str(data_path),
+                              "contributions": {e.name: [c.text for c in e.contributions(3)]
+                                                for e in ex.entries}}
     compared = []
     for other in args.compare:
         r = rescore(result, other, initial=args.initial, scenario=scenario)
@@ -194,5 +221,9 @@ def run_validate(args: argparse.Namespace) -> int:
                      "(same pymunk panel)")
     if args.picture:
         lines.append(f"wrote {args.picture}")
+    if args.explain:
+        lines.append("")
+        lines.append(result.explanation.summary(top=3))
+        lines.append(f"wrote {payload['explain']['picture']} and {payload['explain']['data']}")
     emit(args, payload, "\n".join(lines))
     return 0

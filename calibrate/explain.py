@@ -49,7 +49,7 @@ import numpy as np
 from pfsm.errors import InvalidParams, SimulationError
 from pfsm.grammar import BEHAVIORS, DEFAULT_SHAPE, Fsm, decode, parse_vector
 from pfsm.params import MicroParams
-from pfsm.percepts import BF, COLLISIONS, FLOORS
+from pfsm.percepts import BF, COLLISIONS, FLOORS, WF
 from pfsm.scenario import Scenario
 
 from .controllers import CONTINUOUS_RULES, panel_vector
@@ -492,7 +492,11 @@ class EpisodeSummary:
     steps: int
 
 
-def summarize_episode(ep: Any, scenario: Scenario, grid_steps: np.ndarray) -> EpisodeSummary:
+PERCEPT_RULES = ("truth", "sensors")
+
+
+def summarize_episode(ep: Any, scenario: Scenario, grid_steps: np.ndarray,
+                      percepts: str = "truth") -> EpisodeSummary:
     """Reduce a recorded :class:`~pfsm.sim.episode.EpisodeResult` to an :class:`EpisodeSummary`.
 
     Parameters
@@ -501,6 +505,11 @@ def summarize_episode(ep: Any, scenario: Scenario, grid_steps: np.ndarray) -> Ep
     scenario : gives the robot radius, the sensor range and ``V_max`` of the classification and
         the cost.
     grid_steps : ``(G,)`` int, the step ``K_j`` of every grid time (``0..T``).
+    percepts : {"truth", "sensors"}
+        How a pose becomes a cell and black seen and done are read: by the centre and by
+        distance in every direction (the paper's model), or as the calibrated rate model reads
+        them, by the ground sensors and the infrared rays (:mod:`calibrate.classify`); eq. 1's
+        cost is the truth's either way.
     """
     from pfsm.sim.episode import robot_for, step_costs
 
@@ -511,16 +520,32 @@ def summarize_episode(ep: Any, scenario: Scenario, grid_steps: np.ndarray) -> Ep
     robot = robot_for(scenario)
     x, y = tr.x_m, tr.y_m
     costs = step_costs(arena, x, y, dt_s=ep.dt_s, scenario=scenario, robot=robot)
-    floor = arena.floor_at(x, y)
-    coll = arena.collision_at(x, y, robot_radius_m=scenario.robot_radius_m,
-                              sensor_range_m=scenario.sensor_range_m)
-    seen = np.maximum.accumulate(floor == BF).astype(np.int64)
+    black_step, white_step = ep.black_step, ep.white_step
+    if percepts == "sensors":
+        from .classify import _sensor_floor, sensing_distance_m
+
+        theta = tr.theta_rad
+        centre = arena.floor_at(x, y)
+        floor = _sensor_floor(arena, x, y, theta, np.zeros(x.size, dtype=np.int64), centre)
+        coll = arena.collision_seen_at(x, y, theta, ray_angles_rad=np.asarray(robot.ir_angles_rad),
+                                       robot_radius_m=scenario.robot_radius_m,
+                                       sensing_m=sensing_distance_m())
+        seen = np.maximum.accumulate(floor == BF).astype(np.int64)
+        hit = np.flatnonzero(seen)
+        black_step = int(hit[0]) if hit.size else None
+        white = np.flatnonzero((floor == WF) & (seen == 1))
+        white_step = int(white[0]) if white.size else None
+    else:
+        floor = arena.floor_at(x, y)
+        coll = arena.collision_at(x, y, robot_radius_m=scenario.robot_radius_m,
+                                  sensor_range_m=scenario.sensor_range_m)
+        seen = np.maximum.accumulate(floor == BF).astype(np.int64)
     cells = cell_index(tr.behavior.astype(np.int64), floor[1:], coll[1:], seen[1:])
     cum = np.concatenate([[0.0], np.cumsum(costs)])
     return EpisodeSummary(
         cost=float(ep.cost),
-        black_step=ep.black_step,
-        white_step=ep.white_step,
+        black_step=black_step,
+        white_step=white_step,
         cell_steps=np.bincount(cells, minlength=N_CELLS),
         cell_cost=np.bincount(cells, weights=costs, minlength=N_CELLS),
         cum_cost=cum[np.asarray(grid_steps)],
@@ -562,10 +587,10 @@ def _episode_task(task: tuple) -> EpisodeSummary:
     from pfsm.sim.episode import run_episode
     from pfsm.sim.simulate import episode_seed
 
-    fsm, seed, index, scenario, horizon_s, grid_steps = task
+    fsm, seed, index, scenario, horizon_s, grid_steps, percepts = task
     ep = run_episode(fsm, episode_seed(seed, index), scenario=scenario, horizon_s=horizon_s,
                      record=True)
-    return summarize_episode(ep, scenario, grid_steps)
+    return summarize_episode(ep, scenario, grid_steps, percepts)
 
 
 # --------------------------------------------------------------------------- explain
@@ -675,7 +700,8 @@ def explain(params: MicroParams | str | Path, vectors: Sequence[Any], *, episode
     times = time_grid(h, grid_s)
     k_sim = _grid_steps(times, robot_for(scenario).control_step_s, T_sim, "floor")
 
-    tasks = [(fsm, s, i, scenario, h, k_sim) for (_, fsm), s in zip(named, seeds)
+    percepts = "sensors" if params.model == "rates" else "truth"
+    tasks = [(fsm, s, i, scenario, h, k_sim, percepts) for (_, fsm), s in zip(named, seeds)
              for i in range(n_ep)]
     pool = ProcessPoolExecutor(max_workers=min(n_workers, len(tasks))) if n_workers > 1 else None
     entries = []

@@ -101,6 +101,7 @@ class ValidationResult:
     seed: int
     wall_seconds: float
     message: str = ""
+    explanation: Any = None  # calibrate.explain.ExplainResult of the same episodes, when asked
 
     def to_dict(self) -> dict[str, Any]:
         return {
@@ -171,7 +172,7 @@ def _t_interval(costs: np.ndarray) -> tuple[float, float]:
 
 def validate(params: MicroParams | str | Path, *, panel: int = 30, episodes: int = 20,
              seed: int = 0, workers: int = 1, scenario: Scenario,
-             continuous: str = "matched", initial: bool = False,
+             continuous: str = "matched", initial: bool = False, explain: bool = False,
              progress: Callable[[int, int], None] | None = None) -> ValidationResult:
     """Compare the microscopic model under ``params`` with pymunk on a panel of FSMs.
 
@@ -190,8 +191,12 @@ def validate(params: MicroParams | str | Path, *, panel: int = 30, episodes: int
         Continuous part of the panel's FSMs (see :func:`panel_vectors`).
     initial : bool
         Lay the file's calibrated start distribution over the geometric ``P_i``
-        (:func:`load_calibrated`); off by default, so the chain is exactly the one
-        ``pfsm cost --params`` evaluates.
+        (:func:`load_calibrated`); a file's ``initial`` block is read by the model's own loader
+        already, so this only matters for a file without one.
+    explain : bool
+        Also put both levels side by side per FSM (:func:`calibrate.explain.explain`: time
+        curves, time shares, the error decomposed), on the very episodes of the validation,
+        kept in ``explanation``.
     """
     from pfsm.chain import build_chain
     from pfsm.evaluate import expected_cost
@@ -204,6 +209,9 @@ def validate(params: MicroParams | str | Path, *, panel: int = 30, episodes: int
     seed = resolve_seed(seed)
     vectors = panel_vectors(panel, np.random.default_rng(seed), continuous=continuous)
     entries = []
+    if explain:
+        return _validate_explained(params, prior, vectors, episodes, seed, workers, scenario,
+                                   continuous, start, progress)
     pool = ProcessPoolExecutor(max_workers=workers) if workers > 1 else None
     try:
         for i, (name, v) in enumerate(vectors):
@@ -220,6 +228,11 @@ def validate(params: MicroParams | str | Path, *, panel: int = 30, episodes: int
     finally:
         if pool is not None:
             pool.shutdown()
+    return _summarised(entries, params, continuous, episodes, seed, start)
+
+
+def _summarised(entries: list[PanelEntry], params: MicroParams, continuous: str, episodes: int,
+                seed: int, start: float, explanation: Any = None) -> ValidationResult:
     micro = np.array([e.micro_cost for e in entries])
     micro_p = np.array([e.micro_cost_prior for e in entries])
     sim_mean = np.array([e.sim_mean for e in entries])
@@ -232,7 +245,33 @@ def validate(params: MicroParams | str | Path, *, panel: int = 30, episodes: int
     return ValidationResult(tuple(entries), rho, mae, rho_p, mae_p, floor, params.name, continuous,
                             episodes, seed,
                             time.perf_counter() - start,
-                            f"{len(entries)} FSMs, {episodes} pymunk episodes each")
+                            f"{len(entries)} FSMs, {episodes} pymunk episodes each", explanation)
+
+
+def _validate_explained(params: MicroParams, prior: MicroParams, vectors: list, episodes: int,
+                        seed: int, workers: int, scenario: Scenario, continuous: str,
+                        start: float, progress: Callable[[int, int], None] | None
+                        ) -> ValidationResult:
+    """:func:`validate` through :func:`calibrate.explain.explain`: the same seeds, so the same
+    episodes and pymunk means, recorded once with their trajectories."""
+    from pfsm.chain import build_chain
+    from pfsm.evaluate import expected_cost
+
+    from .explain import explain
+
+    named = [(name, decode(v)) for name, v in vectors]
+    seeds = [child_seed(seed, i) for i in range(len(named))]
+    res = explain(params, named, episodes=episodes, seed=seeds, workers=workers,
+                  scenario=scenario, progress=progress)
+    entries = []
+    for (name, fsm), v, ent in zip(named, vectors, res.entries):
+        costs = np.asarray(ent.sim_costs)
+        entries.append(PanelEntry(
+            name, tuple(float(x) for x in v[1]),
+            expected_cost(build_chain(fsm, params)).expected_cost,
+            expected_cost(build_chain(fsm, prior)).expected_cost,
+            float(costs.mean()), _t_interval(costs), float(costs.std(ddof=1)), episodes))
+    return _summarised(entries, params, continuous, episodes, seed, start, res)
 
 
 def rescore(result: ValidationResult, params: MicroParams | str | Path, *,

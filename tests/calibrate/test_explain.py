@@ -196,3 +196,40 @@ def test_to_dict_and_figure(serial, tmp_path):
     assert "Spearman" in serial.summary() and text
     png = save_figure(serial, tmp_path / "explain.png")
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_validate_explained_runs_the_same_episodes(tmp_path):
+    """validate(explain=True) goes through explain's recorder; its pymunk means must be the
+    ones the plain validation draws from the same seeds."""
+    from calibrate.validate import validate
+
+    short = DEFAULT_SCENARIO.with_(horizon_s=6.0)
+    plain = validate(PARAMS, panel=2, episodes=2, seed=4, scenario=short)
+    told = validate(PARAMS, panel=2, episodes=2, seed=4, scenario=short, explain=True)
+    assert [e.sim_mean for e in told.entries] == [e.sim_mean for e in plain.entries]
+    assert [e.micro_cost for e in told.entries] == [e.micro_cost for e in plain.entries]
+    assert plain.explanation is None
+    assert [e.name for e in told.explanation.entries] == [e.name for e in plain.entries]
+
+
+def test_cli_explain_writes_figure_and_data(tmp_path, capsys):
+    from pfsm.cli.main import main
+
+    scen = tmp_path / "short.toml"
+    scen.write_text("horizon_s = 6.0\n")
+    png = tmp_path / "ex.png"
+    P = tmp_path / "P.json"
+    from pfsm.params import _geometric_delays
+
+    P.write_text(json.dumps({"probabilities": {}, "speeds": {"BB": 0.08, "LF": 0.2}, "dt_s": 0.1,
+                             "delays": _geometric_delays(DEFAULT_SCENARIO, 0.08)}))
+    assert main(["calibrate", "validate", "--params", str(P), "--panel", "1", "--episodes", "2",
+                 "--scenario", str(scen), "--explain", str(png), "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["explain"]["picture"] == str(png) and png.stat().st_size > 1000
+    data = json.loads((tmp_path / "ex.json").read_text())
+    assert [f["name"] for f in data["fsms"]] == [e["name"] for e in out["panel"]]
+    assert set(out["explain"]["contributions"]) == {e["name"] for e in out["panel"]}
+    assert main(["calibrate", "validate", "--params", str(P), "--explain",
+                 str(tmp_path / "ex.txt")]) == 2
+    assert "--explain" in capsys.readouterr().err
