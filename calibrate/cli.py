@@ -97,6 +97,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     v.add_argument("--initial", action="store_true",
                    help="lay the file's calibrated start distribution (initial.P_i) over the "
                         "geometric one (pfsm cost --params does not read it)")
+    v.add_argument("--fsm", action="append", default=[], metavar="VECTOR",
+                   help="also score this FSM (full or discrete vector); repeatable")
+    v.add_argument("--held-out", nargs="*", metavar="VECTOR", default=None,
+                   help="leave out FSMs that behave as these (alone: the controllers the file "
+                        "was simulated with, generated.controllers); the drawn panel then holds "
+                        "--panel FSMs whose chains differ from each other and from them")
     v.add_argument("--compare", action="append", default=[], metavar="P2.json",
                    help="also score these parameter files on the same pymunk panel")
     v.add_argument("--continuous", choices=("matched", "default", "fig2-slots"), default="matched",
@@ -161,6 +167,34 @@ def run_convert(args: argparse.Namespace) -> int:
     return 0
 
 
+def _vector_arg(text: str, flag: str):
+    from calibrate.controllers import panel_vector
+    from pfsm.errors import InvalidVector
+    from pfsm.grammar import parse_vector
+
+    try:
+        panel_vector(text)  # refused now, not after a panel has run
+        return parse_vector(text)  # completed later by --continuous
+    except InvalidVector as exc:
+        raise InvalidVector(f"{flag} {text!r}: {exc}") from None
+
+
+def _held_out(params_path: str, given: list[str] | None) -> list:
+    """``--held-out``: the vectors given, or alone the file's simulated controllers."""
+    if given is None:
+        return []
+    if given:
+        return [_vector_arg(v, "--held-out") for v in given]
+    from pfsm.paramfile import read_param_file
+
+    controllers = (read_param_file(params_path).get("generated") or {}).get("controllers") or {}
+    if not controllers:
+        raise InvalidLog(f"--held-out without vectors needs a file calibrated by --from-sim "
+                         f"(generated.controllers); {params_path} has none: name the "
+                         "controllers, --held-out VECTOR ...")
+    return [_vector_arg(c["vector"], "--held-out") for c in controllers.values()]
+
+
 def run_validate(args: argparse.Namespace) -> int:
     from calibrate.validate import rescore, save_scatter, validate
     from pfsm.scenario import load_scenario
@@ -176,12 +210,15 @@ def run_validate(args: argparse.Namespace) -> int:
         output_path(args.explain, what="--explain figure")
         if Path(args.explain).suffix.lower() not in (".png", ".svg", ".pdf"):
             raise InvalidLog(f"--explain {args.explain!r}; allowed: a .png, .svg or .pdf file")
+    held_out = _held_out(args.params, args.held_out)
+    fsms = [(f"fsm {i + 1}", _vector_arg(v, "--fsm")) for i, v in enumerate(args.fsm)]
     bar = CallbackBar("panel FSMs")
     try:
         result = validate(args.params, panel=args.panel, episodes=args.episodes, seed=args.seed,
                           scenario=scenario,
                           workers=max(1, args.workers), continuous=args.continuous,
-                          initial=args.initial, explain=bool(args.explain), progress=bar)
+                          initial=args.initial, explain=bool(args.explain), vectors=fsms,
+                          held_out=held_out, progress=bar)
     finally:
         bar.close()
     payload = result.to_dict()
@@ -212,10 +249,16 @@ def run_validate(args: argparse.Namespace) -> int:
     for e in result.entries:
         lines.append(f"{e.name:10s} {e.micro_cost:7.4f} {e.micro_cost_prior:7.4f} "
                      f"{e.sim_mean:7.4f}  [{e.sim_interval[0]:.4f}, {e.sim_interval[1]:.4f}]")
-    lines.append(f"calibrated: Spearman {result.spearman:.3f}, MAE {result.mae:.4f}")
-    lines.append(f"Table V:    Spearman {result.spearman_prior:.3f}, MAE {result.mae_prior:.4f}")
-    lines.append(f"MAE a perfect model would show against {result.episodes}-episode means: "
-                 f"{result.mae_noise_floor:.4f}")
+    lines.append(f"calibrated: Spearman {result.spearman:.3f}, MAE {result.mae:.4f}, "
+                 f"largest {result.max_error:.4f}, mean signed {result.bias:+.4f}")
+    lines.append(f"Table V:    Spearman {result.spearman_prior:.3f}, MAE {result.mae_prior:.4f}, "
+                 f"largest {result.max_error_prior:.4f}, mean signed {result.bias_prior:+.4f}")
+    lines.append(f"a perfect model against {result.episodes}-episode means: MAE "
+                 f"{result.mae_noise_floor:.4f}, largest {result.max_error_noise_floor:.4f}, "
+                 f"Spearman {result.spearman_noise_ceiling:.3f}")
+    if held_out:
+        lines.append(f"held out: FSMs behaving as any of {len(held_out)} calibration "
+                     "controllers")
     for c in compared:
         lines.append(f"{c['params']}: Spearman {c['spearman']:.3f}, MAE {c['mae']:.4f} "
                      "(same pymunk panel)")

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterable, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
@@ -21,6 +21,7 @@ from typing import Any
 import numpy as np
 from scipy import stats
 
+from pfsm.errors import InvalidParams
 from pfsm.grammar import (
     DEFAULT_SHAPE,
     MANUAL_VECTOR,
@@ -83,10 +84,13 @@ class PanelEntry:
 class ValidationResult:
     """Microscopic predictions against pymunk on a panel of FSMs.
 
-    ``spearman`` / ``mae`` compare the calibrated chain with pymunk, ``spearman_prior`` /
-    ``mae_prior`` the chain with the paper's Table V values.  ``mae_noise_floor`` is the mean
-    absolute error a perfect model would still show against means of ``episodes`` episodes:
-    ``mean(sqrt(2 / pi) * std / sqrt(episodes))`` over the panel (the mean of ``|N(0, SE^2)|``).
+    ``spearman`` / ``mae`` / ``max_error`` / ``bias`` (mean of micro minus pymunk) compare the
+    calibrated chain with pymunk, the ``*_prior`` ones the chain with the paper's Table V values.
+    The noise columns are what a perfect model would still show against means of ``episodes``
+    episodes: ``mae_noise_floor`` is ``mean(sqrt(2 / pi) * SE)`` over the panel (the mean of
+    ``|N(0, SE^2)|``); ``max_error_noise_floor`` and ``spearman_noise_ceiling`` are medians over
+    resampled panels that add ``N(0, SE^2)`` to the pymunk means (taking them for the truth, so
+    the ceiling is a little optimistic).
     """
 
     entries: tuple[PanelEntry, ...]
@@ -102,6 +106,12 @@ class ValidationResult:
     wall_seconds: float
     message: str = ""
     explanation: Any = None  # calibrate.explain.ExplainResult of the same episodes, when asked
+    max_error: float = math.nan
+    bias: float = math.nan
+    max_error_prior: float = math.nan
+    bias_prior: float = math.nan
+    max_error_noise_floor: float = math.nan
+    spearman_noise_ceiling: float = math.nan
 
     def to_dict(self) -> dict[str, Any]:
         return {
@@ -111,8 +121,13 @@ class ValidationResult:
                        "episodes": e.episodes} for e in self.entries],
             "spearman": self.spearman,
             "mae": self.mae,
-            "table_v": {"spearman": self.spearman_prior, "mae": self.mae_prior},
+            "max_error": self.max_error,
+            "bias": self.bias,
+            "table_v": {"spearman": self.spearman_prior, "mae": self.mae_prior,
+                        "max_error": self.max_error_prior, "bias": self.bias_prior},
             "mae_noise_floor": self.mae_noise_floor,
+            "max_error_noise_floor": self.max_error_noise_floor,
+            "spearman_noise_ceiling": self.spearman_noise_ceiling,
             "params": self.params_name,
             "continuous": self.continuous,
             "fsms": len(self.entries),
@@ -124,34 +139,45 @@ class ValidationResult:
 
 
 def panel_vectors(n_random: int, rng: np.random.Generator | int | None = 0, *,
-                  continuous: str = "matched") -> list[tuple[str, np.ndarray]]:
+                  continuous: str = "matched",
+                  key: Callable[[np.ndarray], Any] | None = None,
+                  exclude: Iterable[Any] = ()) -> list[tuple[str, np.ndarray]]:
     """The manual FSM, the three single-behaviour ones and ``n_random`` distinct random ones.
 
     Random FSMs draw every discrete entry uniformly within the grammar's bounds; FSMs equal
     after :func:`pfsm.grammar.canonical` are drawn again.  ``continuous`` is a rule of
     :func:`calibrate.controllers.panel_vector` (``"matched"``: each behaviour with its defaults,
     conditions at the model's sensor range).  The manual FSM always keeps Fig. 2's continuous
-    part.
+    part.  With ``key`` FSMs are distinct by ``key(vector)`` instead, and an FSM whose key is in
+    ``exclude`` (the named ones included) is left out.
     """
     def fill(d):
         return panel_vector(d, continuous)
 
     fill("[1 1 1 0 3 4 3 4]")  # refuses an unknown rule before anything runs
+    key = key or (lambda v: tuple(canonical(v)))
+    seen = set(exclude)
     rng = np.random.default_rng(rng)
-    out = [("manual", MANUAL_VECTOR.copy())]
-    for b, name in ((1, "BB only"), (2, "LF only"), (3, "SP only")):
-        out.append((name, fill(f"[{b} {b} 1 0 3 4 3 4]")))
-    seen = {tuple(canonical(v)) for _, v in out}
+    out = []
+    named = [("manual", MANUAL_VECTOR.copy())] + [
+        (name, fill(f"[{b} {b} 1 0 3 4 3 4]"))
+        for b, name in ((1, "BB only"), (2, "LF only"), (3, "SP only"))]
+    for name, v in named:
+        k = key(v)
+        if k not in seen:
+            seen.add(k)
+            out.append((name, v))
     lo, hi = discrete_bounds(DEFAULT_SHAPE)
-    tries = 0
-    while len(out) < 4 + n_random and tries < 100 * (n_random + 1):
+    tries, drawn = 0, 0
+    while drawn < n_random and tries < 100 * (n_random + 1):
         tries += 1
         v = fill(rng.integers(lo.astype(int), hi.astype(int) + 1).astype(float))
-        key = tuple(canonical(v))
-        if key in seen:
+        k = key(v)
+        if k in seen:
             continue
-        seen.add(key)
-        out.append((f"random {len(out) - 3}", v))
+        seen.add(k)
+        drawn += 1
+        out.append((f"random {drawn}", v))
     return out
 
 
@@ -173,6 +199,8 @@ def _t_interval(costs: np.ndarray) -> tuple[float, float]:
 def validate(params: MicroParams | str | Path, *, panel: int = 30, episodes: int = 20,
              seed: int = 0, workers: int = 1, scenario: Scenario,
              continuous: str = "matched", initial: bool = False, explain: bool = False,
+             vectors: Sequence[tuple[str, Any]] | None = None,
+             held_out: Iterable[Any] = (),
              progress: Callable[[int, int], None] | None = None) -> ValidationResult:
     """Compare the microscopic model under ``params`` with pymunk on a panel of FSMs.
 
@@ -197,6 +225,17 @@ def validate(params: MicroParams | str | Path, *, panel: int = 30, episodes: int
         Also put both levels side by side per FSM (:func:`calibrate.explain.explain`: time
         curves, time shares, the error decomposed), on the very episodes of the validation,
         kept in ``explanation``.
+    vectors : sequence of (name, vector), optional
+        Also score these FSMs (full or discrete vectors, completed by ``continuous``), after the
+        drawn ones; one already on the panel is not scored twice.
+    held_out : iterable of vectors
+        FSMs to leave out, the calibration's own controllers for instance, so the figures are
+        on FSMs the calibration has not seen.  FSMs are then told apart by their chains (the
+        same exact cost under ``params`` and under Table V, to 12 digits: a random structure
+        that never leaves its Braitenberg state *is* Braitenberg alone): the drawn panel holds
+        ``panel`` random FSMs whose chains differ from each other and from every held-out one,
+        the manual and single-behaviour FSMs stay only when they are not held out, and
+        ``vectors`` lose those that behave as a held-out or panel FSM.
     """
     from pfsm.chain import build_chain
     from pfsm.evaluate import expected_cost
@@ -207,7 +246,27 @@ def validate(params: MicroParams | str | Path, *, panel: int = 30, episodes: int
         params = load_calibrated(params, scenario=scenario, initial=initial)
     prior = params_from_scenario(scenario)
     seed = resolve_seed(seed)
-    vectors = panel_vectors(panel, np.random.default_rng(seed), continuous=continuous)
+    held_out = list(held_out)
+    if held_out:
+        seen = {_chain_key(decode(panel_vector(v)), params, prior) for v in held_out}
+
+        def key(v):
+            return _chain_key(decode(v), params, prior)
+    else:
+        seen, key = set(), (lambda v: tuple(canonical(v)))
+    drawn = panel_vectors(panel, np.random.default_rng(seed), continuous=continuous,
+                          key=key, exclude=seen)
+    seen |= {key(v) for _, v in drawn}
+    given = []
+    for name, v in vectors or ():
+        v = panel_vector(v, continuous)
+        k = key(v)
+        if k not in seen:
+            seen.add(k)
+            given.append((name, v))
+    vectors = drawn + given
+    if not vectors:
+        raise InvalidParams("no FSM left to validate: every one behaves as a held-out FSM")
     entries = []
     if explain:
         return _validate_explained(params, prior, vectors, episodes, seed, workers, scenario,
@@ -231,21 +290,52 @@ def validate(params: MicroParams | str | Path, *, panel: int = 30, episodes: int
     return _summarised(entries, params, continuous, episodes, seed, start)
 
 
+def _chain_key(fsm: Any, params: MicroParams, prior: MicroParams) -> tuple[float, float]:
+    """Exact costs under two parameter sets: equal keys mean the same chain (two different chains
+    agreeing to 12 digits under both is not a coincidence a panel meets)."""
+    from pfsm.chain import build_chain
+    from pfsm.evaluate import expected_cost
+
+    return tuple(round(expected_cost(build_chain(fsm, p)).expected_cost, 12)
+                 for p in (params, prior))
+
+
+def _errors(micro: np.ndarray, sim_mean: np.ndarray) -> tuple[float, float, float, float]:
+    """Spearman, mean absolute, largest absolute and mean signed error (micro minus pymunk)."""
+    d = micro - sim_mean
+    return (_spearman(micro, sim_mean), float(np.mean(np.abs(d))), float(np.max(np.abs(d))),
+            float(np.mean(d)))
+
+
+def _noise(sim_mean: np.ndarray, se: np.ndarray, seed: int, draws: int = 2000
+           ) -> tuple[float, float]:
+    """Median largest error and median Spearman of a perfect model over resampled panels."""
+    rng = np.random.default_rng([seed, 0x5EED])
+    noisy = sim_mean + rng.standard_normal((draws, sim_mean.size)) * se
+    largest = np.median(np.max(np.abs(noisy - sim_mean), axis=1))
+    if np.ptp(sim_mean) == 0 or sim_mean.size < 3:
+        return float(largest), math.nan
+    ranks = stats.rankdata(noisy, axis=1)
+    truth = stats.rankdata(sim_mean)
+    rho = [np.corrcoef(r, truth)[0, 1] for r in ranks]
+    return float(largest), float(np.median(rho))
+
+
 def _summarised(entries: list[PanelEntry], params: MicroParams, continuous: str, episodes: int,
                 seed: int, start: float, explanation: Any = None) -> ValidationResult:
     micro = np.array([e.micro_cost for e in entries])
     micro_p = np.array([e.micro_cost_prior for e in entries])
     sim_mean = np.array([e.sim_mean for e in entries])
-    rho = _spearman(micro, sim_mean)
-    rho_p = _spearman(micro_p, sim_mean)
-    mae = float(np.mean(np.abs(micro - sim_mean)))
-    mae_p = float(np.mean(np.abs(micro_p - sim_mean)))
-    floor = float(np.mean([math.sqrt(2 / math.pi) * e.sim_std / math.sqrt(e.episodes)
-                           for e in entries]))
+    rho, mae, largest, bias = _errors(micro, sim_mean)
+    rho_p, mae_p, largest_p, bias_p = _errors(micro_p, sim_mean)
+    se = np.array([e.sim_std / math.sqrt(e.episodes) for e in entries])
+    floor = float(np.mean(math.sqrt(2 / math.pi) * se))
+    max_floor, ceiling = _noise(sim_mean, se, seed)
     return ValidationResult(tuple(entries), rho, mae, rho_p, mae_p, floor, params.name, continuous,
                             episodes, seed,
                             time.perf_counter() - start,
-                            f"{len(entries)} FSMs, {episodes} pymunk episodes each", explanation)
+                            f"{len(entries)} FSMs, {episodes} pymunk episodes each", explanation,
+                            largest, bias, largest_p, bias_p, max_floor, ceiling)
 
 
 def _validate_explained(params: MicroParams, prior: MicroParams, vectors: list, episodes: int,
@@ -295,9 +385,9 @@ def rescore(result: ValidationResult, params: MicroParams | str | Path, *,
     )
     micro = np.array([e.micro_cost for e in entries])
     sim_mean = np.array([e.sim_mean for e in entries])
-    return replace(result, entries=entries, params_name=params.name,
-                   spearman=_spearman(micro, sim_mean),
-                   mae=float(np.mean(np.abs(micro - sim_mean))))
+    rho, mae, largest, bias = _errors(micro, sim_mean)
+    return replace(result, entries=entries, params_name=params.name, spearman=rho, mae=mae,
+                   max_error=largest, bias=bias)
 
 
 def save_scatter(result: ValidationResult, path: str | Path) -> Path:

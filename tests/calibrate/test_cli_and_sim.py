@@ -151,3 +151,56 @@ def test_from_sim_episodes_are_seeded_as_simulate_seeds_them():
 
     fsm = decode(complete(CONTROLLERS["BB"]))
     assert _episode((fsm, 5, 1, SHORT)).cost == simulate(fsm, 2, 5, scenario=SHORT).costs[1]
+
+
+def test_held_out_panel_has_distinct_chains_none_a_controllers():
+    """--held-out: a structure that never leaves one behaviour is that behaviour alone."""
+    from calibrate.validate import _chain_key
+    from pfsm.params import params_from_scenario
+
+    prior = params_from_scenario(SHORT)
+    key = lambda v: _chain_key(decode(v), prior, prior)  # noqa: E731
+    controllers = {key(controller_vector(v)) for v in CONTROLLERS.values()}
+    # the plain panel is distinct by vector only: several of its random FSMs are controllers
+    plain = panel_vectors(20, 7)
+    assert sum(key(v) in controllers for n, v in plain if n.startswith("random")) >= 5
+    held = panel_vectors(20, 7, key=key, exclude=controllers)
+    keys = [key(v) for _, v in held]
+    assert len(held) == 20 and all(n.startswith("random") for n, _ in held)
+    assert len(set(keys)) == 20 and not set(keys) & controllers
+
+
+def test_validate_held_out_and_extra_fsms(tmp_path):
+    from pfsm.params import params_from_scenario
+
+    prior = params_from_scenario(SHORT)
+    extra = [("mine", "[1 2 1 0 6 6 3 3]"), ("BB again", "[1 1 0 1 6 0 3 5]")]
+    v = validate(prior, panel=2, episodes=2, seed=1, scenario=SHORT, vectors=extra,
+                 held_out=CONTROLLERS.values())
+    assert [e.name for e in v.entries] == ["random 1", "random 2", "mine"]
+    assert v.max_error >= v.mae >= abs(v.bias) >= 0
+    assert v.max_error_noise_floor >= 0 and -1 <= v.spearman_noise_ceiling <= 1
+    d = v.to_dict()
+    assert set(d["table_v"]) == {"spearman", "mae", "max_error", "bias"}
+    # one model under itself: micro and Table V columns agree
+    assert d["table_v"]["max_error"] == v.max_error
+
+
+def test_noise_ceiling_falls_with_the_standard_error():
+    from calibrate.validate import _noise
+
+    means = np.linspace(0.2, 0.8, 30)
+    tight = _noise(means, np.full(30, 0.005), seed=1)
+    loose = _noise(means, np.full(30, 0.05), seed=1)
+    assert tight[1] > 0.99 > loose[1] and loose[0] > tight[0]
+    # the median of the largest of 30 |N(0, s^2)| is about 2.4 s
+    assert loose[0] == pytest.approx(2.4 * 0.05, rel=0.1)
+
+
+def test_cli_held_out_needs_controllers(tmp_path, capsys):
+    P = tmp_path / "P.json"
+    P.write_text(json.dumps({"probabilities": {}}))
+    assert main(["calibrate", "validate", "--params", str(P), "--held-out"]) == 2
+    assert "generated.controllers" in capsys.readouterr().err
+    assert main(["calibrate", "validate", "--params", str(P), "--fsm", "[1 2 9]"]) == 2
+    assert "--fsm" in capsys.readouterr().err
