@@ -8,7 +8,7 @@ PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 export DEBIAN_FRONTEND := noninteractive
 
-.PHONY: run test test-slow bench lint env system-deps browser-deps clean
+.PHONY: run test test-slow bench bench-fidelity lint env system-deps browser-deps clean
 
 env: $(STAMP)
 
@@ -39,6 +39,9 @@ test-slow: $(STAMP) browser-deps
 
 bench: $(STAMP)
 	$(PY) -m pytest -q -s -p no:cacheprovider -m bench bench
+
+bench-fidelity: $(STAMP)
+	$(PY) -m pytest -q -s -p no:cacheprovider -m bench bench/bench_fidelity.py
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check .
