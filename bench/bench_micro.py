@@ -17,6 +17,7 @@ import statistics
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -160,4 +161,60 @@ def test_monte_carlo_speed():
         ("  estimate +- std. error", f"{res.mean:.5f} +- {res.std_error:.5f}"),
         ("exact evaluation of the same FSM", f"{exact_t * 1e3:.3f} ms, cost {exact:.5f}"),
         ("Monte-Carlo / exact", f"{t_mc / exact_t:.0f}x"),
+    ])
+
+
+RATES_FILE = Path(__file__).parent / "data" / "calibrated-sim150-seed41.json"
+
+
+@pytest.mark.bench
+def test_rate_model_speed_and_storm_agreement(tmp_path):
+    """The calibrated rate model (a file from ``pfsm calibrate --from-sim --episodes 150
+    --seed 41``) against Table IV's chain in the same run: one exact cost, ``pfsm rank`` as a
+    fresh process, and Storm on DRN and PRISM exports of the best and the manual FSM."""
+    from pfsm.export import export_chain
+    from pfsm.params import load_params
+
+    storm = pytest.importorskip("verify.storm")
+    storm.stormpy_module()
+    rates = load_params(RATES_FILE, scenario=DEFAULT_SCENARIO)
+    assert rates.model == "rates"
+    chain_r, chain_p = build_chain(MANUAL_FSM, rates), build_chain(MANUAL_FSM, PARAMS)
+    t_rates = _median_time(lambda: expected_cost(build_chain(MANUAL_FSM, rates), T), 300)
+    t_paper = _median_time(lambda: expected_cost(build_chain(MANUAL_FSM, PARAMS), T), 300)
+
+    cmd = [sys.executable, "-m", "pfsm.cli.main", "rank", "--json"]
+
+    def wall(args):
+        t0 = time.perf_counter()
+        out = subprocess.run(cmd + args, capture_output=True, text=True, check=True)
+        return time.perf_counter() - t0, json.loads(out.stdout)
+
+    runs_r = [wall(["--params", str(RATES_FILE)]) for _ in range(3)]
+    runs_p = [wall([]) for _ in range(3)]
+    w_r = statistics.median(w for w, _ in runs_r)
+    w_p = statistics.median(w for w, _ in runs_p)
+    ranked = rank_all(rates)
+    best = decode(complete(ranked.vectors[int(np.argmin(ranked.costs))].astype(float)))
+    worst_gap = 0.0
+    for fsm in (MANUAL_FSM, best):
+        chain = build_chain(fsm, rates)
+        exact = expected_cost(chain, T).expected_cost
+        for fmt, suffix in (("drn", "drn"), ("prism", "pm")):
+            res = export_chain(chain, tmp_path / f"m.{suffix}", fmt)
+            model = (storm.build_from_drn(res.path) if fmt == "drn"
+                     else storm.build_from_prism(res.path))
+            worst_gap = max(worst_gap, abs(storm.check_initial(model, res.storm_property) / T
+                                           - exact))
+    assert worst_gap < 1e-9
+    _report("the calibrated rate model against Table IV's chain, same run", [
+        ("Fig. 2 chain states, rates / Table IV", f"{chain_r.n_states} / {chain_p.n_states}"),
+        ("one exact cost, rates (median)", f"{t_rates * 1e3:.3f} ms (target < 1 ms)"),
+        ("one exact cost, Table IV (median)", f"{t_paper * 1e3:.3f} ms"),
+        ("  rates / Table IV", f"{t_rates / t_paper:.2f}x"),
+        ("`pfsm rank --params` fresh process (median of 3)", f"{w_r:.3f} s (target <= 3 s)"),
+        ("  library time reported", f"{statistics.median(p['wall_seconds'] for _, p in runs_r):.3f} s"),
+        ("`pfsm rank` Table IV, fresh process (median of 3)", f"{w_p:.3f} s"),
+        ("  rates / Table IV", f"{w_r / w_p:.2f}x"),
+        ("Storm vs exact on DRN + PRISM exports, largest gap", f"{worst_gap:.1e} (target 1e-9)"),
     ])

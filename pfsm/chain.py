@@ -40,6 +40,7 @@ from pfsm.kernels import (
     product_matrix,
     require_params,
     state_reward,
+    switched_percept_kernels,
 )
 from pfsm.params import MicroParams
 from pfsm.percepts import (
@@ -178,7 +179,7 @@ def build_chain(fsm: Fsm, params: MicroParams) -> Chain:
     n = space.n
     nq = next_state_table(fsm, space)
     B = np.array(fsm.behaviors)
-    M = product_matrix(nq, B, percept_kernels(params), space.on_switch)
+    M = product_matrix(nq, B, percept_kernels(params), switched=switched_percept_kernels(params))
     init = initial_distribution(nq, params.P_i, fsm.initial_state, space.start_percepts())
     # Reachable states: breadth-first over the support of M, from the initial support.
     reach = init > 0

@@ -41,6 +41,7 @@ __all__ = [
     "percept_kernel",
     "percept_kernels",
     "switch_kernels",
+    "switched_percept_kernels",
     "product_matrix",
     "initial_distribution",
     "step_cost_terms",
@@ -144,8 +145,16 @@ def switch_kernels(kernels: np.ndarray, on_switch: np.ndarray) -> np.ndarray:
     return out
 
 
+def switched_percept_kernels(params: MicroParams) -> np.ndarray:
+    """:func:`switch_kernels` of the parameters' own kernels, computed once per parameter set."""
+    return _cached(params, "_switched_percept_kernels",
+                   lambda p: np.ascontiguousarray(switch_kernels(percept_kernels(p),
+                                                                 p.space.on_switch)))
+
+
 def product_matrix(next_state: np.ndarray, behaviors: Sequence[int], kernels: np.ndarray,
-                   on_switch: np.ndarray | None = None) -> np.ndarray:
+                   on_switch: np.ndarray | None = None, *,
+                   switched: np.ndarray | None = None) -> np.ndarray:
     """The product matrix of an FSM over every state ``(q, p)``, reachable or not.
 
     From ``q * n + p`` the behaviour of ``q`` moves the percept to ``p'`` and the FSM then
@@ -163,6 +172,9 @@ def product_matrix(next_state: np.ndarray, behaviors: Sequence[int], kernels: np
         Per-behaviour percept kernels (:func:`percept_kernels`, or derivatives of them).
     on_switch : ndarray, shape (n,), optional
         The space's :attr:`~pfsm.percepts.PerceptSpace.on_switch` (identity by default).
+    switched : ndarray, shape (3, n, n), optional
+        ``switch_kernels(kernels, on_switch)`` when the caller has it already
+        (:func:`switched_percept_kernels`); ``on_switch`` is then not read.
 
     Returns
     -------
@@ -170,7 +182,10 @@ def product_matrix(next_state: np.ndarray, behaviors: Sequence[int], kernels: np
     """
     n_s, n = next_state.shape
     B = np.asarray(behaviors)
-    sw = kernels if on_switch is None else switch_kernels(kernels, on_switch)
+    if switched is not None:
+        sw = switched
+    else:
+        sw = kernels if on_switch is None else switch_kernels(kernels, on_switch)
     M = np.zeros((n_s * n, n_s * n))
     rows = np.arange(n)[:, None]
     cols_p = np.arange(n)

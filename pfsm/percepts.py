@@ -170,12 +170,18 @@ class PerceptSpace:
         return (e * self.n_states + s) * 2 + m
 
     def start_percepts(self) -> np.ndarray:
-        """``(3,)``: the percept of a start on each floor (nothing in range, start context)."""
-        out = []
-        for f in range(len(FLOORS)):
-            s = int(np.flatnonzero((self.obs_f == f) & (self.obs_c == NO))[0])
-            out.append(self.index(s, int(f == BF), self.start_context))
-        return np.array(out)
+        """``(3,)`` read-only: the percept of a start on each floor (nothing in range, start
+        context); computed once, every chain build asks for it."""
+        hit = self.__dict__.get("_start_percepts")
+        if hit is None:
+            out = []
+            for f in range(len(FLOORS)):
+                s = int(np.flatnonzero((self.obs_f == f) & (self.obs_c == NO))[0])
+                out.append(self.index(s, int(f == BF), self.start_context))
+            hit = np.array(out)
+            hit.setflags(write=False)
+            self.__dict__["_start_percepts"] = hit
+        return hit
 
     def name(self, p: int) -> str:
         """``"GF NO m0"``, with the hidden state and context when the space has them."""

@@ -146,7 +146,7 @@ def _slot_rows(shape: FsmShape, q: int, settings: np.ndarray) -> np.ndarray:
 
 
 def _reachable(B: np.ndarray, nq: np.ndarray, K_support: np.ndarray, Ksw_support: np.ndarray,
-               n_s: int, start: np.ndarray, chunk: int = 256) -> tuple[np.ndarray, np.ndarray]:
+               n_s: int, start: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Reachable product states of candidate chains, batched.
 
     Parameters
@@ -157,30 +157,37 @@ def _reachable(B: np.ndarray, nq: np.ndarray, K_support: np.ndarray, Ksw_support
 
     Returns ``(R, init_cols)``: ``(N, n_s * n)`` reachability and ``(N, 3)`` the state index
     each initial floor lands on after the first evaluation.
+
+    A breadth-first sweep over all candidates at once: from slot ``q`` the percept moves by its
+    behaviour's support (one matrix product per behaviour, so the work grows with the number of
+    percepts squared, not cubed), and the FSM then reads the new percept.
     """
     N, n = B.shape[0], nq.shape[2]
-    n_full = n_s * n
     init_cols = nq[:, 0, :][:, start] * n + start[None, :]  # (N, 3)
-    R = np.zeros((N, n_full), dtype=bool)
-    R[np.arange(N)[:, None], init_cols] = True
-    for lo in range(0, N, chunk):  # chunks keep the (chunk, n_full, n_full) support small
-        sl = slice(lo, min(N, lo + chunk))
-        Bk, nqk, k = B[sl], nq[sl], min(N, lo + chunk) - lo
-        A = np.zeros((k, n_full, n_full), dtype=np.float32)
-        rows_idx = np.arange(k)[:, None, None]
+    R = np.zeros((N, n_s, n), dtype=bool)
+    rows = np.arange(N)[:, None]
+    R.reshape(N, -1)[rows, init_cols] = True
+    # whether slot q's successor slot on each percept runs q's behaviour (no switch)
+    same = [np.take_along_axis(B, nq[:, q, :], axis=1) == B[:, q:q + 1] for q in range(n_s)]
+    groups = [[np.flatnonzero(B[:, q] == b + 1) for b in range(K_support.shape[0])]
+              for q in range(n_s)]
+    frontier = R.copy()
+    while frontier.any():
+        nxt = np.zeros_like(R)
         for q in range(n_s):
-            same = np.take_along_axis(Bk, nqk[:, q, :], axis=1) == Bk[:, q:q + 1]  # (k, n)
-            support = np.where(same[:, None, :], K_support[Bk[:, q] - 1], Ksw_support[Bk[:, q] - 1])
-            cols = nqk[:, q, :] * n + np.arange(n)[None, :]  # (k, n)
-            A[rows_idx, q * n + np.arange(n)[None, :, None], cols[:, None, :]] = support
-        Rk = R[sl]
-        frontier = Rk.copy()
-        while frontier.any():
-            succ = (frontier[:, None, :].astype(np.float32) @ A)[:, 0, :] > 0
-            frontier = succ & ~Rk
-            Rk |= frontier
-        R[sl] = Rk
-    return R, init_cols
+            moved = np.zeros((N, n), dtype=bool)
+            for b, members in enumerate(groups[q]):
+                if members.size == 0:
+                    continue
+                f = frontier[members, q, :].astype(np.float32)
+                stay = (f @ K_support[b]) > 0
+                switch = (f @ Ksw_support[b]) > 0
+                moved[members] = np.where(same[q][members], stay, switch)
+            for dest in range(n_s):
+                nxt[:, dest, :] |= moved & (nq[:, q, :] == dest)
+        frontier = nxt & ~R
+        R |= frontier
+    return R.reshape(N, -1), init_cols
 
 
 def _unique_rows(a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -242,8 +249,10 @@ def rank_all(params: MicroParams, *, shape: FsmShape = DEFAULT_SHAPE,
     Rq = R.reshape(N, n_s, n)
     succ = np.zeros((N, n_s, n), dtype=bool)
     for q in range(n_s):
-        S = (K[Bc[:, q] - 1] > 0).astype(np.float32)
-        succ[:, q, :] = (Rq[:, q, None, :].astype(np.float32) @ S)[:, 0, :] > 0
+        for b in range(n_b):  # one product per behaviour, not one per candidate
+            members = np.flatnonzero(Bc[:, q] == b + 1)
+            succ[members, q, :] = (Rq[members, q, :].astype(np.float32)
+                                   @ (K[b] > 0).astype(np.float32)) > 0
     succ[:, 0, start] = True  # the first evaluation reads slot 0's row on the initial percepts
     active = Rq.any(axis=2)
     key = np.concatenate(
