@@ -14,8 +14,11 @@ Estimators:
   seconds of pseudo-exposure, ``(n + prior_s * pooled) / (tau + prior_s)``, so a context seen
   briefly borrows from the others; exact chi-square (Garwood) interval of the raw ratio;
 - **contexts** (``none`` or ``origin``: the behaviour entered the stay itself, was switched on
-  during it, or it began at the start) and **phases** (a light-following contact as fast or
-  stuck, :mod:`calibrate.phases`): each chosen by held-out log-likelihood over runs (two folds);
+  during it, or it began at the start), **after black** (``none`` or ``split``: rates of their
+  own once black was seen, shrunk towards the rates of all the logs; the robot leaving a black
+  patch is not where a random start puts it) and **phases** (a light-following contact as fast
+  or stuck, :mod:`calibrate.phases`): each chosen by held-out log-likelihood over runs (two
+  folds);
 - **step cost**: eq. 1's mean step cost in each ``(b, f, c, m)`` cell (the move to the next
   sample under ``b``, proximity and ``sigma_F`` at that sample, ``sigma_F`` from the floor under
   the centre whatever the cell's floor reads), with ``MIN_CELL_STEPS`` steps or more; other
@@ -49,17 +52,21 @@ from .stats import poisson_rate_interval
 __all__ = [
     "CONTEXT_RULES",
     "PHASE_RULES",
+    "SEEN_RULES",
     "MIN_CELL_STEPS",
     "RateFit",
     "contexts_of",
     "count_moves",
     "shrunk_rates",
+    "shrunk_towards",
     "heldout_loglik",
+    "loglik",
     "fit_rates",
 ]
 
 CONTEXT_RULES = ("none", "origin")
 PHASE_RULES = ("none", "lf-contact")
+SEEN_RULES = ("none", "split")
 #: Steps a cell of the step-cost table needs before its mean replaces the analytic cost.
 MIN_CELL_STEPS = 50
 _S = 15
@@ -133,11 +140,27 @@ def shrunk_rates(counts: MoveCounts, prior_s: float) -> np.ndarray:
     return lam
 
 
+def shrunk_towards(counts: MoveCounts, target: np.ndarray, prior_s: float) -> np.ndarray:
+    """``(3, E, S, S)`` rates of ``counts`` shrunk towards the rates ``target`` by ``prior_s``
+    seconds of pseudo-exposure (after black was seen towards the rates of all the logs)."""
+    denom = counts.exposure[..., None] + prior_s
+    with np.errstate(invalid="ignore", divide="ignore"):
+        lam = np.where(denom > 0, (counts.moves + prior_s * target) / np.where(denom > 0, denom, 1),
+                       target)  # no exposure at all: the target's rate
+    n = lam.shape[-1]
+    lam[..., np.arange(n), np.arange(n)] = 0.0
+    return lam
+
+
 def heldout_loglik(train: MoveCounts, test: MoveCounts, prior_s: float,
                    floor_per_s: float = 1e-4) -> float:
     """Log-likelihood of ``test``'s moves and exposure under rates fitted on ``train`` (a move
     never seen in training gets ``floor_per_s``, so one surprise is finite)."""
-    lam = shrunk_rates(train, prior_s)
+    return loglik(shrunk_rates(train, prior_s), test, floor_per_s)
+
+
+def loglik(lam: np.ndarray, test: MoveCounts, floor_per_s: float = 1e-4) -> float:
+    """Log-likelihood of ``test``'s moves and exposure under the rates ``lam``."""
     L = np.maximum(lam, floor_per_s)
     n = L.shape[-1]
     L[..., np.arange(n), np.arange(n)] = 1.0
@@ -180,21 +203,27 @@ class RateFit:
     step_cost: np.ndarray = field(default=None, repr=False)
     cell_steps: np.ndarray = field(default=None, repr=False)
     prior_s: float = 5.0
+    seen_intervals: np.ndarray | None = field(default=None, repr=False)
+    seen_counts: MoveCounts | None = field(default=None, repr=False)
 
     def to_dict(self) -> dict[str, Any]:
         """The parameter file's ``rate_model`` block: the model, each rate's interval and counts."""
         out = self.model.to_dict()
         sp = self.model.space
         n_raw = self.counts.exposure.shape[2]
-        for bi, b in enumerate(_SHORT):
-            for row in out["moves"][b]:
-                e = sp.contexts.index(row["context"])
-                s, s2 = sp.state_names.index(row["from"]), sp.state_names.index(row["to"])
-                if s < n_raw and s2 < n_raw:  # a stuck copy's rates come from the phase law
-                    lo, hi = self.intervals[bi, e, s, s2]
-                    row["interval"] = [_finite_or_none(lo), _finite_or_none(hi)]
-                    row["events"] = int(self.counts.moves[bi, e, s, s2])
-                    row["exposure_s"] = float(self.counts.exposure[bi, e, s])
+        blocks = [("moves", self.intervals, self.counts)]
+        if self.seen_counts is not None:
+            blocks.append(("moves_after_black", self.seen_intervals, self.seen_counts))
+        for key, intervals, counts in blocks:
+            for bi, b in enumerate(_SHORT):
+                for row in out[key][b]:
+                    e = sp.contexts.index(row["context"])
+                    s, s2 = sp.state_names.index(row["from"]), sp.state_names.index(row["to"])
+                    if s < n_raw and s2 < n_raw:  # a stuck copy's rates come from the phase law
+                        lo, hi = intervals[bi, e, s, s2]
+                        row["interval"] = [_finite_or_none(lo), _finite_or_none(hi)]
+                        row["events"] = int(counts.moves[bi, e, s, s2])
+                        row["exposure_s"] = float(counts.exposure[bi, e, s])
         out["step_cost"] = [[[[_finite_or_none(v) for v in cell] for cell in cc] for cc in bb]
                             for bb in self.step_cost.tolist()]
         out["cell_steps"] = self.cell_steps.astype(int).tolist()
@@ -290,7 +319,7 @@ def _step_costs(df: Any, scenario: Any, max_gap_s: float) -> tuple[np.ndarray, n
 
 
 def fit_rates(df: Any, *, scenario: Any, prior: MicroParams, contexts: str = "auto",
-              phases: str = "auto", prior_s: float = 5.0, min_exposure_s: float = 60.0,
+              phases: str = "auto", seen: str = "none", prior_s: float = 5.0, min_exposure_s: float = 60.0,
               min_stays: int = 20, allow_fallback: bool = False, max_gap_s: float = 1.0,
               rng: np.random.Generator | int | None = 0, name: str = "rates") -> RateFit:
     """Estimate the rate model from classified samples at their own resolution.
@@ -305,9 +334,12 @@ def fit_rates(df: Any, *, scenario: Any, prior: MicroParams, contexts: str = "au
     prior : MicroParams
         Table IV's model, for the rates of a behaviour the logs cannot support (with
         ``allow_fallback``).
-    contexts, phases : str
-        A rule of :data:`CONTEXT_RULES` / :data:`PHASE_RULES`, or ``"auto"`` to choose by
-        held-out log-likelihood.
+    contexts, phases, seen : str
+        A rule of :data:`CONTEXT_RULES` / :data:`PHASE_RULES` / :data:`SEEN_RULES`, or
+        ``"auto"`` to choose by held-out log-likelihood (``seen = "split"``: rates of their own
+        once black was seen, shrunk towards the rates of all the logs).  ``seen`` is ``"none"``
+        by default: on pymunk's logs the held-out likelihood prefers the split, but on held-out
+        FSMs it predicts no better (``docs/calibration.md``, "Measured").
     prior_s : float
         Pseudo-exposure (s) that shrinks a context's rate towards the pooled one.
     min_exposure_s, min_stays : float, int
@@ -317,7 +349,7 @@ def fit_rates(df: Any, *, scenario: Any, prior: MicroParams, contexts: str = "au
         refusing.
     """
     for what, value, allowed in (("contexts", contexts, CONTEXT_RULES),
-                                 ("phases", phases, PHASE_RULES)):
+                                 ("phases", phases, PHASE_RULES), ("seen", seen, SEEN_RULES)):
         if value != "auto" and value not in allowed:
             raise InvalidLog(f"{what} = {value!r}; allowed: auto, {', '.join(allowed)}")
     gen = np.random.default_rng(rng)
@@ -353,31 +385,69 @@ def fit_rates(df: Any, *, scenario: Any, prior: MicroParams, contexts: str = "au
                           "chosen": rule == chosen})
     e = contexts_of(run_code, behavior, c, chosen)
     E = 1 if chosen == "none" else len(_ORIGIN)
+
+    # 2. rates after black was seen: their own, or the same, by held-out log-likelihood
+    m = _seen_so_far(run_code, f)  # black seen as the model reads the floor (the chain's m)
+    seen_scores = {}
+    for rule in (SEEN_RULES if seen == "auto" else (seen,)):
+        ll = 0.0
+        for k in range(2):
+            tr = count_moves(t, run_code, behavior, s, e, E, _S, max_gap_s=max_gap_s,
+                             keep_runs=fold != k)
+            lam_tr = shrunk_rates(tr, prior_s)
+            for mm in (0, 1):
+                te = count_moves(t, run_code, behavior, s, e, E, _S, max_gap_s=max_gap_s,
+                                 keep_runs=(fold == k) & (m == mm))
+                if rule == "split":
+                    tr_m = count_moves(t, run_code, behavior, s, e, E, _S, max_gap_s=max_gap_s,
+                                       keep_runs=(fold != k) & (m == mm))
+                    ll += loglik(shrunk_towards(tr_m, lam_tr, prior_s), te)
+                else:
+                    ll += loglik(lam_tr, te)
+        seen_scores[rule] = ll
+    if seen == "auto":  # the split must earn its extra rates: 2 log-likelihood units or more
+        seen_chosen = "split" if seen_scores["split"] > seen_scores["none"] + 2.0 else "none"
+    else:
+        seen_chosen = seen
+    for rule, ll in seen_scores.items():
+        selection.append({"what": "after black", "rule": rule, "heldout_loglik": ll,
+                          "chosen": rule == seen_chosen})
+
     counts = count_moves(t, run_code, behavior, s, e, E, _S, max_gap_s=max_gap_s)
     lam = shrunk_rates(counts, prior_s)
-    intervals = np.full(lam.shape + (2,), np.nan)
-    for idx in zip(*np.nonzero(counts.exposure[..., None] * np.ones(_S) > 0)):
-        b_, e_, s_, s2 = idx
-        if s_ != s2:
-            intervals[idx] = poisson_rate_interval(int(counts.moves[idx]),
-                                                   float(counts.exposure[b_, e_, s_]))
+    lam_seen, seen_counts = None, None
+    if seen_chosen == "split":
+        seen_counts = count_moves(t, run_code, behavior, s, e, E, _S, max_gap_s=max_gap_s,
+                                  keep_runs=m == 1)
+        pooled, counts = lam, count_moves(t, run_code, behavior, s, e, E, _S,
+                                          max_gap_s=max_gap_s, keep_runs=m == 0)
+        lam = shrunk_towards(counts, pooled, prior_s)
+        lam_seen = shrunk_towards(seen_counts, pooled, prior_s)
+    intervals = _intervals(counts)
+    seen_intervals = None if seen_counts is None else _intervals(seen_counts)
 
-    # 2. behaviours the logs cannot support
+    # 3. behaviours the logs cannot support
     fallbacks = []
     for b in BEHAVIORS.ids:
         have = float(counts.exposure[b - 1].sum())
+        if seen_counts is not None:
+            have += float(seen_counts.exposure[b - 1].sum())
         if b == 3 and have == 0:
-            lam[b - 1] = 0.0  # stop moves nothing (Table IV, footnote i)
+            for table in (lam, lam_seen):
+                if table is not None:
+                    table[b - 1] = 0.0  # stop moves nothing (Table IV, footnote i)
             continue
         if have < min_exposure_s and b != 3:
             what = f"rates of {_SHORT[b - 1]}: {have:.1f} s of logs under it, {min_exposure_s:g} s needed"
             if not allow_fallback:
                 raise InvalidLog(f"the logs cannot support the {what} (give longer logs, or "
                                  "--fallback to take Table IV's rates)")
-            lam[b - 1] = _paper_rates(prior, b, prior.dt_s)[None]
+            for table in (lam, lam_seen):
+                if table is not None:
+                    table[b - 1] = _paper_rates(prior, b, prior.dt_s)[None]
             fallbacks.append(what + "; Table IV's rates used")
 
-    # 3. the light-following contact: one law or fast-or-stuck, by held-out likelihood
+    # 4. the light-following contact: one law or fast-or-stuck, by held-out likelihood
     fit, test = None, {}
     if phases != "none":
         stays = sojourns(t, run_code, behavior, c, behavior_id=_LF, states=(OC,),
@@ -401,12 +471,26 @@ def fit_rates(df: Any, *, scenario: Any, prior: MicroParams, contexts: str = "au
     obs_f, obs_c = [k // 5 for k in range(_S)], [k % 5 for k in range(_S)]
     if fit is not None:
         lam = _with_stuck_phase(lam, fit)
+        if lam_seen is not None:
+            lam_seen = _with_stuck_phase(lam_seen, fit)
         names += [f"{FLOORS[k]} OC (stuck)" for k in range(3)]
         obs_f += [0, 1, 2]
         obs_c += [OC] * 3
     ctx = _ORIGIN if E > 1 else ("",)
     space = PerceptSpace(obs_f, obs_c, names, ctx, 1 if E > 1 else None, 2 if E > 1 else 0)
     cost, steps = _step_costs(df, scenario, max_gap_s)
-    model = RateModel(space, lam, 0, None, name)
+    model = RateModel(space, lam, 0, None, name, lam_seen)
     return RateFit(model, intervals, counts, tuple(selection), fit, test, tuple(fallbacks), cost,
-                   steps, prior_s)
+                   steps, prior_s, seen_intervals, seen_counts)
+
+
+def _intervals(counts: MoveCounts) -> np.ndarray:
+    """``(3, E, S, S, 2)``: the 95 % interval of every raw rate with exposure (NaN elsewhere)."""
+    out = np.full(counts.moves.shape + (2,), np.nan)
+    S = counts.moves.shape[-1]
+    for idx in zip(*np.nonzero(counts.exposure[..., None] * np.ones(S) > 0)):
+        b_, e_, s_, s2 = idx
+        if s_ != s2:
+            out[idx] = poisson_rate_interval(int(counts.moves[idx]),
+                                             float(counts.exposure[b_, e_, s_]))
+    return out

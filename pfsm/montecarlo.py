@@ -121,15 +121,16 @@ def simulate(fsm: Fsm, params: MicroParams, *, runs: int = 10_000,
 def _simulate_rates(fsm: Fsm, params: MicroParams, R: int, T: int, gen: np.random.Generator,
                     track_done: bool) -> tuple[np.ndarray, np.ndarray]:
     """Runs of a calibrated rate model: each run carries ``(q, s, e, m)`` and draws its next
-    perceptual state and context from the model's step over ``(e, s)``, updates ``m``, lets the
+    perceptual state and context from the model's step over ``(e, s)`` (the one for its ``m``),
+    updates ``m``, lets the
     FSM decide, and moves to the context "switched" when the FSM changed behaviour.  Only the
     one-step kernel over ``(e, s)`` is shared with the chain, not its product matrix."""
     rm = params.rates
     sp = rm.space
     S = sp.n_states
-    Kz = rm.step_kernels(params.dt_s)  # (3, Z, Z)
-    cum = np.cumsum(Kz, axis=2)
-    cum[:, :, -1] = 2.0  # the last outcome catches rounding
+    Kz = np.stack([rm.step_kernels(params.dt_s, m) for m in (0, 1)])  # (2, 3, Z, Z) by m
+    cum = np.cumsum(Kz, axis=3)
+    cum[..., -1] = 2.0  # the last outcome catches rounding
     cost = step_cost_table(params)
     B = np.array(fsm.behaviors)
     n_s = fsm.shape.n_states
@@ -155,7 +156,7 @@ def _simulate_rates(fsm: Fsm, params: MicroParams, R: int, T: int, gen: np.rando
         if track_done:
             ever_done |= (f == WF) & (m_ == 1)
             steps_not_done += ~ever_done
-        z2 = (cum[b, e_ * S + s_] < gen.random(R)[:, None]).sum(axis=1)
+        z2 = (cum[m_, b, e_ * S + s_] < gen.random(R)[:, None]).sum(axis=1)
         e_, s_ = z2 // S, z2 % S
         m_ = m_ | (sp.obs_f[s_] == BF)
         q2 = decide[q_, sp.obs_f[s_], sp.obs_c[s_], m_]

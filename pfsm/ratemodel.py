@@ -55,6 +55,10 @@ class RateModel:
         them, take the analytic cost.
     name : str
         Where the model came from (the parameter file's provenance tag).
+    seen_rates : ndarray, shape (3, E, S, S), or None
+        The rates once black was seen (``m = 1``), when they differ: where the robot is after a
+        black patch is not where it was before (a patch lies away from the white zone), so
+        Braitenberg reaches white more slowly after one.  None: ``rates`` for both.
     """
 
     space: PerceptSpace
@@ -62,17 +66,22 @@ class RateModel:
     own_context: int = 0
     step_cost: np.ndarray | None = field(default=None, repr=False)
     name: str = "rates"
+    seen_rates: np.ndarray | None = field(default=None, repr=False)
 
     def __post_init__(self) -> None:
         S, E = self.space.n_states, self.space.n_contexts
-        r = np.array(self.rates, dtype=float)
-        if r.shape != (3, E, S, S):
-            raise InvalidParams(f"rates have shape {r.shape}; the space needs (3, {E}, {S}, {S})")
-        if not np.isfinite(r).all() or (r < 0).any():
-            raise InvalidParams("rates must be finite numbers >= 0 per second")
-        r[:, :, np.arange(S), np.arange(S)] = 0.0
-        r.setflags(write=False)
-        object.__setattr__(self, "rates", r)
+        for key in ("rates", "seen_rates"):
+            if getattr(self, key) is None:
+                continue
+            r = np.array(getattr(self, key), dtype=float)
+            if r.shape != (3, E, S, S):
+                raise InvalidParams(f"{key} have shape {r.shape}; the space needs "
+                                    f"(3, {E}, {S}, {S})")
+            if not np.isfinite(r).all() or (r < 0).any():
+                raise InvalidParams(f"{key} must be finite numbers >= 0 per second")
+            r[:, :, np.arange(S), np.arange(S)] = 0.0
+            r.setflags(write=False)
+            object.__setattr__(self, key, r)
         if not 0 <= self.own_context < E:
             raise InvalidParams(f"own context {self.own_context}; the space has {E} contexts")
         if self.step_cost is not None:
@@ -85,14 +94,20 @@ class RateModel:
             c.setflags(write=False)
             object.__setattr__(self, "step_cost", c)
 
-    def generator(self, b: int) -> np.ndarray:
-        """``(E S, E S)`` generator over ``z = e S + s`` of behaviour id ``b``."""
+    def rates_at(self, m: int) -> np.ndarray:
+        """``(3, E, S, S)``: the rates before (``m = 0``) or after (``m = 1``) black was seen."""
+        return self.seen_rates if m and self.seen_rates is not None else self.rates
+
+    def generator(self, b: int, m: int = 0) -> np.ndarray:
+        """``(E S, E S)`` generator over ``z = e S + s`` of behaviour id ``b`` with black seen
+        ``m``."""
         sp = self.space
         S, E = sp.n_states, sp.n_contexts
         Q = np.zeros((E * S, E * S))
         changes_c = sp.obs_c[:, None] != sp.obs_c[None, :]
+        rates = self.rates_at(m)
         for e in range(E):
-            R = self.rates[b - 1, e]
+            R = rates[b - 1, e]
             rows = e * S + np.arange(S)
             # a move that changes what is in range starts a stay of the behaviour's own
             Q[rows[:, None], self.own_context * S + np.arange(S)[None, :]] += np.where(changes_c, R, 0)
@@ -101,18 +116,20 @@ class RateModel:
         Q[np.diag_indices_from(Q)] = -Q.sum(axis=1)
         return Q
 
-    def step_kernels(self, dt_s: float) -> np.ndarray:
-        """``(3, E S, E S)``: one step of ``dt_s`` over ``(context, state)``, ``expm(Q dt)``."""
+    def step_kernels(self, dt_s: float, m: int = 0) -> np.ndarray:
+        """``(3, E S, E S)``: one step of ``dt_s`` over ``(context, state)``, ``expm(Q dt)``,
+        from a percept with black seen ``m``."""
         from scipy.linalg import expm
 
-        out = np.stack([expm(self.generator(b) * dt_s) for b in (1, 2, 3)])
+        out = np.stack([expm(self.generator(b, m) * dt_s) for b in (1, 2, 3)])
         out = np.clip(out, 0.0, None)  # rounding of expm
         return out / out.sum(axis=2, keepdims=True)
 
     def percept_kernels(self, dt_s: float) -> np.ndarray:
         """``(3, n, n)`` over the space's percepts: :meth:`step_kernels` and ``m``'s update."""
         sp = self.space
-        Kz = self.step_kernels(dt_s)
+        Kzm = [self.step_kernels(dt_s, 0)]
+        Kzm.append(Kzm[0] if self.seen_rates is None else self.step_kernels(dt_s, 1))
         Z = sp.n_states * sp.n_contexts
         black = (sp.obs_f == BF)[np.arange(Z) % sp.n_states]  # (Z,) lands on black
         K = np.zeros((3, sp.n, sp.n))
@@ -122,20 +139,26 @@ class RateModel:
                 # m' = m or (lands on black)
                 allowed = np.full(Z, m2 == 1) if m == 1 else np.where(black, m2 == 1, m2 == 0)
                 cols = np.arange(Z) * 2 + m2
-                K[:, rows[:, None], cols[None, :]] = Kz * allowed.astype(float)[None, None, :]
+                K[:, rows[:, None], cols[None, :]] = Kzm[m] * allowed.astype(float)[None, None, :]
         return K
 
     def to_dict(self) -> dict[str, Any]:
         """The parameter file's ``rate_model`` block (every nonzero rate by name)."""
         sp = self.space
-        moves: dict[str, list[dict[str, Any]]] = {}
-        for bi, b in enumerate(_BEHAVIORS):
-            rows = []
-            for e in range(sp.n_contexts):
-                for s, s2 in zip(*np.nonzero(self.rates[bi, e])):
-                    rows.append({"context": sp.contexts[e], "from": sp.state_names[s],
-                                 "to": sp.state_names[s2], "rate_per_s": float(self.rates[bi, e, s, s2])})
-            moves[b] = rows
+
+        def listed(rates: np.ndarray) -> dict[str, list[dict[str, Any]]]:
+            moves: dict[str, list[dict[str, Any]]] = {}
+            for bi, b in enumerate(_BEHAVIORS):
+                rows = []
+                for e in range(sp.n_contexts):
+                    for s, s2 in zip(*np.nonzero(rates[bi, e])):
+                        rows.append({"context": sp.contexts[e], "from": sp.state_names[s],
+                                     "to": sp.state_names[s2],
+                                     "rate_per_s": float(rates[bi, e, s, s2])})
+                moves[b] = rows
+            return moves
+
+        moves = listed(self.rates)
         out: dict[str, Any] = {
             "kind": RATES_KIND,
             "states": [{"name": n, "floor": FLOORS[f], "collision": COLLISIONS[c]}
@@ -146,6 +169,8 @@ class RateModel:
             "start_context": sp.contexts[sp.start_context],
             "moves": moves,
         }
+        if self.seen_rates is not None:
+            out["moves_after_black"] = listed(self.seen_rates)
         if self.step_cost is not None:
             out["step_cost"] = [[[[None if np.isnan(v) else float(v) for v in cell] for cell in cc]
                                  for cc in bb] for bb in self.step_cost.tolist()]
@@ -185,27 +210,33 @@ def rate_model_from_dict(data: Any, *, where: str, name: str = "rates") -> RateM
                                 "nothing in range")
     space = PerceptSpace(obs_f, obs_c, names, contexts, switched, start)
     S, E = len(names), len(contexts)
-    R = np.zeros((3, E, S, S))
-    moves = data.get("moves", {})
-    if not isinstance(moves, Mapping):
-        raise InvalidParams(f"{where}: rate_model.moves must map behaviours to lists of moves")
-    for b, rows in moves.items():
-        if b not in _BEHAVIORS:
-            raise InvalidParams(f"{where}: rate_model.moves behaviour {b!r}; allowed: "
-                                f"{', '.join(_BEHAVIORS)}")
-        for i, row in enumerate(rows):
-            try:
-                e = contexts.index(row["context"])
-                s, s2 = names.index(row["from"]), names.index(row["to"])
-                v = float(row["rate_per_s"])
-            except (KeyError, TypeError, ValueError):
-                raise InvalidParams(
-                    f"{where}: rate_model.moves.{b}[{i}] = {row!r}; needs context, from, to (names "
-                    "of contexts and states) and rate_per_s") from None
-            if not np.isfinite(v) or v < 0:
-                raise InvalidParams(f"{where}: rate_model.moves.{b}[{i}].rate_per_s = {v!r}; allowed: "
-                                    "a finite number >= 0")
-            R[_BEHAVIORS.index(b), e, s, s2] = v
+
+    def read_moves(key: str) -> np.ndarray:
+        R = np.zeros((3, E, S, S))
+        moves = data.get(key, {})
+        if not isinstance(moves, Mapping):
+            raise InvalidParams(f"{where}: rate_model.{key} must map behaviours to lists of moves")
+        for b, rows in moves.items():
+            if b not in _BEHAVIORS:
+                raise InvalidParams(f"{where}: rate_model.{key} behaviour {b!r}; allowed: "
+                                    f"{', '.join(_BEHAVIORS)}")
+            for i, row in enumerate(rows):
+                try:
+                    e = contexts.index(row["context"])
+                    s, s2 = names.index(row["from"]), names.index(row["to"])
+                    v = float(row["rate_per_s"])
+                except (KeyError, TypeError, ValueError):
+                    raise InvalidParams(
+                        f"{where}: rate_model.{key}.{b}[{i}] = {row!r}; needs context, from, to "
+                        "(names of contexts and states) and rate_per_s") from None
+                if not np.isfinite(v) or v < 0:
+                    raise InvalidParams(f"{where}: rate_model.{key}.{b}[{i}].rate_per_s = {v!r}; "
+                                        "allowed: a finite number >= 0")
+                R[_BEHAVIORS.index(b), e, s, s2] = v
+        return R
+
+    R = read_moves("moves")
+    seen = read_moves("moves_after_black") if data.get("moves_after_black") is not None else None
     cost = data.get("step_cost")
     if cost is not None:
         try:
@@ -216,6 +247,6 @@ def rate_model_from_dict(data: Any, *, where: str, name: str = "rates") -> RateM
                                 "numbers or null") from None
         cost = table
     try:
-        return RateModel(space, R, own, cost, name)
+        return RateModel(space, R, own, cost, name, seen)
     except (InvalidParams, ValueError) as exc:
         raise InvalidParams(f"{where}: {exc}") from None

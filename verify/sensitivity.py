@@ -265,32 +265,40 @@ def _rate_entries(params: MicroParams, H: np.ndarray, Hd: np.ndarray, T: int
     sp = rm.space
     S = sp.n_states
     out: list[ParameterSensitivity] = []
+    # one table for both m, or one before and one after black was seen
+    tables = [(None, rm.rates)] if rm.seen_rates is None else [(0, rm.rates), (1, rm.seen_rates)]
     for bi, b in enumerate(BEHAVIOR_SHORTS):
-        Q = rm.generator(bi + 1) * params.dt_s
-        for e, s, s2 in zip(*np.nonzero(rm.rates[bi])):
-            z = e * S + s
-            e2 = rm.own_context if sp.obs_c[s2] != sp.obs_c[s] else e
-            dQ = np.zeros_like(Q)
-            dQ[z, e2 * S + s2] += params.dt_s
-            dQ[z, z] -= params.dt_s
-            _, dKz = expm_frechet(Q, dQ)
-            dK = _expand_seen(dKz, sp)
-            name = f"{b} {sp.state_names[s]} -> {sp.state_names[s2]}"
-            if sp.contexts[e]:
-                name += f" [{sp.contexts[e]}]"
-            out.append(ParameterSensitivity(
-                name, "rate", float(rm.rates[bi, e, s, s2]), "per s", rm.name,
-                float(np.sum(dK * H[bi])) / T, float(np.sum(dK * Hd[bi])),
-            ))
+        for m, rates in tables:
+            Q = rm.generator(bi + 1, m or 0) * params.dt_s
+            for e, s, s2 in zip(*np.nonzero(rates[bi])):
+                z = e * S + s
+                e2 = rm.own_context if sp.obs_c[s2] != sp.obs_c[s] else e
+                dQ = np.zeros_like(Q)
+                dQ[z, e2 * S + s2] += params.dt_s
+                dQ[z, z] -= params.dt_s
+                _, dKz = expm_frechet(Q, dQ)
+                dK = _expand_seen(dKz, sp, only_m=m)
+                name = f"{b} {sp.state_names[s]} -> {sp.state_names[s2]}"
+                if sp.contexts[e]:
+                    name += f" [{sp.contexts[e]}]"
+                if m is not None:
+                    name += " (after black)" if m else " (before black)"
+                out.append(ParameterSensitivity(
+                    name, "rate", float(rates[bi, e, s, s2]), "per s", rm.name,
+                    float(np.sum(dK * H[bi])) / T, float(np.sum(dK * Hd[bi])),
+                ))
     return out
 
 
-def _expand_seen(Kz: np.ndarray, space: Any) -> np.ndarray:
-    """``(n, n)``: a ``(Z, Z)`` step over perceptual states and contexts with ``m``'s update."""
+def _expand_seen(Kz: np.ndarray, space: Any, only_m: int | None = None) -> np.ndarray:
+    """``(n, n)``: a ``(Z, Z)`` step over perceptual states and contexts with ``m``'s update
+    (on the rows of one ``m`` only, when the step is that ``m``'s)."""
     Z = space.n_states * space.n_contexts
     black = (space.obs_f == BF)[np.arange(Z) % space.n_states]
     K = np.zeros((space.n, space.n))
     for m in (0, 1):
+        if only_m is not None and m != only_m:
+            continue
         rows = np.arange(Z) * 2 + m
         for m2 in (0, 1):
             allowed = np.full(Z, m2 == 1) if m == 1 else np.where(black, m2 == 1, m2 == 0)

@@ -15,15 +15,19 @@ PRIOR = params_from_scenario(DEFAULT_SCENARIO)
 DT = 0.032
 
 
-def ctmc_log(rates: dict, behavior: int, runs: int, seconds: float, seed: int) -> pd.DataFrame:
-    """Runs of a continuous-time chain over joint states with the given rates, sampled every
-    32 ms (the simulator's control step): one behaviour, positions at rest."""
+def ctmc_log(rates: dict, behavior: int, runs: int, seconds: float, seed: int,
+             after_black: dict | None = None) -> pd.DataFrame:
+    """Runs of a continuous-time chain over joint states with the given rates (``after_black``
+    once a black state was visited), sampled every 32 ms (the simulator's control step): one
+    behaviour, positions at rest."""
     rng = np.random.default_rng(seed)
     rows = []
     for r in range(runs):
-        s, t, clock = 0, 0.0, 0.0
+        s, t, clock, seen = 0, 0.0, 0.0, False
         while clock < seconds:
-            out = {b: lam for (a, b), lam in rates.items() if a == s}
+            seen |= s // 5 == 1
+            table = after_black if seen and after_black is not None else rates
+            out = {b: lam for (a, b), lam in table.items() if a == s}
             total = sum(out.values())
             stay = rng.exponential(1 / total) if total > 0 else np.inf
             end = min(clock + stay, seconds)
@@ -110,3 +114,39 @@ def test_fast_or_stuck_contacts_are_told_apart_from_one_law():
                          states=(OC,))
         test = compare_phases(stays, rng=np.random.default_rng(0))
         assert (test["h2"] > test["exp"] + 2.0) == wins
+
+
+def test_rates_after_black_are_their_own_when_the_logs_say_so():
+    WF_NO = 10 + NO
+    before = {(GF_NO, BF_NO): 0.1, (BF_NO, GF_NO): 0.5, (GF_NO, WF_NO): 0.1, (WF_NO, GF_NO): 0.5}
+    after = {**before, (GF_NO, WF_NO): 0.02}  # after a patch, white is farther away
+    df = ctmc_log(before, 1, runs=60, seconds=120, seed=4, after_black=after)
+    fit = fit_rates(df, scenario=DEFAULT_SCENARIO, prior=PRIOR, contexts="none", phases="none",
+                    seen="auto", allow_fallback=True)
+    chosen = {d["what"]: d for d in fit.selection if d.get("chosen")}
+    assert chosen["after black"]["rule"] == "split"
+    rm = fit.model
+    assert rm.rates[0, 0, GF_NO, WF_NO] == pytest.approx(0.1, rel=0.2)
+    assert rm.seen_rates[0, 0, GF_NO, WF_NO] == pytest.approx(0.02, rel=0.35)
+    lo, hi = fit.seen_intervals[0, 0, GF_NO, WF_NO]
+    assert lo <= 0.02 <= hi
+    block = fit.to_dict()
+    row = next(r for r in block["moves_after_black"]["BB"]
+               if r["from"] == "GF NO" and r["to"] == "WF NO")
+    assert row["events"] == int(fit.seen_counts.moves[0, 0, GF_NO, WF_NO]) > 0
+    # the chain steps from m = 1 with the rates after black
+    from pfsm.ratemodel import rate_model_from_dict
+
+    back = rate_model_from_dict(block, where="test")
+    assert np.array_equal(back.seen_rates, rm.seen_rates)
+    K = back.percept_kernels(0.1)
+    sp = back.space
+    p0, p1 = sp.index(GF_NO, 0), sp.index(GF_NO, 1)
+    to_white = sp.floor == 2
+    assert K[0, p0, to_white].sum() > 3 * K[0, p1, to_white].sum()
+    # the same chain without the split: one law before and after
+    same = fit_rates(ctmc_log(before, 1, runs=60, seconds=120, seed=5), scenario=DEFAULT_SCENARIO,
+                     prior=PRIOR, contexts="none", phases="none", seen="auto",
+                     allow_fallback=True)
+    assert {d["what"]: d for d in same.selection if d.get("chosen")}["after black"]["rule"] \
+        == "none" and same.model.seen_rates is None

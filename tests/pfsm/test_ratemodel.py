@@ -18,8 +18,9 @@ from pfsm.scenario import DEFAULT_SCENARIO
 PRIOR = params_from_scenario(DEFAULT_SCENARIO)
 
 
-def synthetic(seed=0, contexts=True, stuck=True, density=0.3):
-    """A random rate model over the 15 joint states (and a stuck copy of OC per floor)."""
+def synthetic(seed=0, contexts=True, stuck=True, density=0.3, seen=False):
+    """A random rate model over the 15 joint states (and a stuck copy of OC per floor; with
+    ``seen``, rates of their own after black was seen)."""
     rng = np.random.default_rng(seed)
     obs_f, obs_c = [s // 5 for s in range(15)], [s % 5 for s in range(15)]
     names = [f"{FLOORS[s // 5]} {COLLISIONS[s % 5]}" for s in range(15)]
@@ -32,7 +33,10 @@ def synthetic(seed=0, contexts=True, stuck=True, density=0.3):
     S, E = len(names), len(ctx)
     R = rng.exponential(0.4, (3, E, S, S)) * (rng.random((3, E, S, S)) < density)
     R[2] = 0.0  # stop moves nothing
-    return RateModel(space, R, 0)
+    if not seen:
+        return RateModel(space, R, 0)
+    R1 = R * rng.uniform(0.2, 3.0, R.shape)  # the same moves, at other rates after black
+    return RateModel(space, R, 0, seen_rates=R1)
 
 
 FSMS = [MANUAL_FSM, decode(complete("[2 1 1 0 2 2 6 6]")), decode(complete("[1 2 1 0 0 6 4 5]"))]
@@ -58,10 +62,11 @@ def test_the_step_is_a_kernel_and_a_collision_change_starts_an_own_stay(contexts
     assert np.all(K[:, sp.seen == 1][:, :, sp.seen == 0] == 0) and black.size
 
 
-def test_chain_monte_carlo_and_storm_agree_on_a_rate_model(tmp_path):
+@pytest.mark.parametrize("seen", [False, True])
+def test_chain_monte_carlo_and_storm_agree_on_a_rate_model(tmp_path, seen):
     from verify import storm
 
-    params = PRIOR.with_(rates=synthetic(2))
+    params = PRIOR.with_(rates=synthetic(2, seen=seen))
     for fsm in FSMS:
         chain = build_chain(fsm, params)
         check_chain(chain)

@@ -178,3 +178,31 @@ def test_rate_model_derivatives_match_central_differences():
         assert names[name].d_cost == pytest.approx(fd, rel=1e-5, abs=1e-9)
         checked += 1
     assert checked >= 3
+
+
+def test_rates_after_black_have_their_own_derivatives():
+    from pfsm.ratemodel import RateModel
+    from tests.pfsm.test_ratemodel import synthetic
+
+    rm = synthetic(7, density=0.2, seen=True)
+    params = PRIOR.with_(rates=rm)
+    res = sensitivities(MANUAL_FSM, params, horizon_steps=300)
+    rates = {e.name: e for e in res.entries if e.kind == "rate"}
+    assert len(rates) == 2 * int(np.count_nonzero(rm.rates))
+    sp = rm.space
+    checked = 0
+    for b, e, s, s2 in list(zip(*np.nonzero(rm.seen_rates)))[::41][:5]:
+        name = (f"{('BB', 'LF', 'SP')[b]} {sp.state_names[s]} -> {sp.state_names[s2]} "
+                f"[{sp.contexts[e]}] (after black)")
+        h = 1e-5 * max(rm.seen_rates[b, e, s, s2], 1e-2)
+
+        def cost(delta, b=b, e=e, s=s, s2=s2):
+            R1 = np.array(rm.seen_rates)
+            R1[b, e, s, s2] += delta
+            p2 = PRIOR.with_(rates=RateModel(sp, rm.rates, rm.own_context, seen_rates=R1))
+            return expected_cost(build_chain(MANUAL_FSM, p2), 300).expected_cost
+
+        fd = (cost(h) - cost(-h)) / (2 * h)
+        assert rates[name].d_cost == pytest.approx(fd, rel=1e-5, abs=1e-9)
+        checked += 1
+    assert checked >= 3
