@@ -87,6 +87,10 @@ def test_convert_command(tmp_path, capsys):
                  "--bootstrap", "10", "--fallback", "--json"]) == 0
     fallbacks = json.loads(capsys.readouterr().out)["rate_model"]["fallbacks"]
     assert len(fallbacks) == 2 and all("Table IV" in f for f in fallbacks)
+    # the documented example: Table IV's quantities only
+    assert main(["calibrate", "--log", str(out), "--arena", str(EXAMPLES / "arena.json"),
+                 "--bootstrap", "10", "--model", "paper", "--json"]) == 0
+    assert "rate_model" not in json.loads(capsys.readouterr().out)
 
 
 def test_controllers_are_what_they_claim():
