@@ -116,7 +116,8 @@ def test_fidelity_on_held_out_fsms():
               f"(standard errors {se.min():.4f} .. {se.max():.4f})")
         print(f"    rank 1 {_discrete(first.vector)}: micro {first.micro_cost:.4f}, pymunk "
               f"{first.sim_mean:.4f}; best of the ten {ranks[int(sim.argmin())].name} "
-              f"{sim.min():.4f}; gap {gap:.4f} (target <= {TARGETS['rank1']})")
+              f"{sim.min():.4f}; gap {gap:.4f} (target <= {TARGETS['rank1']}; a perfect model "
+              f"at this noise: median {_perfect_gap(sim, se, seed):.4f})")
     print(f"    results: {out / 'fidelity.json'}, {out / 'fidelity.png'}")
     # the panel's completion is the rank's: the same exact cost for the top ten
     for e in ranks:
@@ -126,3 +127,16 @@ def test_fidelity_on_held_out_fsms():
 
 def _discrete(vector) -> str:
     return "[" + " ".join(str(int(x)) for x in vector[:8]) + "]"
+
+
+def _perfect_gap(sim: np.ndarray, se: np.ndarray, seed: int, draws: int = 4000) -> float:
+    """Median gap between the truly best of the ten and the best of their noisy means: what a
+    model that ranks perfectly would still show.  The truth is the pymunk means shrunk towards
+    their average so that their spread is the observed one less the noise's (the means
+    themselves spread wider than the truth)."""
+    rng = np.random.default_rng([seed, 0x6A9])
+    var = sim.var(ddof=1)
+    factor = np.sqrt(max(0.0, 1.0 - float(np.mean(se**2)) / var)) if var > 0 else 0.0
+    truth = sim.mean() + (sim - sim.mean()) * factor
+    noisy = truth + rng.standard_normal((draws, sim.size)) * se
+    return float(np.median(noisy[:, int(np.argmin(truth))] - noisy.min(axis=1)))
