@@ -7,7 +7,13 @@ finished and an interrupted one loses at most the units in flight.
 
 Seeds: the campaign's root seed gives, through :class:`numpy.random.SeedSequence` spawn keys,
 one seed per (approach, repetition) synthesis run, one per re-evaluation and one for the fixed
-layout episodes, so every number is reproducible and independent of the number of workers.
+layout episodes (and one for the calibration and one for its validation), so every number is
+reproducible and independent of the number of workers.
+
+A campaign with a :class:`~synth.fidelity.CalibrationSettings` first calibrates the parameter
+file it designs on into its own directory (a unit like the others); with a
+:class:`~synth.fidelity.FidelitySettings` it validates that file against pymunk and explains the
+gap between the levels for the manual FSM and each best FSM (:mod:`synth.fidelity`).
 """
 
 from __future__ import annotations
@@ -20,11 +26,12 @@ __all__ = [
 
 import csv
 import json
+import os
 import shutil
 import sys
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -37,12 +44,13 @@ from pfsm.params import MicroParams
 from pfsm.scenario import DEFAULT_SCENARIO, Scenario
 from pfsm.seeding import child_seed
 from synth import layout
+from synth.fidelity import CalibrationSettings, FidelitySettings
 from synth.files import write_csv, write_json
 from synth.layout import REFERENCE
 from synth.provenance import package_versions, utc_now
 
 # First spawn keys of the campaign's seed streams.
-_SYNTH, _REEVAL, _FIXED = 0, 1, 2
+_SYNTH, _REEVAL, _FIXED, _CALIBRATE, _VALIDATE = 0, 1, 2, 3, 4
 
 
 @dataclass(frozen=True)
@@ -58,6 +66,9 @@ class CampaignSettings:
     params_file: str | None = None
     horizon_s: float | None = None  # None: the scenario's horizon
     requirements: tuple[str, ...] = ()  # PCTL requirements of every run (synth.constraints)
+    # How the campaign calibrates the parameter file it designs on (None: params_file or the
+    # prior); the file is then the campaign's own calibration.json.
+    calibration: CalibrationSettings | None = None
 
     def __post_init__(self) -> None:
         from synth.presets import APPROACHES, PRESETS
@@ -82,6 +93,8 @@ class CampaignSettings:
                 raise SynthesisError(f"{name} = {v!r}; allowed: an integer >= 1")
         if not isinstance(self.seed, int) or self.seed < 0:
             raise SynthesisError(f"seed = {self.seed!r}; allowed: an integer >= 0")
+        if self.calibration is not None and not isinstance(self.calibration, CalibrationSettings):
+            raise SynthesisError("calibration must be a synth.fidelity.CalibrationSettings")
 
     def to_dict(self) -> dict[str, Any]:
         return {
@@ -95,6 +108,7 @@ class CampaignSettings:
             "horizon_s": self.horizon_s,
             # only when given: campaigns without requirements keep their recorded settings
             **({"requirements": list(self.requirements)} if self.requirements else {}),
+            **({"calibration": self.calibration.to_dict()} if self.calibration else {}),
         }
 
 
@@ -108,6 +122,10 @@ class CampaignResult:
     wall_seconds: float = 0.0
     skipped_units: int = 0
     message: str = ""
+    #: How the parameter file was calibrated (``campaign.json``'s ``calibration``), if it was.
+    calibration: dict[str, Any] | None = field(default=None, repr=False)
+    #: The model's fidelity in numbers (validation and gaps), when it was measured.
+    fidelity: dict[str, Any] | None = field(default=None, repr=False)
 
     def to_dict(self) -> dict[str, Any]:
         return {
@@ -117,6 +135,8 @@ class CampaignResult:
             "wall_seconds": self.wall_seconds,
             "skipped_units": self.skipped_units,
             "message": self.message,
+            **({"calibration": self.calibration} if self.calibration is not None else {}),
+            **({"fidelity": self.fidelity} if self.fidelity is not None else {}),
         }
 
 
@@ -133,7 +153,9 @@ def _read_csv_rows(path: Path) -> list[dict[str, str]]:
 
 def _open_campaign(out: Path, settings: CampaignSettings, scenario: Scenario,
                    command: Sequence[str]) -> dict[str, Any]:
-    """Create the campaign file, or check that an existing one is the same campaign."""
+    """The campaign file's object: a new one, or the existing one checked to be the same
+    campaign. The caller writes it, after the calibration: a calibration that fails on a new
+    directory leaves no campaign behind, so the same directory takes other options next time."""
     from synth.presets import APPROACHES
 
     path = out / layout.CAMPAIGN
@@ -173,7 +195,6 @@ def _open_campaign(out: Path, settings: CampaignSettings, scenario: Scenario,
             "started": utc_now(),
             "scenario": scenario.base(),
         }
-    write_json(path, meta)
     return meta
 
 
@@ -296,18 +317,24 @@ def run_campaign(out: str | Path, settings: CampaignSettings = CampaignSettings(
                  workers: int | None = None, scheduler: str | None = None,
                  scenario: Scenario | None = None, progress: bool = True,
                  command: Sequence[str] = (),
-                 log: Callable[[str], None] | None = None) -> CampaignResult:
+                 log: Callable[[str], None] | None = None,
+                 fidelity: FidelitySettings | None = None) -> CampaignResult:
     """Run (or resume) a campaign into ``out``; see the module docstring.
 
     Parameters
     ----------
     out : the campaign directory (created; an existing one is resumed if its settings match).
-    settings : approaches, repetitions, preset, seeds and episode counts.
-    workers : local processes for pymunk episodes (default: one per core).
+    settings : approaches, repetitions, preset, seeds and episode counts; with
+        ``settings.calibration`` the parameter file is calibrated first, into
+        ``out / layout.CALIBRATION`` (``settings.params_file`` must then be None or that path).
+    workers : local processes for pymunk episodes (default: one per core); the calibration,
+        the validation and the explanations always run on local processes.
     scheduler : address of a Dask scheduler (``tcp://HOST:PORT``) to run episodes on instead.
     scenario : the world of every run, re-evaluation and verification. None: the built-in
         default scenario (``pfsm/data/default.toml``), resolved here, once, and recorded in the
         campaign file with the horizon of ``settings``.
+    fidelity : validate the parameter file against pymunk and explain the gap between the
+        levels for the manual FSM and each best FSM (None: neither).
     """
     from pfsm.params import load_params, params_from_scenario
     from synth.approaches import run_approach
@@ -324,13 +351,41 @@ def run_campaign(out: str | Path, settings: CampaignSettings = CampaignSettings(
     if settings.horizon_s is not None:
         # One horizon for every level: synthesis, re-evaluation and the microscopic model.
         scenario = scenario.with_(horizon_s=float(settings.horizon_s))
+    skipped = 0
+    local = workers or os.cpu_count() or 1  # the analyses' own pools (never a Dask cluster)
+    if settings.calibration is not None:
+        own = str(out / layout.CALIBRATION)
+        if settings.params_file not in (None, own):
+            raise SynthesisError("give either a parameter file or a calibration, not both")
+        settings = replace(settings, params_file=own)
     meta = _open_campaign(out, settings, scenario, command)
+    if settings.calibration is not None:
+        from synth.fidelity import ensure_calibration
+
+        # 0. the parameter file the campaign designs on, calibrated before anything uses it
+        record, was = ensure_calibration(out, settings.calibration,
+                                         seed=child_seed(settings.seed, _CALIBRATE),
+                                         scenario=scenario, workers=local, progress=progress,
+                                         say=say, recorded=meta.get("calibration"))
+        skipped += was
+        meta["calibration"] = record
+    if fidelity is not None:
+        meta["fidelity"] = fidelity.to_dict()
+    write_json(out / layout.CAMPAIGN, meta)
     params = (load_params(settings.params_file, scenario=scenario) if settings.params_file
               else params_from_scenario(scenario))
     if settings.params_file and not (out / layout.CALIBRATION).exists():
         shutil.copyfile(settings.params_file, out / layout.CALIBRATION)
+    digest = None
+    if fidelity is not None:
+        from synth.fidelity import ensure_validation, file_digest
+
+        digest = file_digest(settings.params_file, params)
+        skipped += ensure_validation(out, params, fidelity,
+                                     seed=child_seed(settings.seed, _VALIDATE), digest=digest,
+                                     scenario=scenario, workers=local, progress=progress,
+                                     say=say)
     horizon_steps = scenario.horizon_steps
-    skipped = 0
     finals: dict[str, list[tuple[int, np.ndarray]]] = {}
     with open_executor(workers=workers, scheduler=scheduler) as handle:
         executor = handle.executor  # None: serial, in this process
@@ -397,6 +452,23 @@ def run_campaign(out: str | Path, settings: CampaignSettings = CampaignSettings(
                                                           executor, key)
         _gather(out, layout.FIXED_LAYOUT_PARTS, layout.FIXED_LAYOUT)
         write_json(out / layout.BEST, best)
+    summary = None
+    if fidelity is not None:
+        from synth.fidelity import ensure_explanations, fidelity_summary
+
+        # 4. the gap between the levels for each best FSM, on its re-evaluation's episodes
+        fsms = []
+        for label in [REFERENCE, *settings.approaches]:
+            key = ((len(APPROACHES), 0) if label == REFERENCE
+                   else (APPROACHES.index(label), best[label]["repetition"]))
+            fsms.append((label, best[label]["vector"], child_seed(settings.seed, _REEVAL, *key)))
+        skipped += ensure_explanations(
+            out, params, fsms, episodes=settings.reeval_episodes, digest=digest,
+            scenario=scenario, workers=local, progress=progress, say=say,
+            record={"params": params.name, "model": params.model,
+                    "params_file": settings.params_file,
+                    "calibration": meta.get("calibration")})
+        summary = fidelity_summary(out)
     meta["finished"] = utc_now()
     meta["wall_seconds"] = meta.get("wall_seconds", 0.0) + (time.perf_counter() - t0)
     write_json(out / layout.CAMPAIGN, meta)
@@ -404,7 +476,8 @@ def run_campaign(out: str | Path, settings: CampaignSettings = CampaignSettings(
     return CampaignResult(out, settings, best, wall, skipped,
                           f"campaign of {len(settings.approaches)} approaches x "
                           f"{settings.repetitions} repetitions in {wall:.0f} s "
-                          f"({skipped} finished units reused)")
+                          f"({skipped} finished units reused)",
+                          calibration=meta.get("calibration"), fidelity=summary)
 
 
 assert DEFAULT_SHAPE.n_vars == MANUAL_VECTOR.size  # the campaign works on the paper's shape

@@ -11,7 +11,9 @@ campaign directory (``pfsm campaign --out DIR``) holds :data:`CAMPAIGN`, one run
 approach and repetition (:func:`run_subdir`), the tables :data:`REEVAL` and :data:`FIXED_LAYOUT`
 gathered from the part files under :data:`PARTS`, :data:`BEST`, :data:`FIXED_LAYOUT_ARENA`, one
 trajectory per best candidate (:func:`trajectory_file`), and :data:`CALIBRATION` when a parameter
-file was used.
+file was used. The main job (``pfsm run``, :mod:`synth.fidelity`) adds the validation of that
+file (:data:`CALIBRATION_VALIDATION`, :data:`CALIBRATION_VALIDATION_SUMMARY`) and the
+explanations of the best FSMs (:func:`fidelity_part`, gathered into :data:`FIDELITY`).
 """
 
 from __future__ import annotations
@@ -33,19 +35,24 @@ __all__ = [
     "TRAJECTORIES",
     "CALIBRATION",
     "CALIBRATION_VALIDATION",
+    "CALIBRATION_VALIDATION_SUMMARY",
+    "FIDELITY",
     "PARTS",
     "REEVAL_PARTS",
     "FIXED_LAYOUT_PARTS",
+    "FIDELITY_PARTS",
     "REFERENCE",
     "REEVAL_COLUMNS",
     "FIXED_LAYOUT_COLUMNS",
     "TRAJECTORY_COLUMNS",
     "CALIBRATION_VALIDATION_COLUMNS",
+    "CALIBRATION_VALIDATION_WRITTEN_COLUMNS",
     "run_subdir",
     "repetition_of",
     "trajectory_file",
     "reeval_part",
     "fixed_layout_part",
+    "fidelity_part",
 ]
 
 import re
@@ -84,16 +91,23 @@ BEST = "best.json"
 FIXED_LAYOUT_ARENA = "fixed_layout_arena.json"
 #: Folder of one trajectory per best candidate on the fixed layout.
 TRAJECTORIES = "trajectories"
-#: Copy of the parameter file the campaign used.
+#: The parameter file the campaign designs on: calibrated by the campaign (``pfsm run``), or a
+#: copy of the one given (``--params``).
 CALIBRATION = "calibration.json"
-#: Calibration validation table the report draws when it is present (the campaign does not
-#: write it).
+#: The validation of that file against pymunk, one row per panel FSM (``pfsm run``).
 CALIBRATION_VALIDATION = "calibration_validation.csv"
+#: The validation's settings and every number of it (Spearman, MAE, noise floor); written last.
+CALIBRATION_VALIDATION_SUMMARY = "calibration_validation.json"
+#: The explanations of the manual FSM and each best FSM gathered: time curves of both levels,
+#: predicted microscopic cost against the pymunk cost.
+FIDELITY = "fidelity.json"
 #: Folder of the units of work that end with an atomic write; a campaign run again skips them.
 PARTS = "parts"
 #: Sub-folders of :data:`PARTS`: one re-evaluation per file, one fixed-layout unit per file.
 REEVAL_PARTS = "reeval"
 FIXED_LAYOUT_PARTS = "fixed"
+#: Sub-folder of :data:`PARTS`: one explanation per FSM.
+FIDELITY_PARTS = "fidelity"
 
 #: Name of the manual FSM of Fig. 2 (the reference) in every campaign table.
 REFERENCE = "manual"
@@ -103,10 +117,17 @@ REFERENCE = "manual"
 REEVAL_COLUMNS = ("approach", "repetition", "variant", "episode", "seed", "cost")
 FIXED_LAYOUT_COLUMNS = ("approach", "episode", "seed", "cost")
 TRAJECTORY_COLUMNS = ("t", "x", "y", "theta", "behavior", "fsm_state")
+#: The columns a calibration validation table needs (what the report's scatter draws) ...
 CALIBRATION_VALIDATION_COLUMNS = ("fsm", "micro_cost", "submicro_mean", "submicro_low",
                                   "submicro_high")
+#: ... and those the main job writes: the panel FSM's name and vector, its cost under the
+#: paper's Table V prior, the episodes' standard deviation and number.
+CALIBRATION_VALIDATION_WRITTEN_COLUMNS = ("fsm", "vector", "micro_cost", "micro_cost_table_v",
+                                          "submicro_mean", "submicro_low", "submicro_high",
+                                          "submicro_std", "episodes")
 
 _TABLE_SUFFIX = ".csv"
+_RECORD_SUFFIX = ".json"
 _REPETITION = re.compile(rf"^{REPETITION_PREFIX}(\d+)$")
 
 
@@ -135,3 +156,8 @@ def reeval_part(approach: str, repetition: int, variant: str) -> PurePath:
 def fixed_layout_part(label: str) -> PurePath:
     """The part file of one fixed-layout unit (``parts/fixed/<label>.csv``)."""
     return PurePath(PARTS, FIXED_LAYOUT_PARTS, f"{label}{_TABLE_SUFFIX}")
+
+
+def fidelity_part(label: str) -> PurePath:
+    """The part file of one FSM's explanation (``parts/fidelity/<label>.json``)."""
+    return PurePath(PARTS, FIDELITY_PARTS, f"{label}{_RECORD_SUFFIX}")
