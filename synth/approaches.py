@@ -66,7 +66,13 @@ def _stage_seed(seed: int, approach: str, index: int) -> int:
 
 
 def _params_digest(params: MicroParams) -> str:
-    return config_fingerprint(to_jsonable(params.to_dict()))[:16]
+    numbers = params.to_dict()
+    if params.rates is not None:
+        # to_dict lists Table IV's numbers only: a calibrated rate model must count too, or a
+        # run resumed on another calibration would pass for the same run. Only then, so the
+        # digests (and checkpoints) of runs on the paper's model are unchanged.
+        numbers["rates"] = params.rates.to_dict()
+    return config_fingerprint(to_jsonable(numbers))[:16]
 
 
 class _Run:
