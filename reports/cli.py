@@ -83,7 +83,7 @@ def calibration_from_args(args: argparse.Namespace):
     SynthesisError
         For options that contradict each other (one line, exit status 2).
     """
-    from pfsm.errors import SynthesisError
+    from pfsm.errors import InvalidLog, SynthesisError
     from synth.fidelity import CalibrationSettings
 
     if args.params:
@@ -100,6 +100,9 @@ def calibration_from_args(args: argparse.Namespace):
         if args.calibration_episodes is not None:
             raise SynthesisError("--calibration-episodes is for a calibration from pymunk; "
                                  "with --log the logs are calibrated")
+        for log in args.logs:  # before any work, as every other option is checked
+            if not Path(log).is_file():
+                raise InvalidLog(f"log file {log!r} does not exist")
         return CalibrationSettings(source="logs", logs=tuple(args.logs), arena=args.arena,
                                    model=model, fallback=args.fallback)
     if args.arena is not None:
@@ -149,7 +152,7 @@ def run_main_job(args: argparse.Namespace) -> int:
                      f"{_num(g.get('sim_mean'))}, gap {_num(g.get('gap'), '+.3f')}")
     lines.append(f"report written to {path} ({wall:.0f} s in all)")
     emit(args, {"report": str(path), "results_dir": str(out), "wall_seconds": wall,
-                "params_file": result.settings.params_file,
+                "params_file": result.params_file,
                 "calibration": result.calibration, "fidelity": result.fidelity},
          "\n".join(lines))
     return 0

@@ -6,7 +6,9 @@ The package's verbs and result types, importable from here::
 
 - :func:`run_approach` runs one approach (:data:`APPROACHES`) under a preset (:data:`PRESETS`)
   and returns an :class:`ApproachResult`; :func:`run_campaign` repeats approaches, re-evaluates
-  and verifies their winners (:class:`CampaignSettings`, :class:`CampaignResult`);
+  and verifies their winners (:class:`CampaignSettings`, :class:`CampaignResult`); with
+  :class:`CalibrationSettings` it first calibrates the parameter file it designs on, with
+  :class:`FidelitySettings` it measures that model's fidelity (:mod:`synth.fidelity`);
 - :class:`PsoOcba` and :func:`minimize_pso_ocba` minimise any noisy mixed-integer objective over
   a :class:`SearchSpace` (:class:`OptimizeResult`); :func:`ocba_allocation`,
   :func:`ocba_increment` and :func:`sequential_ocba` are the OCBA rule of Chen et al. (2000).
@@ -24,6 +26,8 @@ __all__ = [
     "run_campaign",
     "CampaignSettings",
     "CampaignResult",
+    "CalibrationSettings",
+    "FidelitySettings",
     "APPROACHES",
     "PRESETS",
     "StageSpec",
@@ -52,6 +56,8 @@ _HOMES = {
     "run_campaign": "synth.campaign",
     "CampaignSettings": "synth.campaign",
     "CampaignResult": "synth.campaign",
+    "CalibrationSettings": "synth.fidelity",
+    "FidelitySettings": "synth.fidelity",
     "APPROACHES": "synth.presets",
     "PRESETS": "synth.presets",
     "StageSpec": "synth.presets",
@@ -73,6 +79,7 @@ _HOMES = {
 if TYPE_CHECKING:  # for type checkers and editors; at run time __getattr__ imports lazily
     from synth.approaches import run_approach
     from synth.campaign import CampaignResult, CampaignSettings, run_campaign
+    from synth.fidelity import CalibrationSettings, FidelitySettings
     from synth.mdpso import MdpsoSettings
     from synth.ocba import (
         OcbaResult,

@@ -31,7 +31,7 @@ import shutil
 import sys
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -67,7 +67,8 @@ class CampaignSettings:
     horizon_s: float | None = None  # None: the scenario's horizon
     requirements: tuple[str, ...] = ()  # PCTL requirements of every run (synth.constraints)
     # How the campaign calibrates the parameter file it designs on (None: params_file or the
-    # prior); the file is then the campaign's own calibration.json.
+    # prior). The file is then the campaign's own calibration.json, found where the directory
+    # is: params_file stays None, so a campaign moved elsewhere is still the same campaign.
     calibration: CalibrationSettings | None = None
 
     def __post_init__(self) -> None:
@@ -95,6 +96,8 @@ class CampaignSettings:
             raise SynthesisError(f"seed = {self.seed!r}; allowed: an integer >= 0")
         if self.calibration is not None and not isinstance(self.calibration, CalibrationSettings):
             raise SynthesisError("calibration must be a synth.fidelity.CalibrationSettings")
+        if self.calibration is not None and self.params_file is not None:
+            raise SynthesisError("give either a parameter file or a calibration, not both")
 
     def to_dict(self) -> dict[str, Any]:
         return {
@@ -122,6 +125,8 @@ class CampaignResult:
     wall_seconds: float = 0.0
     skipped_units: int = 0
     message: str = ""
+    #: The parameter file designed on (the campaign's calibration.json when it calibrated it).
+    params_file: str | None = None
     #: How the parameter file was calibrated (``campaign.json``'s ``calibration``), if it was.
     calibration: dict[str, Any] | None = field(default=None, repr=False)
     #: The model's fidelity in numbers (validation and gaps), when it was measured.
@@ -135,6 +140,7 @@ class CampaignResult:
             "wall_seconds": self.wall_seconds,
             "skipped_units": self.skipped_units,
             "message": self.message,
+            "params_file": self.params_file,
             **({"calibration": self.calibration} if self.calibration is not None else {}),
             **({"fidelity": self.fidelity} if self.fidelity is not None else {}),
         }
@@ -326,7 +332,7 @@ def run_campaign(out: str | Path, settings: CampaignSettings = CampaignSettings(
     out : the campaign directory (created; an existing one is resumed if its settings match).
     settings : approaches, repetitions, preset, seeds and episode counts; with
         ``settings.calibration`` the parameter file is calibrated first, into
-        ``out / layout.CALIBRATION`` (``settings.params_file`` must then be None or that path).
+        ``out / layout.CALIBRATION``, and designed on.
     workers : local processes for pymunk episodes (default: one per core); the calibration,
         the validation and the explanations always run on local processes.
     scheduler : address of a Dask scheduler (``tcp://HOST:PORT``) to run episodes on instead.
@@ -353,12 +359,10 @@ def run_campaign(out: str | Path, settings: CampaignSettings = CampaignSettings(
         scenario = scenario.with_(horizon_s=float(settings.horizon_s))
     skipped = 0
     local = workers or os.cpu_count() or 1  # the analyses' own pools (never a Dask cluster)
-    if settings.calibration is not None:
-        own = str(out / layout.CALIBRATION)
-        if settings.params_file not in (None, own):
-            raise SynthesisError("give either a parameter file or a calibration, not both")
-        settings = replace(settings, params_file=own)
+    params_file = (str(out / layout.CALIBRATION) if settings.calibration is not None
+                   else settings.params_file)
     meta = _open_campaign(out, settings, scenario, command)
+    meta["params_file"] = params_file  # where the file designed on is, this session
     if settings.calibration is not None:
         from synth.fidelity import ensure_calibration
 
@@ -371,16 +375,17 @@ def run_campaign(out: str | Path, settings: CampaignSettings = CampaignSettings(
         meta["calibration"] = record
     if fidelity is not None:
         meta["fidelity"] = fidelity.to_dict()
-    write_json(out / layout.CAMPAIGN, meta)
-    params = (load_params(settings.params_file, scenario=scenario) if settings.params_file
+    # Read before the campaign is recorded: a file that does not load leaves nothing behind.
+    params = (load_params(params_file, scenario=scenario) if params_file
               else params_from_scenario(scenario))
-    if settings.params_file and not (out / layout.CALIBRATION).exists():
-        shutil.copyfile(settings.params_file, out / layout.CALIBRATION)
+    write_json(out / layout.CAMPAIGN, meta)
+    if params_file and not (out / layout.CALIBRATION).exists():
+        shutil.copyfile(params_file, out / layout.CALIBRATION)
     digest = None
     if fidelity is not None:
         from synth.fidelity import ensure_validation, file_digest
 
-        digest = file_digest(settings.params_file, params)
+        digest = file_digest(params_file, params)
         skipped += ensure_validation(out, params, fidelity,
                                      seed=child_seed(settings.seed, _VALIDATE), digest=digest,
                                      scenario=scenario, workers=local, progress=progress,
@@ -407,7 +412,7 @@ def run_campaign(out: str | Path, settings: CampaignSettings = CampaignSettings(
                 else:
                     say(f"[{done_count}/{total}] {a} repetition {k} (seed {seed}) ...")
                     r = run_approach(a, preset=settings.preset, seed=seed, out=run_dir,
-                                     params=params, params_file=settings.params_file,
+                                     params=params, params_file=params_file,
                                      workers=executor if executor is not None else 1,
                                      resume=(run_dir / layout.CHECKPOINT).exists(),
                                      progress=progress, scenario=scenario,
@@ -466,7 +471,7 @@ def run_campaign(out: str | Path, settings: CampaignSettings = CampaignSettings(
             out, params, fsms, episodes=settings.reeval_episodes, digest=digest,
             scenario=scenario, workers=local, progress=progress, say=say,
             record={"params": params.name, "model": params.model,
-                    "params_file": settings.params_file,
+                    "params_file": params_file,
                     "calibration": meta.get("calibration")})
         summary = fidelity_summary(out)
     meta["finished"] = utc_now()
@@ -477,7 +482,8 @@ def run_campaign(out: str | Path, settings: CampaignSettings = CampaignSettings(
                           f"campaign of {len(settings.approaches)} approaches x "
                           f"{settings.repetitions} repetitions in {wall:.0f} s "
                           f"({skipped} finished units reused)",
-                          calibration=meta.get("calibration"), fidelity=summary)
+                          params_file=params_file, calibration=meta.get("calibration"),
+                          fidelity=summary)
 
 
 assert DEFAULT_SHAPE.n_vars == MANUAL_VECTOR.size  # the campaign works on the paper's shape

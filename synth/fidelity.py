@@ -181,7 +181,10 @@ def ensure_calibration(out: Path, calibration: CalibrationSettings, *, seed: int
         What ``campaign.json`` records under ``calibration`` (the settings, the seed, the logs
         read, the wall time) and whether the file was reused.
     """
-    from calibrate import calibrate_from_sim, calibrate_logs
+    # From their modules, not the package face: once a submodule named like its function
+    # (calibrate.validate, calibrate.explain) is imported, the face's name is the module.
+    from calibrate.fromsim import calibrate_from_sim
+    from calibrate.pipeline import calibrate_logs
 
     path = out / layout.CALIBRATION
     base = {**calibration.to_dict(), "seed": int(seed), "file": layout.CALIBRATION}
@@ -225,7 +228,7 @@ def ensure_validation(out: Path, params: MicroParams, fidelity: FidelitySettings
     :data:`synth.layout.CALIBRATION_VALIDATION_SUMMARY` (``settings`` and the object of
     ``pfsm calibrate validate --json``). Returns whether the recorded validation was reused.
     """
-    from calibrate import validate
+    from calibrate.validate import validate
 
     summary = out / layout.CALIBRATION_VALIDATION_SUMMARY
     table = out / layout.CALIBRATION_VALIDATION
@@ -326,8 +329,8 @@ def ensure_explanations(out: Path, params: MicroParams, fsms: Sequence[tuple[str
     from pfsm.params import params_from_scenario
 
     prior = params_from_scenario(scenario)
-    say(f"explaining the gap between the levels for {len(fsms)} FSMs ({episodes} episodes "
-        "each) ...")
+    say(f"explaining the gap between the levels for {len(fsms)} FSMs ({episodes} "
+        "re-evaluation episodes each; finished ones reused) ...")
     bar = CountProgress("explained FSMs", progress)
     entries, skipped = [], 0
     try:
