@@ -1,4 +1,4 @@
-"""The report's figures (the paper's Figs. 4-7, trajectories, calibration) as inline SVG text.
+"""The report's figures (the paper's Figs. 4-7, trajectories, model fidelity) as inline SVG text.
 
 Every function takes what it draws from a :class:`reports.load.CampaignData` and returns the SVG
 markup (XML prolog, doctype and metadata stripped, ready to inline), or None when the data it
@@ -19,6 +19,8 @@ __all__ = [
     "fig7_wall_time",
     "trajectory_figure",
     "calibration_scatter",
+    "fidelity_curves",
+    "fidelity_label",
 ]
 
 import io
@@ -445,8 +447,25 @@ def trajectory_figure(arena_json: Mapping[str, Any], trajectory: Any, *, title: 
 # --------------------------------------------------------------------------- calibration
 
 
+def _agreement(micro: np.ndarray, sim: np.ndarray) -> tuple[float, float]:
+    """(Spearman, MAE) of two cost columns over their finite rows (NaN when undefined)."""
+    ok = np.isfinite(micro) & np.isfinite(sim)
+    if ok.sum() < 2:
+        return float("nan"), float("nan")
+    mae = float(np.mean(np.abs(micro[ok] - sim[ok])))
+    if np.ptp(micro[ok]) == 0 or np.ptp(sim[ok]) == 0:
+        return float("nan"), mae
+    from scipy import stats
+
+    return float(stats.spearmanr(micro[ok], sim[ok]).statistic), mae
+
+
 def calibration_scatter(data: CampaignData) -> str | None:
-    """Predicted (microscopic) against measured (submicroscopic, 95 % interval) cost per FSM."""
+    """Predicted (microscopic) against measured (submicroscopic, 95 % interval) cost per FSM.
+
+    With the main job's table (a ``micro_cost_table_v`` column) the paper's Table V prior is
+    drawn beside the calibrated model, hollow, at the same pymunk means.
+    """
     t = data.calibration_validation
     if t is None or t.empty:
         return None
@@ -457,24 +476,106 @@ def calibration_scatter(data: CampaignData) -> str | None:
     sy = t["submicro_mean"].to_numpy(dtype=float)
     lo = t["submicro_low"].to_numpy(dtype=float)
     hi = t["submicro_high"].to_numpy(dtype=float)
+    yerr = [np.clip(np.nan_to_num(sy - lo), 0, None), np.clip(np.nan_to_num(hi - sy), 0, None)]
     fig, ax = plt.subplots(figsize=(6.2, 5.0))
-    ax.errorbar(mx, sy, yerr=[np.clip(sy - lo, 0, None), np.clip(hi - sy, 0, None)], fmt="o",
-                color="#1f77b4", ecolor="#1f77b4", alpha=0.8, capsize=3,
-                label="one FSM: submicroscopic mean, 95 % interval")
-    both = np.concatenate([mx, lo, hi])
+    rho, mae = _agreement(mx, sy)
+    ax.errorbar(mx, sy, yerr=yerr, fmt="o", color="#1f77b4", ecolor="#1f77b4", alpha=0.8,
+                capsize=3, label=f"calibrated model (Spearman {rho:.2f}, MAE {mae:.3f}); "
+                                 "bars: 95 % interval")
+    shown = [mx, lo, hi]
+    if "micro_cost_table_v" in t.columns:
+        px = _numeric(t["micro_cost_table_v"])
+        rho_p, mae_p = _agreement(px, sy)
+        ax.plot(px, sy, "o", mfc="none", color="#ff7f0e", alpha=0.8,
+                label=f"Table V prior (Spearman {rho_p:.2f}, MAE {mae_p:.3f})")
+        shown.append(px)
+    both = np.concatenate(shown)
     both = both[np.isfinite(both)]
     a, b = (float(both.min()), float(both.max())) if both.size else (0.0, 1.0)
     span = (b - a) or 1.0
     a, b = a - 0.05 * span, b + 0.05 * span
+    if np.all(np.concatenate([mx, sy])[np.isfinite(np.concatenate([mx, sy]))] >= 0):
+        a = max(a, 0.0)  # eq. 1 is never negative: an interval reaching below 0 is cut there
     ax.plot([a, b], [a, b], color="black", linestyle="--", linewidth=1)
     ax.set_xlim(a, b)
     ax.set_ylim(a, b)
     ax.set_aspect("equal")
-    ax.set_xlabel("microscopic model: expected cost")
+    ax.set_xlabel("microscopic model: exact expected cost")
     ax.set_ylabel("submicroscopic model (pymunk): mean cost")
-    ax.set_title("Calibration validation", fontsize=11)
+    ax.set_title(f"Calibration validation: {len(t)} FSMs", fontsize=11)
+    # Below the axes: inside, it would cover the points that lie along the diagonal.
     ax.legend(handles=[*ax.get_legend_handles_labels()[0],
                        Line2D([], [], color="black", linestyle="--", label="perfect prediction")],
-              loc="lower right", fontsize=9, frameon=True, framealpha=0.9)
+              loc="upper center", bbox_to_anchor=(0.5, -0.13), fontsize=9, frameon=False)
     _style(ax)
     return svg_text(fig, "calibration")
+
+
+def _numeric(column: Any) -> np.ndarray:
+    """A table column as floats (unparsable cells as NaN)."""
+    import pandas as pd
+
+    return pd.to_numeric(column, errors="coerce").to_numpy(dtype=float)
+
+
+def fidelity_label(label: str) -> str:
+    """``manual FSM (Fig. 2)`` or ``best of A3x``: a row of the model-fidelity figure and table."""
+    return "manual FSM (Fig. 2)" if label == REFERENCE else f"best of {label}"
+
+
+_CURVES = (("black_seen", "P(black seen by t)", True), ("done", "P(done by t)", True),
+           ("cumulative_cost", "cumulative cost by t", False))
+
+
+def fidelity_curves(data: CampaignData) -> str | None:
+    """The three time curves of each explained FSM, micro (solid) against pymunk (dashed).
+
+    Small multiples from :data:`synth.layout.FIDELITY`: one row per FSM (the manual FSM, then
+    each approach's best), columns ``P(black seen by t)``, ``P(done by t)`` and the cumulative
+    cost by ``t`` (divided by the horizon's steps, so it ends at the mean cost).
+    """
+    fid = data.fidelity
+    rows = [e for e in (fid or {}).get("fsms", []) if e.get("times_s")]
+    if not rows:
+        return None
+    plt = _pyplot()
+    from matplotlib.lines import Line2D
+
+    micro_c, sim_c = LEVEL_COLORS["micro-exact"], LEVEL_COLORS["submicro"]
+    fig, axes = plt.subplots(len(rows), 3, figsize=(10, 2.2 * len(rows) + 0.9), squeeze=False,
+                             sharex=True)
+    top = max([float(np.nanmax(np.asarray(e[side]["cumulative_cost"], dtype=float)))
+               for e in rows for side in ("micro", "sim")] + [0.0])
+    for r, e in enumerate(rows):
+        t = np.asarray(e["times_s"], dtype=float)
+        for c, (key, title, probability) in enumerate(_CURVES):
+            ax = axes[r, c]
+            for side, color, style in (("micro", micro_c, "-"), ("sim", sim_c, "--")):
+                y = np.asarray(e[side][key], dtype=float)
+                ax.plot(t, y, color=color, linestyle=style, linewidth=1.8)
+            ax.set_xlim(0, t[-1] if t.size else 1)
+            ax.set_ylim(0, 1.02 if probability else max(top * 1.08, 1e-3))
+            if r == 0:
+                ax.set_title(title, fontsize=10)
+            if c == 0:
+                ax.set_ylabel(fidelity_label(e["label"]), fontsize=9)
+            if r == len(rows) - 1:
+                ax.set_xlabel("time (s)", fontsize=9)
+            ax.tick_params(labelsize=8)
+            _style(ax)
+        gap = e.get("gap")
+        axes[r, 2].text(0.02, 0.95, f"micro {_fmt(e.get('micro_cost'))} vs pymunk "
+                        f"{_fmt(e.get('sim_mean'))}" + ("" if gap is None else f", gap {gap:+.3f}"),
+                        transform=axes[r, 2].transAxes, fontsize=8, va="top")
+    episodes = (fid or {}).get("episodes", "?")
+    fig.legend(handles=[Line2D([], [], color=micro_c, linewidth=1.8,
+                               label="microscopic model (exact)"),
+                        Line2D([], [], color=sim_c, linestyle="--", linewidth=1.8,
+                               label=f"pymunk (mean of {episodes} re-evaluation episodes)")],
+               loc="upper center", ncol=2, frameon=False, fontsize=9, bbox_to_anchor=(0.5, 1.0))
+    fig.tight_layout(rect=(0, 0, 1, 1 - 0.45 / (2.2 * len(rows) + 0.9)))
+    return svg_text(fig, "fidelity")
+
+
+def _fmt(x: Any) -> str:
+    return "—" if x is None else f"{float(x):.3f}"

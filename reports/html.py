@@ -20,6 +20,7 @@ from reports.load import CampaignData, load_campaign
 from reports.sections import (
     controller_section,
     escape,
+    fidelity_section,
     figure_block,
     missing_box,
     pfsm_section,
@@ -119,7 +120,8 @@ def build_report(data: CampaignData) -> str:
         "Webots).</p>",
         "<nav><a href='#summary'>Summary</a><a href='#fig4'>Fig. 4</a><a href='#fig5'>Fig. 5</a>"
         "<a href='#fig6'>Fig. 6</a><a href='#fig7'>Fig. 7</a><a href='#controllers'>Controllers</a>"
-        "<a href='#pfsms'>Microscopic model</a><a href='#provenance'>Provenance</a></nav>",
+        "<a href='#fidelity'>Model fidelity</a><a href='#pfsms'>Microscopic model</a>"
+        "<a href='#provenance'>Provenance</a></nav>",
         "<h2 id='verdict-heading'>Verdict</h2>",
         verdict_box(summary, data.finished),
         missing_box(data),
@@ -159,6 +161,7 @@ def build_report(data: CampaignData) -> str:
     ]
     for a in [*approaches, REFERENCE]:
         parts.append(controller_section(data, a))
+    parts.append(fidelity_section(data))
     parts.append(pfsm_section(data))
     parts.append(provenance_section(data))
     parts.append(f"<script>{_SCRIPT}</script></body></html>")

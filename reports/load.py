@@ -92,9 +92,13 @@ class CampaignData:
     fixed_arena : the arena of Fig. 5 as read (:data:`synth.layout.FIXED_LAYOUT_ARENA`: arena
         JSON plus ``start``).
     trajectories : ``{approach: table}`` from :func:`synth.layout.trajectory_file`.
-    calibration : the copy of the parameter file used (:data:`synth.layout.CALIBRATION`), if any.
+    calibration : the parameter file the campaign designed on (:data:`synth.layout.CALIBRATION`),
+        if any.
     calibration_validation : :data:`synth.layout.CALIBRATION_VALIDATION`, if any.
     missing : plain-language notes on what is absent and what that means for the report.
+    validation : the validation's settings and numbers
+        (:data:`synth.layout.CALIBRATION_VALIDATION_SUMMARY`), if any.
+    fidelity : the explanations of the best FSMs (:data:`synth.layout.FIDELITY`), if any.
     """
 
     root: Path
@@ -109,6 +113,8 @@ class CampaignData:
     calibration: Mapping[str, Any] | None
     calibration_validation: pd.DataFrame | None
     missing: tuple[str, ...] = field(default=())
+    validation: Mapping[str, Any] | None = None
+    fidelity: Mapping[str, Any] | None = None
 
     @property
     def finished(self) -> bool:
@@ -324,4 +330,18 @@ def load_campaign(path: str | Path) -> CampaignData:
         calibration_validation=_read_table(root / layout.CALIBRATION_VALIDATION,
                                            layout.CALIBRATION_VALIDATION_COLUMNS),
         missing=tuple(notes),
+        validation=_read_json_object(root / layout.CALIBRATION_VALIDATION_SUMMARY),
+        fidelity=_read_fidelity(root / layout.FIDELITY),
     )
+
+
+def _read_fidelity(path: Path) -> dict[str, Any] | None:
+    """:data:`synth.layout.FIDELITY`; its ``fsms`` must be a list of objects with a ``label``."""
+    data = _read_json_object(path)
+    if data is None:
+        return None
+    fsms = data.get("fsms")
+    if not isinstance(fsms, list) or not all(isinstance(e, dict) and "label" in e for e in fsms):
+        raise PfsmError(f"{str(path)!r} must hold `fsms`, a list of objects with a `label` each "
+                        "(docs/results-format.md)")
+    return data

@@ -1,4 +1,5 @@
-"""The sections of the HTML report: summary table, verdict, controllers, PFSMs, provenance.
+"""The sections of the HTML report: summary table, verdict, controllers, model fidelity, PFSMs,
+provenance.
 
 Each function returns an HTML fragment (text) built from a :class:`reports.load.CampaignData`
 and its :class:`reports.summary.CampaignSummary`; :mod:`reports.html` assembles the page.
@@ -13,6 +14,7 @@ __all__ = [
     "missing_box",
     "controller_section",
     "pfsm_section",
+    "fidelity_section",
     "provenance_section",
     "requirements_table",
     "failure_table",
@@ -408,14 +410,132 @@ def pfsm_section(data: CampaignData) -> str:
         out.append(f"<h3>Sources recorded by the synthesis runs ({layout.CONFIG})</h3>"
                    f"<table><tr><th class=name>probability</th><th class=name>source</th></tr>"
                    f"{rows}</table>")
+    return "".join(out)
+
+
+# --------------------------------------------------------------------------- model fidelity
+
+
+def _model_words(data: CampaignData) -> str:
+    """Which perceptual model the campaign designed on, and where its parameter file came from."""
+    fid = data.fidelity or {}
+    model = fid.get("model")
+    if model is None:  # a campaign without the main job's fidelity: read the file itself
+        model = ("rates" if isinstance(data.calibration, Mapping) and "rate_model" in
+                 data.calibration else "paper")
+    params_file = fid.get("params_file", data.campaign.get("params_file"))
+    cal = fid.get("calibration") or data.campaign.get("calibration")
+    if model == "rates":
+        what = ("the <b>calibrated rate model</b>: per behaviour and context, rates of moves "
+                "between joint floor-and-collision states, one exact step by the matrix "
+                "exponential (docs/calibration.md)")
+    elif data.calibration is not None:
+        what = ("the <b>paper's model</b>: the perceptual PFSMs of Fig. 3 with Table IV's "
+                "probabilities, their numbers from the parameter file")
+    else:
+        what = ("the <b>paper's model</b> with the analytic prior (Table IV from the scenario's "
+                "geometry, eq. 4)")
+    if isinstance(cal, Mapping) and cal.get("source") == "pymunk":
+        where = (f"calibrated by this campaign from pymunk: {_e(cal.get('episodes'))} episodes "
+                 "per calibration controller (Braitenberg, light following and stop alone, "
+                 "light following then Braitenberg, the manual FSM; stop a fifth of them), seed "
+                 f"{_e(cal.get('seed'))}"
+                 + (f", in {cal['wall_seconds']:.0f} s" if isinstance(cal.get("wall_seconds"),
+                                                                      (int, float)) else ""))
+    elif isinstance(cal, Mapping) and cal.get("source") == "logs":
+        logs = ", ".join(str(x) for x in cal.get("logs") or [])
+        where = (f"calibrated by this campaign from the log(s) {_e(logs)}"
+                 + (f" on the arena {_e(cal.get('arena'))}" if cal.get("arena") else ""))
+    elif params_file:
+        where = f"the parameter file given to the campaign, <code>{_e(params_file)}</code>"
+    else:
+        where = "no parameter file: the analytic prior"
+    text = f"<p>The campaign designed (A3, A3x) and verified on {what}; {where}"
+    if isinstance(cal, Mapping):
+        text += f" (model asked: {_e(cal.get('model'))}; written as {layout.CALIBRATION})"
+    text += ".</p>"
+    fallbacks = (cal or {}).get("fallbacks") if isinstance(cal, Mapping) else None
+    if fallbacks:
+        text += ("<p class=note>Where the logs could not support a rate-model estimate, Table "
+                 "IV's was taken (<code>--fallback</code>): " + _e("; ".join(fallbacks)) + ".</p>")
+    return text
+
+
+def _validation_words(data: CampaignData) -> str:
+    v = data.validation
+    if not v:
+        return ""
+    n, episodes = v.get("fsms"), v.get("episodes")
+    prior = v.get("table_v") or {}
+    n_random = n - 4 if isinstance(n, int) else "?"
+    return (f"<p id='validation-words'>Validation on a panel of {_e(n)} FSMs (the manual FSM, "
+            f"the three single-behaviour ones and {_e(n_random)} random ones), each over "
+            f"{_e(episodes)} pymunk episodes: the calibrated model's exact cost ranks them as "
+            f"pymunk does with Spearman &rho; = <b>{_num(v.get('spearman'))}</b> (the paper's "
+            f"Table V prior: {_num(prior.get('spearman'))}); the mean absolute error is "
+            f"<b>{_num(v.get('mae'))}</b> (prior: {_num(prior.get('mae'))}), against a noise "
+            f"floor of {_num(v.get('mae_noise_floor'))}, the error an exact model would still "
+            f"show against means of {_e(episodes)} episodes.</p>")
+
+
+def _gap_table(data: CampaignData) -> str:
+    fsms = (data.fidelity or {}).get("fsms") or []
+    if not fsms:
+        return ""
+    rows = []
+    for e in fsms:
+        lo, hi = (list(e.get("sim_interval") or []) + [None, None])[:2]
+        inside = e.get("within_interval")
+        mark = ("—" if inside is None else "<span class=yes>yes</span>" if inside
+                else "<span class=no>no</span>")
+        top = e.get("top") or []
+        rows.append(
+            f"<tr data-fsm='{_e(e['label'])}'><td class=name>{_e(figures.fidelity_label(e['label']))}"
+            f"</td><td data-key=micro_cost>{_num(e.get('micro_cost'))}</td>"
+            f"<td>{_num(e.get('micro_cost_table_v'))}</td>"
+            f"<td data-key=sim_mean>{_num(e.get('sim_mean'))} [{_num(lo)}, {_num(hi)}] "
+            f"({_e(e.get('episodes'))} ep.)</td>"
+            f"<td data-key=gap>{_num(e.get('gap'), '+.3f')}</td><td>{mark}</td>"
+            f"<td class=name>{'<br>'.join(_e(x) for x in top[:2]) or '—'}</td></tr>")
+    gap = (data.fidelity or {}).get("mean_absolute_gap")
+    return ("<table id='fidelity-table'><tr><th class=name>FSM</th><th>predicted cost "
+            "(microscopic, this file)</th><th>predicted by Table V's prior</th><th>pymunk mean "
+            "[95 %]</th><th>gap (micro − pymunk)</th><th>prediction inside pymunk's interval?"
+            "</th><th class=name>largest terms of the gap</th></tr>" + "".join(rows)
+            + "</table><p class=note>The pymunk side is the re-evaluation of Fig. 4 (the full "
+            "vector, the same episodes). The gap is split exactly over cells (behaviour, floor, "
+            "black seen): an <i>occupancy</i> term where the chain spends another share of the "
+            "time there than pymunk does, a <i>step cost</i> term where one step there costs "
+            "differently (<code>calibrate.explain</code>)."
+            + (f" Mean absolute gap over these FSMs: {_num(gap)}." if gap is not None else "")
+            + "</p>")
+
+
+def fidelity_section(data: CampaignData) -> str:
+    """Model fidelity: the model used and its origin, the validation scatter, the time curves of
+    the manual FSM and each winner on both levels, and each winner's predicted cost against its
+    pymunk cost (the reality gap between the levels, Sec. V of the paper)."""
+    out = ['<h2 id="fidelity">Model fidelity: the microscopic model against pymunk</h2>',
+           _model_words(data)]
     scatter = figures.calibration_scatter(data)
-    if scatter is not None or data.calibration is not None:
-        out.append(figure_block("fig-calibration", scatter,
-                           "Calibration validation: for each FSM of the validation panel, the "
-                           "calibrated microscopic model's expected cost against the "
-                           "submicroscopic mean cost with its 95 % interval; points on the "
-                           "dashed line are predicted exactly.",
-                           f"{layout.CALIBRATION_VALIDATION} is missing (no validation was run)"))
+    out.append(_validation_words(data))
+    out.append(figure_block(
+        "fig-calibration", scatter,
+        "Calibration validation: for each FSM of the validation panel, the microscopic model's "
+        "exact expected cost (filled: the campaign's parameter file; hollow: the paper's "
+        "Table V prior) against the pymunk mean cost with its 95 % interval; points on the "
+        "dashed diagonal are predicted exactly.",
+        f"{layout.CALIBRATION_VALIDATION} is missing (no validation was run; `pfsm run` runs "
+        "one)"))
+    out.append(figure_block(
+        "fig-fidelity", figures.fidelity_curves(data),
+        "Time curves of the manual FSM and each approach's best FSM on both levels: the "
+        "probability that black floor was seen by time t, that the task was done (white zone "
+        "after black) by t, and the cost accumulated by t (divided by the horizon's steps, so "
+        "it ends at the mean cost of eq. 1); solid: the microscopic model, exact; dashed: the "
+        "mean over pymunk's re-evaluation episodes.",
+        f"{layout.FIDELITY} is missing (no explanation was run; `pfsm run` runs them)"))
+    out.append(_gap_table(data))
     return "".join(out)
 
 
