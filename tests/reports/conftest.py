@@ -188,10 +188,18 @@ def write_campaign(root: Path, *, seed: int = 20261213, approaches=("A1", "A2", 
             "probabilities": {"BB": {"GF-BF": 0.0021}}, "dt_s": 0.1,
             "logs": ["fixture-log.csv"]})
         _write_csv(root / "calibration_validation.csv",
-                   ["fsm", "micro_cost", "submicro_mean", "submicro_low", "submicro_high"],
+                   ["fsm", "micro_cost", "submicro_mean", "submicro_low", "submicro_high",
+                    "micro_cost_table_v"],
                    [[f"[1 2 1 0 4 6 3 {i % 7}]", round(0.4 + 0.05 * i, 3),
-                     round(0.42 + 0.05 * i, 3), round(0.38 + 0.05 * i, 3), round(0.46 + 0.05 * i, 3)]
+                     round(0.42 + 0.05 * i, 3), round(0.38 + 0.05 * i, 3), round(0.46 + 0.05 * i, 3),
+                     round(0.45 + 0.04 * i, 3)]
                     for i in range(6)])
+        _write_json(root / "calibration_validation.json", {
+            "settings": {"panel": 2, "episodes": 6, "seed": 1, "params_digest": "sha256:test",
+                         "horizon_s": 120.0},
+            "spearman": 0.943, "mae": 0.021, "table_v": {"spearman": 0.886, "mae": 0.034},
+            "mae_noise_floor": 0.012, "fsms": 6, "episodes": 6, "params": "fixture"})
+        written["fidelity"] = _write_fidelity(root, [*approaches, "manual"], rng, episodes)
     campaign = {"preset": "test-fixture", "repetitions": repetitions, "approaches": list(approaches),
                 "seed": seed, "seeds": seeds, "reeval_episodes": episodes,
                 "fixed_layout_episodes": fixed_episodes,
@@ -202,6 +210,33 @@ def write_campaign(root: Path, *, seed: int = 20261213, approaches=("A1", "A2", 
         campaign["finished"] = "2026-12-13T11:00:00Z"
     _write_json(root / "campaign.json", campaign)
     return written
+
+
+def _write_fidelity(root: Path, labels, rng: np.random.Generator, episodes: int) -> dict:
+    """fidelity.json as the main job writes it (test values): curves rising over 120 s."""
+    t = np.linspace(0.0, 120.0, 25)
+    fsms = []
+    for label in labels:
+        micro = float(np.round(rng.uniform(0.45, 0.65), 4))
+        sim = float(np.round(micro + rng.normal(0.0, 0.04), 4))
+
+        def side(rate: float, cost: float) -> dict:
+            return {"black_seen": (1 - np.exp(-t / rate)).round(4).tolist(),
+                    "done": (0.9 * (1 - np.exp(-t / (2 * rate)))).round(4).tolist(),
+                    "cumulative_cost": (cost * t / t[-1]).round(4).tolist()}
+
+        fsms.append({"label": label, "vector": MANUAL_VECTOR.tolist(), "seed": 1,
+                     "episodes": episodes, "micro_cost": micro, "micro_cost_table_v": micro + 0.03,
+                     "sim_mean": sim, "sim_interval": [sim - 0.05, sim + 0.05], "sim_std": 0.06,
+                     "gap": micro - sim, "within_interval": abs(micro - sim) <= 0.05,
+                     "decomposition": {"occupancy": micro - sim, "step_cost": 0.0},
+                     "top": [f"test term of {label}: +0.010"], "times_s": t.tolist(),
+                     "micro": side(20.0, micro), "sim": {**side(25.0, sim), "costs": [sim]}})
+    data = {"params": "fixture", "model": "paper", "params_file": "/data/fixture-calibration.json",
+            "calibration": None, "horizon_s": 120.0, "episodes": episodes,
+            "mean_absolute_gap": float(np.mean([abs(e["gap"]) for e in fsms])), "fsms": fsms}
+    _write_json(root / "fidelity.json", data)
+    return data
 
 
 @pytest.fixture

@@ -53,7 +53,7 @@ def test_report_loads_cleanly_with_every_figure_and_a_real_screenshot(written_re
     expected = re.findall(r'<figure id="([^"]+)"', text)
     assert dom["figureCount"] == len(expected) == dom["svgCount"]
     shown = {f["id"]: f for f in dom["figures"]}
-    for fid in [*FIGURE_IDS, "fig-calibration", "fsm-manual", "traj-manual"]:
+    for fid in [*FIGURE_IDS, "fig-calibration", "fig-fidelity", "fsm-manual", "traj-manual"]:
         assert fid in shown, f"figure {fid} is not in the rendered page"
         f = shown[fid]
         assert f["svg"], f"figure {fid} has no picture"

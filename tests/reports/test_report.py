@@ -15,7 +15,7 @@ from pfsm.cli.main import main
 from pfsm.errors import PfsmError
 from pfsm.scenario import DEFAULT_SCENARIO
 from reports.figures import learning_curve
-from reports.html import FIGURE_IDS, write_report
+from reports.html import FIGURE_IDS, build_report, write_report
 from reports.load import RunData, load_campaign
 from reports.summary import median_interval, summarize
 from tests.reports.conftest import write_campaign
@@ -48,7 +48,7 @@ def test_report_is_one_self_contained_file(written_report):
 
 def test_every_figure_is_present_and_drawn(written_report):
     _, _, _, text = written_report
-    ids = [*FIGURE_IDS, "fig-calibration"]
+    ids = [*FIGURE_IDS, "fig-calibration", "fig-fidelity"]
     ids += [f"fsm-{a}" for a in [*APPROACHES, "manual"]]
     ids += [f"traj-{a}" for a in [*APPROACHES, "manual"]]
     for fid in ids:
@@ -57,7 +57,7 @@ def test_every_figure_is_present_and_drawn(written_report):
         assert "<svg" in m.group(1), f"figure {fid} has no picture"
         assert "Not available" not in m.group(1)
     # every figure carries a legend (matplotlib writes the legend as a group with id legend_1)
-    for fid in (*FIGURE_IDS, "traj-A1", "fig-calibration"):
+    for fid in (*FIGURE_IDS, "traj-A1", "fig-calibration", "fig-fidelity"):
         body = re.search(rf'<figure id="{fid}">(.*?)</figure>', text, flags=re.S).group(1)
         assert 'id="legend_' in body, f"figure {fid} has no legend"
 
@@ -308,3 +308,40 @@ def test_a_winner_shows_its_requirements_and_most_likely_failure(tmp_path):
     manual = manual[: manual.index("</section>")]
     # Fig. 2 leaves light following before any collision: no path to one before done
     assert "no path of the product chain reaches a collision before the task is done" in manual
+
+
+def test_model_fidelity_section_shows_the_validation_the_curves_and_each_gap(written_report):
+    root, written, _, text = written_report
+    section = text[text.index('id="fidelity"'):text.index('id="pfsms"')]
+    assert "paper's model" in section  # the fixture's file has no rate model
+    assert "/data/fixture-calibration.json" in section  # where the file came from
+    words = re.search(r"<p id='validation-words'>(.*?)</p>", section, flags=re.S).group(1)
+    for figure in ("0.943", "0.886", "0.021", "0.034", "0.012", "6 FSMs"):
+        assert figure in words
+    for fid in ("fig-calibration", "fig-fidelity"):
+        assert re.search(rf'<figure id="{fid}"><svg', section), fid
+    # one row per FSM of fidelity.json, with its numbers
+    for e in written["fidelity"]["fsms"]:
+        row = re.search(rf"<tr data-fsm='{e['label']}'>(.*?)</tr>", section, flags=re.S).group(1)
+        assert f"{e['micro_cost']:.3f}" in row and f"{e['sim_mean']:.3f}" in row
+        assert f"{e['gap']:+.3f}" in row and e["top"][0] in row
+    # the fidelity curves: one row of three panels per FSM, micro and pymunk in each
+    fig = re.search(r'<figure id="fig-fidelity">(.*?)</figure>', section, flags=re.S).group(1)
+    assert fig.count("P(black seen by t)") == 1 and "best of A3x" in fig
+
+
+def test_a_campaign_without_fidelity_says_what_is_missing(tmp_path):
+    root = tmp_path / "c"
+    write_campaign(root, approaches=("A3x",), repetitions=1, calibration=False)
+    text = build_report(load_campaign(root))
+    section = text[text.index('id="fidelity"'):text.index('id="pfsms"')]
+    assert "Not available: calibration_validation.csv is missing" in section
+    assert "Not available: fidelity.json is missing" in section
+    assert "analytic prior" in section and "fidelity-table" not in section
+
+
+def test_malformed_fidelity_file_names_it(campaign_dir):
+    root, _ = campaign_dir
+    (root / "fidelity.json").write_text('{"fsms": [{"gap": 1}]}')
+    with pytest.raises(PfsmError, match=r"fidelity\.json.*label"):
+        load_campaign(root)
