@@ -364,6 +364,12 @@ def pfsm_section(data: CampaignData) -> str:
                "number: <code>geometry</code> (eq. 4 from the arena's geometry), <code>paper</code> "
                "(a figure or rule the paper states), <code>calibrated:&lt;log&gt;</code> "
                "(estimated from logs).</p>")
+    if params.model == "rates":
+        out.append("<p class=note>The campaign's chain is the file's calibrated rate model (see "
+                   "Model fidelity above): it moves between joint floor-and-collision states by "
+                   "rates and does not read the per-step probabilities below, which are the ones "
+                   "the same file gives the paper's model (<code>--model paper</code>), shown "
+                   "for comparison with Table IV.</p>")
     d = params.to_dict()
     shorts = sorted({p["behavior"] for p in d["probabilities"]},
                     key=lambda b: ["BB", "LF", "SP"].index(b) if b in ("BB", "LF", "SP") else 9)

@@ -132,6 +132,8 @@ def test_the_report_has_the_fidelity_section(main_job):
     for fid in ("fig-calibration", "fig-fidelity"):
         assert re.search(rf'<figure id="{fid}"><svg', section), fid
     assert "<tr data-fsm='manual'>" in section and "<tr data-fsm='A3x'>" in section
+    pfsms = text[text.index('id="pfsms"'):text.index('id="provenance"')]
+    assert "does not read the per-step probabilities below" in pfsms  # the rate model's chain
 
 
 def test_a_rerun_reuses_the_calibration_and_the_fidelity(main_job, capsys, monkeypatch):
