@@ -89,9 +89,21 @@ def register(sub: argparse._SubParsersAction) -> None:
     v.add_argument("--scenario", metavar="F", help="scenario file (default: the built-in one)")
     v.add_argument("--workers", type=int, default=1, metavar="W")
     v.add_argument("--picture", metavar="F.png", help="scatter plot (png, svg or pdf)")
+    v.add_argument("--explain", metavar="F.png",
+                   help="also put micro and pymunk side by side per FSM on the same episodes: "
+                        "P(black seen by t), P(done by t), cumulative cost by t, the share of "
+                        "time per (behaviour, floor, collision, black seen) and the largest "
+                        "contributions to the cost error in words; a figure (png, svg, pdf) and "
+                        "its JSON beside it (F.json)")
     v.add_argument("--initial", action="store_true",
                    help="lay the file's calibrated start distribution (initial.P_i) over the "
                         "geometric one (pfsm cost --params does not read it)")
+    v.add_argument("--fsm", action="append", default=[], metavar="VECTOR",
+                   help="also score this FSM (full or discrete vector); repeatable")
+    v.add_argument("--held-out", nargs="*", metavar="VECTOR", default=None,
+                   help="leave out FSMs that behave as these (alone: the controllers the file "
+                        "was simulated with, generated.controllers); the drawn panel then holds "
+                        "--panel FSMs whose chains differ from each other and from them")
     v.add_argument("--compare", action="append", default=[], metavar="P2.json",
                    help="also score these parameter files on the same pymunk panel")
     v.add_argument("--continuous", choices=("matched", "default", "fig2-slots"), default="matched",
@@ -186,6 +198,34 @@ def run_convert(args: argparse.Namespace) -> int:
     return 0
 
 
+def _vector_arg(text: str, flag: str):
+    from calibrate.controllers import panel_vector
+    from pfsm.errors import InvalidVector
+    from pfsm.grammar import parse_vector
+
+    try:
+        panel_vector(text)  # refused now, not after a panel has run
+        return parse_vector(text)  # completed later by --continuous
+    except InvalidVector as exc:
+        raise InvalidVector(f"{flag} {text!r}: {exc}") from None
+
+
+def _held_out(params_path: str, given: list[str] | None) -> list:
+    """``--held-out``: the vectors given, or alone the file's simulated controllers."""
+    if given is None:
+        return []
+    if given:
+        return [_vector_arg(v, "--held-out") for v in given]
+    from pfsm.paramfile import read_param_file
+
+    controllers = (read_param_file(params_path).get("generated") or {}).get("controllers") or {}
+    if not controllers:
+        raise InvalidLog(f"--held-out without vectors needs a file calibrated by --from-sim "
+                         f"(generated.controllers); {params_path} has none: name the "
+                         "controllers, --held-out VECTOR ...")
+    return [_vector_arg(c["vector"], "--held-out") for c in controllers.values()]
+
+
 def run_validate(args: argparse.Namespace) -> int:
     from calibrate.validate import rescore, save_scatter, validate
     from pfsm.scenario import load_scenario
@@ -195,15 +235,39 @@ def run_validate(args: argparse.Namespace) -> int:
         raise InvalidLog(f"--panel {args.panel}; allowed: an integer >= 0")
     if args.episodes < 2:
         raise InvalidLog(f"--episodes {args.episodes}; allowed: an integer >= 2 (for an interval)")
+    if args.explain:  # refuse a bad path before the panel runs
+        from pfsm.files import output_path
+
+        output_path(args.explain, what="--explain figure")
+        if Path(args.explain).suffix.lower() not in (".png", ".svg", ".pdf"):
+            raise InvalidLog(f"--explain {args.explain!r}; allowed: a .png, .svg or .pdf file")
+    held_out = _held_out(args.params, args.held_out)
+    fsms = [(f"fsm {i + 1}", _vector_arg(v, "--fsm")) for i, v in enumerate(args.fsm)]
     bar = CallbackBar("panel FSMs")
     try:
         result = validate(args.params, panel=args.panel, episodes=args.episodes, seed=args.seed,
                           scenario=scenario,
                           workers=max(1, args.workers), continuous=args.continuous,
-                          initial=args.initial, progress=bar)
+                          initial=args.initial, explain=bool(args.explain), vectors=fsms,
+                          held_out=held_out, progress=bar)
     finally:
         bar.close()
     payload = result.to_dict()
+    if args.explain:
+        import json
+
+        from calibrate.explain import save_figure
+        from pfsm.files import atomic_write_text
+        from pfsm.jsonable import to_jsonable
+
+        ex = result.explanation
+        figure = save_figure(ex, args.explain)
+        data_path = Path(args.explain).with_suffix(".json")
+        atomic_write_text(data_path, json.dumps(to_jsonable(ex.to_dict()), indent=2) + "\n",
+                          what="--explain data")
+        payload["explain"] = {"picture": str(figure), "data": str(data_path),
+                              "contributions": {e.name: [c.text for c in e.contributions(3)]
+                                                for e in ex.entries}}
     compared = []
     for other in args.compare:
         r = rescore(result, other, initial=args.initial, scenario=scenario)
@@ -216,14 +280,24 @@ def run_validate(args: argparse.Namespace) -> int:
     for e in result.entries:
         lines.append(f"{e.name:10s} {e.micro_cost:7.4f} {e.micro_cost_prior:7.4f} "
                      f"{e.sim_mean:7.4f}  [{e.sim_interval[0]:.4f}, {e.sim_interval[1]:.4f}]")
-    lines.append(f"calibrated: Spearman {result.spearman:.3f}, MAE {result.mae:.4f}")
-    lines.append(f"Table V:    Spearman {result.spearman_prior:.3f}, MAE {result.mae_prior:.4f}")
-    lines.append(f"MAE a perfect model would show against {result.episodes}-episode means: "
-                 f"{result.mae_noise_floor:.4f}")
+    lines.append(f"calibrated: Spearman {result.spearman:.3f}, MAE {result.mae:.4f}, "
+                 f"largest {result.max_error:.4f}, mean signed {result.bias:+.4f}")
+    lines.append(f"Table V:    Spearman {result.spearman_prior:.3f}, MAE {result.mae_prior:.4f}, "
+                 f"largest {result.max_error_prior:.4f}, mean signed {result.bias_prior:+.4f}")
+    lines.append(f"a perfect model against {result.episodes}-episode means: MAE "
+                 f"{result.mae_noise_floor:.4f}, largest {result.max_error_noise_floor:.4f}, "
+                 f"Spearman {result.spearman_noise_ceiling:.3f}")
+    if held_out:
+        lines.append(f"held out: FSMs behaving as any of {len(held_out)} calibration "
+                     "controllers")
     for c in compared:
         lines.append(f"{c['params']}: Spearman {c['spearman']:.3f}, MAE {c['mae']:.4f} "
                      "(same pymunk panel)")
     if args.picture:
         lines.append(f"wrote {args.picture}")
+    if args.explain:
+        lines.append("")
+        lines.append(result.explanation.summary(top=3))
+        lines.append(f"wrote {payload['explain']['picture']} and {payload['explain']['data']}")
     emit(args, payload, "\n".join(lines))
     return 0
