@@ -476,8 +476,8 @@ def run_campaign(out: str | Path, settings: CampaignSettings = CampaignSettings(
         # 4. the gap between the levels for each best FSM, on its re-evaluation's episodes
         fsms = []
         for label in [REFERENCE, *settings.approaches]:
-            key = ((len(APPROACHES), 0) if label == REFERENCE
-                   else (APPROACHES.index(label), best[label]["repetition"]))
+            key = ((_REFERENCE_KEY, 0) if label == REFERENCE
+                   else (_reeval_key(label), best[label]["repetition"]))
             fsms.append((label, best[label]["vector"], child_seed(settings.seed, _REEVAL, *key)))
         skipped += ensure_explanations(
             out, params, fsms, episodes=settings.reeval_episodes, digest=digest,
