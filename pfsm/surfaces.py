@@ -650,14 +650,15 @@ class _FastRateModel:
     exponential 12 ms on a loaded machine, numpy's 0.2 ms); behaviours that move nothing step
     by the identity."""
 
-    def step_kernels(self, dt_s: float) -> np.ndarray:
+    def step_kernels(self, dt_s: float, m: int = 0) -> np.ndarray:
         Z = self.space.n_states * self.space.n_contexts
+        rates = self.rates_at(m)
         out = []
         for b in (1, 2, 3):
-            if not self.rates[b - 1].any():
+            if not rates[b - 1].any():
                 out.append(np.eye(Z))
                 continue
-            out.append(expm_small(self.generator(b) * dt_s))
+            out.append(expm_small(self.generator(b, m) * dt_s))
         K = np.clip(np.stack(out), 0.0, None)  # rounding
         return K / K.sum(axis=2, keepdims=True)
 
@@ -697,14 +698,17 @@ def _moved_params(params: Any, surf: ResponseSurfaces, x: Mapping[str, float]) -
     rm = params.rates
     rates_c, costs_c = surf.compiled_rates(rm), surf.compiled_costs()
     dphi = surf.feature_deltas({k for k, _, _ in rates_c} | {k for k, _, _ in costs_c}, x)
-    R = np.array(rm.rates)
+    # one relative change per move, applied to the rates after black too when the file has them
+    F = np.ones_like(rm.rates, dtype=float)
     for key, idx, C in rates_c:
-        R[idx] = R[idx] * np.exp(np.minimum(C @ dphi[key][0], 700.0))
+        F[idx] = F[idx] * np.exp(np.minimum(C @ dphi[key][0], 700.0))
+    R = rm.rates * F
+    seen = None if rm.seen_rates is None else rm.seen_rates * F
     cost = None if rm.step_cost is None else np.array(rm.step_cost)
     if cost is not None:
         for key, idx, C in costs_c:
             cost[idx] = np.clip(cost[idx] + C @ dphi[key][0], 0.0, 1.0)  # NaN stays NaN
-    moved = MovedRateModel(rm.space, R, rm.own_context, cost, rm.name)
+    moved = MovedRateModel(rm.space, R, rm.own_context, cost, rm.name, seen)
     return params.with_(rates=moved, speeds_m_s=speeds)
 
 

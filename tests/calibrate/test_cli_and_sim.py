@@ -149,7 +149,7 @@ def test_calibrated_model_predicts_pymunk_costs(panel_validation):
 
 
 def test_from_sim_episodes_are_seeded_as_simulate_seeds_them():
-    from calibrate.fromsim import _episode
+    from calibrate.simlog import _episode
     from pfsm.grammar import complete
     from pfsm.sim.simulate import simulate
 

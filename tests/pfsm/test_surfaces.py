@@ -147,3 +147,21 @@ def test_derivatives_match_central_differences(model):
 
 def test_defaults_have_every_input():
     assert set(DEFAULT_INPUTS) == {"a_BB", "d_BB", "a_LF", "p_range"}
+
+
+def test_rates_after_black_move_by_the_same_factors(model):
+    """A file with rates of their own after black keeps them under the surfaces, each move
+    scaled as before black, and a discrete-only vector still costs the file's cost."""
+    import dataclasses
+
+    params, surf = model
+    rm = params.rates
+    split = params.with_(rates=dataclasses.replace(rm, seen_rates=rm.rates * 1.5))
+    sp = specialise(split, surf, decode(VECTORS[0]))
+    moved = sp.params.rates
+    assert moved.seen_rates is not None
+    np.testing.assert_allclose(moved.seen_rates, moved.rates * 1.5, rtol=1e-12)
+    assert not np.allclose(moved.step_kernels(0.1, 1), moved.step_kernels(0.1, 0))
+    fsm = decode(complete("[1 2 1 0 4 6 3 3]"))
+    file_cost = expected_cost(build_chain(fsm, split)).expected_cost
+    assert _cost(fsm, split, surf) == pytest.approx(file_cost, abs=1e-12)
