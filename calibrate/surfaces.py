@@ -328,7 +328,7 @@ def fit_surfaces(points: Sequence[PointStats], *, scenario: Scenario,
             coef = np.r_[a[0] if a.size else 0.0, beta]
             full = np.zeros((coef.size, coef.size))
             full[1:, 1:] = cov
-            rates[key] = Surface(fam.names, deg, coef, full, "log")
+            rates[key] = Surface(fam.names, deg, coef, full, "log", levels=a)
 
     def wls_family(name, names, keys, data, link):
         fam = _Family(name, names, list(keys), list(data))

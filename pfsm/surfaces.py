@@ -50,6 +50,7 @@ __all__ = [
     "load_surfaces",
     "fsm_inputs",
     "specialise",
+    "move_rates",
     "expm_small",
     "MovedRateModel",
 ]
@@ -188,6 +189,10 @@ class Surface:
         Covariance of ``coef`` (from the fit's curvature), for standard errors.
     link : str
         ``log``, ``logit`` or ``identity``: the space the anchored sum is taken in.
+    levels : ndarray, shape (E,), or None
+        A rate surface's log-rate level in every context (``coef[0]`` is context 0's): the
+        design's own rate at the defaults, which :func:`move_rates` needs to open a move the
+        file never shows and to raise a rare one by what the design saw, not by a ratio.
     """
 
     inputs: tuple[str, ...]
@@ -195,6 +200,7 @@ class Surface:
     coef: np.ndarray
     cov: np.ndarray | None = None
     link: str = "log"
+    levels: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         if self.link not in _LINKS:
@@ -210,12 +216,20 @@ class Surface:
             if cov.shape != (m, m) or not np.isfinite(cov).all():
                 raise InvalidParams(f"a surface's covariance must be a finite {m} x {m} matrix")
             object.__setattr__(self, "cov", cov)
+        if self.levels is not None:
+            levels = np.asarray(self.levels, dtype=float).reshape(-1)
+            if self.link != "log" or not np.isfinite(levels).all():
+                raise InvalidParams("a surface's levels must be finite log-rate levels of a "
+                                    "log-link surface")
+            object.__setattr__(self, "levels", levels)
 
     def to_dict(self) -> dict[str, Any]:
         out: dict[str, Any] = {"inputs": list(self.inputs), "degree": self.degree,
                                "coef": self.coef.tolist(), "link": self.link}
         if self.cov is not None:
             out["cov"] = self.cov.tolist()
+        if self.levels is not None:
+            out["levels"] = self.levels.tolist()
         return out
 
     @classmethod
@@ -223,7 +237,8 @@ class Surface:
         return cls(tuple(str(x) for x in d["inputs"]), int(d["degree"]),
                    np.asarray(d["coef"], dtype=float),
                    None if d.get("cov") is None else np.asarray(d["cov"], dtype=float),
-                   str(d.get("link", "log")))
+                   str(d.get("link", "log")),
+                   None if d.get("levels") is None else np.asarray(d["levels"], dtype=float))
 
 
 def _link(link: str, v: float) -> float:
@@ -338,21 +353,47 @@ class ResponseSurfaces:
 
     def compiled_rates(self, rm: Any) -> list:
         """Per family: ``(key, index arrays (b, e, s, s'), coefficients (k, m))`` of every
-        open move of rate model ``rm`` that has a surface (computed once per model)."""
+        move of rate model ``rm`` that has a surface: its open moves, and the moves it never
+        shows that the design saw in that context (computed once per model)."""
+        return [g[:3] for g in self._compiled_rates(rm)]
+
+    def compiled_rate_bases(self, rm: Any) -> list:
+        """Aligned with :meth:`compiled_rates`: each move's design rate at the defaults
+        (``exp`` of its level there; NaN, the moved rate's own, when the surface has no level
+        for that context)."""
+        return [g[3] for g in self._compiled_rates(rm)]
+
+    def _compiled_rates(self, rm: Any) -> list:
         ck = ("rates", id(rm))
         hit = self._cache.get(ck)
         if hit is not None and hit[0] is rm:
             return hit[1]
         obs = [f"{FLOORS[f]} {COLLISIONS[c]}" for f, c in zip(rm.space.obs_f, rm.space.obs_c)]
+        S = len(obs)
         groups: dict = {}
         for bi, b in enumerate(_BEHAVIORS):
-            for e, s, s2 in zip(*np.nonzero(rm.rates[bi])):
-                sf = self.rates.get((b, obs[s], obs[s2]))
-                if sf is not None and sf.degree > 0:
-                    g = groups.setdefault((sf.inputs, sf.degree), ([], []))
-                    g[0].append((bi, e, s, s2))
-                    g[1].append(sf.coef)
-        out = [(k, tuple(np.array(i).T), np.array(c)) for k, (i, c) in groups.items()]
+            for e in range(rm.rates.shape[1]):
+                for s in range(S):
+                    for s2 in range(S):
+                        sf = self.rates.get((b, obs[s], obs[s2])) if s != s2 else None
+                        if sf is None or sf.degree == 0:
+                            continue
+                        r0 = float(rm.rates[bi, e, s, s2])
+                        if sf.levels is None or e >= sf.levels.size \
+                                or sf.levels[e] < _LEVEL_SEEN:
+                            if r0 <= 0.0:
+                                continue  # nothing to scale, and the design never saw it
+                            base = math.nan
+                        else:
+                                z0, _ = self._z(sf.inputs, DEFAULT_INPUTS)
+                                phi0 = features(z0, sf.degree)[0]
+                                base = math.exp(sf.levels[e] - sf.coef[0] + sf.coef @ phi0)
+                        g = groups.setdefault((sf.inputs, sf.degree), ([], [], []))
+                        g[0].append((bi, e, s, s2))
+                        g[1].append(sf.coef)
+                        g[2].append(base)
+        out = [(k, tuple(np.array(i).T), np.array(c), np.array(bs))
+               for k, (i, c, bs) in groups.items()]
         self._cache[ck] = (rm, out)
         return out
 
@@ -663,6 +704,27 @@ class _FastRateModel:
         return K / K.sum(axis=2, keepdims=True)
 
 
+#: A context level below this (log per second) is the fit's floor for a context without events.
+_LEVEL_SEEN = -20.0
+
+
+def move_rates(r0: np.ndarray, base: np.ndarray, ratio: np.ndarray
+               ) -> tuple[np.ndarray, np.ndarray]:
+    """Rates moved by their surfaces' ratios ``s(x) / s(x_0)``, and ``d rate / d log ratio``.
+
+    A rate that falls is scaled (``r0 * ratio``: it never closes); one that rises gains what
+    the design's own rate gains (``r0 + base * (ratio - 1)``), so a move the file sees rarely
+    or never at the defaults is not multiplied into thousands of events per second by the
+    ratio of two tiny numbers. A ``base`` of NaN (a surface without levels) scales the rate
+    itself both ways. Identity at ``ratio = 1``, continuous, increasing.
+    """
+    base = np.where(np.isnan(base), r0, base)  # no design rate: scale the rate itself
+    up = ratio > 1.0
+    rate = np.where(up, r0 + base * (ratio - 1.0), r0 * ratio)
+    weight = np.where(up, base * ratio, r0 * ratio)
+    return rate, weight
+
+
 def expm_small(A: np.ndarray) -> np.ndarray:
     """``exp(A)`` by scaling and squaring with the degree-13 Pade approximant (Higham 2005), in
     numpy; agrees with :func:`scipy.linalg.expm` to rounding."""
@@ -697,13 +759,16 @@ def _moved_params(params: Any, surf: ResponseSurfaces, x: Mapping[str, float]) -
         return _moved_paper(params, surf, x)
     rm = params.rates
     rates_c, costs_c = surf.compiled_rates(rm), surf.compiled_costs()
+    bases = surf.compiled_rate_bases(rm)
     dphi = surf.feature_deltas({k for k, _, _ in rates_c} | {k for k, _, _ in costs_c}, x)
-    # one relative change per move, applied to the rates after black too when the file has them
-    F = np.ones_like(rm.rates, dtype=float)
-    for key, idx, C in rates_c:
-        F[idx] = F[idx] * np.exp(np.minimum(C @ dphi[key][0], 700.0))
-    R = rm.rates * F
-    seen = None if rm.seen_rates is None else rm.seen_rates * F
+    # one ratio per move, applied to the rates after black too when the file has them
+    R = np.array(rm.rates, dtype=float)
+    seen = None if rm.seen_rates is None else np.array(rm.seen_rates, dtype=float)
+    for (key, idx, C), base in zip(rates_c, bases):
+        ratio = np.exp(np.minimum(C @ dphi[key][0], 700.0))
+        R[idx] = move_rates(rm.rates[idx], base, ratio)[0]
+        if seen is not None:
+            seen[idx] = move_rates(rm.seen_rates[idx], base, ratio)[0]
     cost = None if rm.step_cost is None else np.array(rm.step_cost)
     if cost is not None:
         for key, idx, C in costs_c:

@@ -30,9 +30,13 @@ def rate_model(seed: int = 0) -> RateModel:
     return RateModel(space, R, 0, cost, "rates")
 
 
-def surfaces(seed: int = 0, scale: float = 0.3, scenario=DEFAULT_SCENARIO) -> ResponseSurfaces:
-    """Degree-2 surfaces with random coefficients for every move, cell and speed."""
+def surfaces(seed: int = 0, scale: float = 0.3, scenario=DEFAULT_SCENARIO,
+             levels: bool = False) -> ResponseSurfaces:
+    """Degree-2 surfaces with random coefficients for every move, cell and speed (with
+    ``levels``, every rate surface also has a design rate per context, some of them a context
+    the design never saw)."""
     rng = np.random.default_rng(seed + 100)
+    lrng = np.random.default_rng(seed + 200)
 
     def surf(b: str, link: str, s: float = scale) -> Surface:
         names = BEHAVIOR_INPUTS[b]
@@ -41,6 +45,11 @@ def surfaces(seed: int = 0, scale: float = 0.3, scenario=DEFAULT_SCENARIO) -> Re
 
     rates = {(b, s, t): surf(b, "log") for b in ("BB", "LF") for s in NAMES for t in NAMES
              if s != t}
+    if levels:
+        for k, sf in rates.items():
+            lv = np.log(lrng.exponential(0.3, 3))
+            lv[lrng.random(3) < 0.3] = -30.0  # the fit's floor: no events in that context
+            rates[k] = Surface(sf.inputs, sf.degree, sf.coef, None, "log", levels=lv)
     cost = {(b, f, c, m): surf(b, "identity", 0.05) for b in ("BB", "LF") for f in range(3)
             for c in range(5) for m in range(2)}
     speeds = {b: surf(b, "log", 0.1) for b in ("BB", "LF")}
@@ -49,8 +58,8 @@ def surfaces(seed: int = 0, scale: float = 0.3, scenario=DEFAULT_SCENARIO) -> Re
                             design={"method": "synthetic", "points": []})
 
 
-def write(path: Path, seed: int = 0, *, with_surfaces: bool = True, scenario=DEFAULT_SCENARIO
-          ) -> Path:
+def write(path: Path, seed: int = 0, *, with_surfaces: bool = True, scenario=DEFAULT_SCENARIO,
+          levels: bool = False) -> Path:
     """A parameter file: the scenario's Table IV numbers, a rate model and its surfaces."""
     data = {
         "logs": [f"synthetic:{seed}"],
@@ -62,6 +71,6 @@ def write(path: Path, seed: int = 0, *, with_surfaces: bool = True, scenario=DEF
         "rate_model": rate_model(seed).to_dict(),
     }
     if with_surfaces:
-        data["surfaces"] = surfaces(seed, scenario=scenario).to_dict()
+        data["surfaces"] = surfaces(seed, scenario=scenario, levels=levels).to_dict()
     path.write_text(json.dumps(data))
     return path

@@ -2,6 +2,7 @@
 the file block, the fast exponential, and the exact derivatives against central differences."""
 
 import json
+import math
 import pickle
 
 import numpy as np
@@ -61,7 +62,7 @@ def test_the_moved_model_is_the_anchor_times_the_surface(model):
     sp = specialise(params, surf, fsm)
     x = sp.inputs
     R0, R = params.rates.rates, sp.params.rates.rates
-    assert ((R0 == 0) == (R == 0)).all()  # a move the file never shows stays closed
+    assert (R[R0 > 0] > 0).all()  # a move the file shows never closes
     b = 0
     e, s, s2 = (int(i[0]) for i in np.nonzero(R0[0]))
     sf = surf.rates[("BB", surface_files.NAMES[s], surface_files.NAMES[s2])]
@@ -124,10 +125,11 @@ def test_two_slots_of_one_behaviour_and_two_distances_are_named(model):
     assert any("read at" in a for a in sp.approximations)
 
 
-def test_derivatives_match_central_differences(model):
+@pytest.mark.parametrize("which", ["model", "leveled"])
+def test_derivatives_match_central_differences(which, request):
     from verify.continuous import continuous_gradient
 
-    params, surf = model
+    params, surf = request.getfixturevalue(which)
     for v in VECTORS:
         fsm = decode(v)
         g = continuous_gradient(fsm, params, surf)
@@ -149,19 +151,70 @@ def test_defaults_have_every_input():
     assert set(DEFAULT_INPUTS) == {"a_BB", "d_BB", "a_LF", "p_range"}
 
 
-def test_rates_after_black_move_by_the_same_factors(model):
-    """A file with rates of their own after black keeps them under the surfaces, each move
-    scaled as before black, and a discrete-only vector still costs the file's cost."""
+@pytest.fixture(scope="module")
+def leveled(tmp_path_factory):
+    p = surface_files.write(tmp_path_factory.mktemp("lev") / "P.json", levels=True)
+    return load_params(p, scenario=DEFAULT_SCENARIO), load_surfaces(p, scenario=DEFAULT_SCENARIO)
+
+
+def test_rates_after_black_move_as_the_rates_before_it(leveled):
+    """A file with rates of their own after black keeps them under the surfaces: a falling
+    move keeps its ratio to the rate before black, a rising one gains what it gains, and a
+    discrete-only vector still costs the file's cost."""
     import dataclasses
 
-    params, surf = model
+    params, surf = leveled
     rm = params.rates
     split = params.with_(rates=dataclasses.replace(rm, seen_rates=rm.rates * 1.5))
     sp = specialise(split, surf, decode(VECTORS[0]))
     moved = sp.params.rates
     assert moved.seen_rates is not None
-    np.testing.assert_allclose(moved.seen_rates, moved.rates * 1.5, rtol=1e-12)
+    fell = (moved.rates <= rm.rates) & (rm.rates > 0)
+    rose = moved.rates > rm.rates
+    assert fell.any() and rose.any()
+    np.testing.assert_allclose(moved.seen_rates[fell], moved.rates[fell] * 1.5, rtol=1e-12)
+    # a rising move with a design rate gains the same amount; one without, the same ratio
+    gains = np.isclose(moved.seen_rates - moved.rates, 0.5 * rm.rates, rtol=1e-9, atol=1e-12)
+    scales = np.isclose(moved.seen_rates, 1.5 * moved.rates, rtol=1e-9, atol=1e-12)
+    assert (gains | scales)[rose].all() and (gains & ~scales)[rose].any()
     assert not np.allclose(moved.step_kernels(0.1, 1), moved.step_kernels(0.1, 0))
     fsm = decode(complete("[1 2 1 0 4 6 3 3]"))
     file_cost = expected_cost(build_chain(fsm, split)).expected_cost
     assert _cost(fsm, split, surf) == pytest.approx(file_cost, abs=1e-12)
+
+
+def test_moving_a_rate_is_the_identity_at_ratio_one_and_never_explodes():
+    from pfsm.surfaces import move_rates
+
+    r0, base = np.array([0.0006, 2.0, 0.0]), np.array([1e-5, 1.8, 0.01])
+    rate, weight = move_rates(r0, base, np.ones(3))
+    np.testing.assert_array_equal(rate, r0)
+    # a rare move whose design rate at the defaults is tiny gains little from a huge ratio
+    up, _ = move_rates(r0, base, np.full(3, 5e4))
+    assert up[0] == pytest.approx(0.0006 + 1e-5 * (5e4 - 1))
+    assert up[0] < 1.0 and up[2] == pytest.approx(0.01 * (5e4 - 1))  # a closed move opens
+    down, _ = move_rates(r0, base, np.full(3, 0.25))
+    np.testing.assert_allclose(down, r0 * 0.25)  # falling rates scale, so they never close
+    # the weight is the derivative with respect to the log-ratio, on both sides of 1
+    for q in (0.5, 3.0):
+        h = 1e-6
+        hi, _ = move_rates(r0, base, np.full(3, q * math.exp(h)))
+        lo, _ = move_rates(r0, base, np.full(3, q * math.exp(-h)))
+        np.testing.assert_allclose((hi - lo) / (2 * h), move_rates(r0, base, np.full(3, q))[1],
+                                   rtol=1e-6, atol=1e-12)
+
+
+def test_a_move_the_file_never_shows_opens_where_the_design_saw_it(model, leveled):
+    fsm = decode(VECTORS[0])
+    params, surf = model  # no levels: closed moves stay closed, open ones scale
+    R0, R = params.rates.rates, specialise(params, surf, fsm).params.rates.rates
+    assert ((R0 == 0) == (R == 0)).all()
+    params, surf = leveled
+    R0, R = params.rates.rates, specialise(params, surf, fsm).params.rates.rates
+    opened = (R0 == 0) & (R > 0)
+    assert opened.any()
+    for b, e, s, s2 in zip(*np.nonzero(opened)):
+        sf = surf.rates[(("BB", "LF", "SP")[b], surface_files.NAMES[s], surface_files.NAMES[s2])]
+        assert sf.levels[e] > -20.0  # only in a context the design saw it in
+    chain = build_chain(fsm, specialise(params, surf, fsm).params)
+    check_chain(chain)
