@@ -53,6 +53,7 @@ from pfsm.scenario import Scenario
 from pfsm.surfaces import (
     BEHAVIOR_INPUTS,
     INPUTS,
+    UNSEEN_LEVEL,
     ResponseSurfaces,
     Surface,
     SurfaceInput,
@@ -325,10 +326,15 @@ def fit_surfaces(points: Sequence[PointStats], *, scenario: Scenario,
             deg, lam = cands[c]
             X = _design_matrix(points, inputs, fam.names, deg)
             a, beta, cov = fit_poisson(counts, expo, X, lam)
+            # a context the design never saw the move in has no level (the fit leaves it
+            # wherever its tiny penalty pulls it, log-rate 0: one move a second)
+            a = np.where(counts.sum(axis=0) > 0, a, UNSEEN_LEVEL)
             coef = np.r_[a[0] if a.size else 0.0, beta]
             full = np.zeros((coef.size, coef.size))
             full[1:, 1:] = cov
-            rates[key] = Surface(fam.names, deg, coef, full, "log", levels=a)
+            fitted = X @ coef  # the linear predictor at the design points
+            rates[key] = Surface(fam.names, deg, coef, full, "log", levels=a,
+                                 bounds=(float(fitted.min()), float(fitted.max())))
 
     def wls_family(name, names, keys, data, link):
         fam = _Family(name, names, list(keys), list(data))

@@ -50,6 +50,8 @@ __all__ = [
     "load_surfaces",
     "fsm_inputs",
     "specialise",
+    "UNSEEN_LEVEL",
+    "rate_ratios",
     "move_rates",
     "expm_small",
     "MovedRateModel",
@@ -193,6 +195,10 @@ class Surface:
         A rate surface's log-rate level in every context (``coef[0]`` is context 0's): the
         design's own rate at the defaults, which :func:`move_rates` needs to open a move the
         file never shows and to raise a rare one by what the design saw, not by a ratio.
+    bounds : (float, float) or None
+        The smallest and largest ``coef . phi`` over the design points: a rate surface is read
+        clamped to them, so a polynomial fitted on few events never extrapolates between design
+        points beyond what it fitted at them.
     """
 
     inputs: tuple[str, ...]
@@ -201,6 +207,7 @@ class Surface:
     cov: np.ndarray | None = None
     link: str = "log"
     levels: np.ndarray | None = None
+    bounds: tuple[float, float] | None = None
 
     def __post_init__(self) -> None:
         if self.link not in _LINKS:
@@ -222,6 +229,12 @@ class Surface:
                 raise InvalidParams("a surface's levels must be finite log-rate levels of a "
                                     "log-link surface")
             object.__setattr__(self, "levels", levels)
+        if self.bounds is not None:
+            lo, hi = (float(v) for v in self.bounds)
+            if not (math.isfinite(lo) and math.isfinite(hi) and lo <= hi):
+                raise InvalidParams(f"a surface's bounds must be finite and ordered, not "
+                                    f"{list(self.bounds)}")
+            object.__setattr__(self, "bounds", (lo, hi))
 
     def to_dict(self) -> dict[str, Any]:
         out: dict[str, Any] = {"inputs": list(self.inputs), "degree": self.degree,
@@ -230,6 +243,8 @@ class Surface:
             out["cov"] = self.cov.tolist()
         if self.levels is not None:
             out["levels"] = self.levels.tolist()
+        if self.bounds is not None:
+            out["bounds"] = list(self.bounds)
         return out
 
     @classmethod
@@ -238,7 +253,8 @@ class Surface:
                    np.asarray(d["coef"], dtype=float),
                    None if d.get("cov") is None else np.asarray(d["cov"], dtype=float),
                    str(d.get("link", "log")),
-                   None if d.get("levels") is None else np.asarray(d["levels"], dtype=float))
+                   None if d.get("levels") is None else np.asarray(d["levels"], dtype=float),
+                   None if d.get("bounds") is None else tuple(d["bounds"]))
 
 
 def _link(link: str, v: float) -> float:
@@ -357,10 +373,10 @@ class ResponseSurfaces:
         shows that the design saw in that context (computed once per model)."""
         return [g[:3] for g in self._compiled_rates(rm)]
 
-    def compiled_rate_bases(self, rm: Any) -> list:
-        """Aligned with :meth:`compiled_rates`: each move's design rate at the defaults
-        (``exp`` of its level there; NaN, the moved rate's own, when the surface has no level
-        for that context)."""
+    def compiled_rate_terms(self, rm: Any) -> list:
+        """Aligned with :meth:`compiled_rates`: per family ``(base, lo, hi, s0)``, each move's
+        design rate at the defaults (``exp`` of its level there; NaN, the moved rate's own, when
+        the surface has no level for that context), its clamp and ``coef . phi(x_0)``."""
         return [g[3] for g in self._compiled_rates(rm)]
 
     def _compiled_rates(self, rm: Any) -> list:
@@ -370,6 +386,8 @@ class ResponseSurfaces:
             return hit[1]
         obs = [f"{FLOORS[f]} {COLLISIONS[c]}" for f, c in zip(rm.space.obs_f, rm.space.obs_c)]
         S = len(obs)
+        # a phase of a stay (``WF OC (stuck)``) is the file's structure: never opened into
+        plain = [n == o for n, o in zip(rm.space.state_names, obs)]
         groups: dict = {}
         for bi, b in enumerate(_BEHAVIORS):
             for e in range(rm.rates.shape[1]):
@@ -379,21 +397,31 @@ class ResponseSurfaces:
                         if sf is None or sf.degree == 0:
                             continue
                         r0 = float(rm.rates[bi, e, s, s2])
-                        if sf.levels is None or e >= sf.levels.size \
-                                or sf.levels[e] < _LEVEL_SEEN:
+                        z0, _ = self._z(sf.inputs, DEFAULT_INPUTS)
+                        s0 = float(sf.coef @ features(z0, sf.degree)[0])
+                        seen = None if sf.levels is None else sf.levels[:rm.rates.shape[1]]
+                        if seen is None or not (seen != UNSEEN_LEVEL).any():
                             if r0 <= 0.0:
                                 continue  # nothing to scale, and the design never saw it
                             base = math.nan
+                        elif e < seen.size and seen[e] != UNSEEN_LEVEL:
+                            if r0 <= 0.0 and not (plain[s] and plain[s2]):
+                                continue
+                            base = math.exp(seen[e] - sf.coef[0] + s0)
                         else:
-                                z0, _ = self._z(sf.inputs, DEFAULT_INPUTS)
-                                phi0 = features(z0, sf.degree)[0]
-                                base = math.exp(sf.levels[e] - sf.coef[0] + sf.coef @ phi0)
+                            # the file has the move in a context the design never saw it in:
+                            # it rises as the context with the highest design rate does
+                            if r0 <= 0.0:
+                                continue
+                            base = math.exp(float(seen[seen != UNSEEN_LEVEL].max())
+                                            - sf.coef[0] + s0)
+                        lo, hi = sf.bounds if sf.bounds is not None else (-math.inf, math.inf)
                         g = groups.setdefault((sf.inputs, sf.degree), ([], [], []))
                         g[0].append((bi, e, s, s2))
                         g[1].append(sf.coef)
-                        g[2].append(base)
-        out = [(k, tuple(np.array(i).T), np.array(c), np.array(bs))
-               for k, (i, c, bs) in groups.items()]
+                        g[2].append((base, min(lo, s0), max(hi, s0), s0))
+        out = [(k, tuple(np.array(i).T), np.array(c), tuple(np.array(t).T))
+               for k, (i, c, t) in groups.items()]
         self._cache[ck] = (rm, out)
         return out
 
@@ -704,8 +732,19 @@ class _FastRateModel:
         return K / K.sum(axis=2, keepdims=True)
 
 
-#: A context level below this (log per second) is the fit's floor for a context without events.
-_LEVEL_SEEN = -20.0
+#: The level a rate surface records for a context the design never saw its move in.
+UNSEEN_LEVEL = -30.0
+
+
+def rate_ratios(C: np.ndarray, dphi: np.ndarray, terms: tuple
+                ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(base, ratio, inside)`` of a family's moves at ``phi(x) - phi(x_0) = dphi``: the ratio
+    ``exp(s(x) - s(x_0))`` with ``s`` clamped to the surface's bounds, and whether ``s(x)`` lies
+    inside them (outside, the ratio does not move with ``x``)."""
+    base, lo, hi, s0 = terms
+    sx = s0 + C @ dphi
+    ratio = np.exp(np.minimum(np.clip(sx, lo, hi) - s0, 700.0))
+    return base, ratio, (sx > lo) & (sx < hi)
 
 
 def move_rates(r0: np.ndarray, base: np.ndarray, ratio: np.ndarray
@@ -759,13 +798,13 @@ def _moved_params(params: Any, surf: ResponseSurfaces, x: Mapping[str, float]) -
         return _moved_paper(params, surf, x)
     rm = params.rates
     rates_c, costs_c = surf.compiled_rates(rm), surf.compiled_costs()
-    bases = surf.compiled_rate_bases(rm)
+    terms = surf.compiled_rate_terms(rm)
     dphi = surf.feature_deltas({k for k, _, _ in rates_c} | {k for k, _, _ in costs_c}, x)
     # one ratio per move, applied to the rates after black too when the file has them
     R = np.array(rm.rates, dtype=float)
     seen = None if rm.seen_rates is None else np.array(rm.seen_rates, dtype=float)
-    for (key, idx, C), base in zip(rates_c, bases):
-        ratio = np.exp(np.minimum(C @ dphi[key][0], 700.0))
+    for (key, idx, C), t in zip(rates_c, terms):
+        base, ratio, _ = rate_ratios(C, dphi[key][0], t)
         R[idx] = move_rates(rm.rates[idx], base, ratio)[0]
         if seen is not None:
             seen[idx] = move_rates(rm.seen_rates[idx], base, ratio)[0]

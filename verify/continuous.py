@@ -36,7 +36,14 @@ from pfsm.errors import InvalidParams
 from pfsm.grammar import BEHAVIORS, Fsm
 from pfsm.kernels import step_cost_terms
 from pfsm.percepts import COLLIDING
-from pfsm.surfaces import INPUTS, ResponseSurfaces, fsm_inputs, move_rates, specialise
+from pfsm.surfaces import (
+    INPUTS,
+    ResponseSurfaces,
+    fsm_inputs,
+    move_rates,
+    rate_ratios,
+    specialise,
+)
 
 from .sensitivity import _full_states, adjoint, expand_seen
 
@@ -145,7 +152,7 @@ def continuous_gradient(fsm: Fsm, params: Any, surfaces: ResponseSurfaces, *,
     names = list(sp.inputs)
     rm0, rm = params.rates, p.rates
     rates_c, costs_c = surfaces.compiled_rates(rm0), surfaces.compiled_costs()
-    bases = surfaces.compiled_rate_bases(rm0)
+    terms = surfaces.compiled_rate_terms(rm0)
     keys = {k for k, _, _ in rates_c} | {k for k, _, _ in costs_c} | \
         {(s.inputs, s.degree) for s in surfaces.speeds.values()}
     dphi = surfaces.feature_deltas(keys, x)
@@ -160,11 +167,11 @@ def continuous_gradient(fsm: Fsm, params: Any, surfaces: ResponseSurfaces, *,
     d_inputs: dict[str, float] = {}
     for name in names:
         dR = np.zeros_like(rm.rates)
-        for (key, idx, C), base in zip(rates_c, bases):
+        for (key, idx, C), t in zip(rates_c, terms):
             if name in key[0]:
                 col = key[0].index(name)
-                ratio = np.exp(np.minimum(C @ dphi[key][0], 700.0))
-                weight = move_rates(rm0.rates[idx], base, ratio)[1]
+                base, ratio, inside = rate_ratios(C, dphi[key][0], t)
+                weight = move_rates(rm0.rates[idx], base, ratio)[1] * inside
                 dR[idx] += weight * (C @ dphi[key][1][:, col])
         total = 0.0
         for b in used:

@@ -72,6 +72,25 @@ def test_the_selection_follows_the_data():
     assert ratio == pytest.approx(0.9 / 0.5, rel=0.25)
 
 
+def test_rate_surfaces_keep_levels_and_bounds():
+    """Each context's level (the unseen marker where the move never happened), and the range of
+    the linear predictor over the design points, which the model clamps to."""
+    from calibrate.design import design_points as dp
+    from pfsm.surfaces import UNSEEN_LEVEL
+
+    steep = fit_surfaces(_points(1.0, 10), scenario=DEFAULT_SCENARIO, table_iv=False)
+    sf = steep.rates[("BB", "GF NO", "GF OS")]
+    assert sf.levels[0] != UNSEEN_LEVEL and (sf.levels[1:] == UNSEEN_LEVEL).all()
+    assert sf.levels[0] == sf.coef[0]
+    # the fitted log-rates at the design points are log(1.5 a) within noise, and lie in bounds
+    X = dp(10, seed=0)
+    fitted = [sf.coef @ features(steep._z(sf.inputs, dict(zip([i.name for i in INPUTS], r)))[0],
+                                 sf.degree)[0] for r in X]
+    lo, hi = sf.bounds
+    assert lo == pytest.approx(min(fitted)) and hi == pytest.approx(max(fitted))
+    assert np.exp(hi) == pytest.approx(1.5 * X[:, 0].max(), rel=0.2)
+
+
 def test_design_points_are_seeded_and_in_range():
     for method in ("lhs", "sobol"):
         a, b = design_points(9, method=method, seed=3), design_points(9, method=method, seed=3)

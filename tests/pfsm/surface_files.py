@@ -12,7 +12,14 @@ from pfsm.params import params_from_scenario
 from pfsm.percepts import COLLISIONS, FLOORS, PerceptSpace
 from pfsm.ratemodel import RateModel
 from pfsm.scenario import DEFAULT_SCENARIO
-from pfsm.surfaces import BEHAVIOR_INPUTS, INPUTS, ResponseSurfaces, Surface, features
+from pfsm.surfaces import (
+    BEHAVIOR_INPUTS,
+    INPUTS,
+    UNSEEN_LEVEL,
+    ResponseSurfaces,
+    Surface,
+    features,
+)
 
 NAMES = [f"{FLOORS[s // 5]} {COLLISIONS[s % 5]}" for s in range(15)]
 
@@ -48,8 +55,10 @@ def surfaces(seed: int = 0, scale: float = 0.3, scenario=DEFAULT_SCENARIO,
     if levels:
         for k, sf in rates.items():
             lv = np.log(lrng.exponential(0.3, 3))
-            lv[lrng.random(3) < 0.3] = -30.0  # the fit's floor: no events in that context
-            rates[k] = Surface(sf.inputs, sf.degree, sf.coef, None, "log", levels=lv)
+            lv[lrng.random(3) < 0.3] = UNSEEN_LEVEL  # no events in that context
+            # tight bounds, so that some moves are read clamped
+            rates[k] = Surface(sf.inputs, sf.degree, sf.coef, None, "log", levels=lv,
+                               bounds=(sf.coef[0] - 0.3, sf.coef[0] + 0.3))
     cost = {(b, f, c, m): surf(b, "identity", 0.05) for b in ("BB", "LF") for f in range(3)
             for c in range(5) for m in range(2)}
     speeds = {b: surf(b, "log", 0.1) for b in ("BB", "LF")}

@@ -19,7 +19,9 @@ from pfsm.params import load_params
 from pfsm.scenario import DEFAULT_SCENARIO
 from pfsm.surfaces import (
     DEFAULT_INPUTS,
+    UNSEEN_LEVEL,
     expm_small,
+    fsm_inputs,
     load_surfaces,
     specialise,
     surfaces_from_dict,
@@ -215,6 +217,21 @@ def test_a_move_the_file_never_shows_opens_where_the_design_saw_it(model, levele
     assert opened.any()
     for b, e, s, s2 in zip(*np.nonzero(opened)):
         sf = surf.rates[(("BB", "LF", "SP")[b], surface_files.NAMES[s], surface_files.NAMES[s2])]
-        assert sf.levels[e] > -20.0  # only in a context the design saw it in
+        assert sf.levels[e] != UNSEEN_LEVEL  # only in a context the design saw it in
     chain = build_chain(fsm, specialise(params, surf, fsm).params)
     check_chain(chain)
+
+
+def test_a_rate_surface_is_read_clamped_to_its_bounds(leveled):
+    from pfsm.surfaces import rate_ratios
+
+    params, surf = leveled
+    x = fsm_inputs(decode(VECTORS[0]))[0]
+    clamped = 0
+    for (key, _idx, C), t in zip(surf.compiled_rates(params.rates),
+                                surf.compiled_rate_terms(params.rates)):
+        _, ratio, inside = rate_ratios(C, surf.feature_deltas({key}, x)[key][0], t)
+        _, lo, hi, s0 = t
+        assert (np.log(ratio) >= lo - s0 - 1e-12).all() and (np.log(ratio) <= hi - s0 + 1e-12).all()
+        clamped += int((~inside).sum())
+    assert clamped > 0
