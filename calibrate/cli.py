@@ -117,7 +117,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def _add_design_options(p: argparse.ArgumentParser) -> None:
     """The response surfaces' design (``--from-sim``; :mod:`calibrate.surfaces`)."""
-    from calibrate.fromsim import DESIGN_EPISODES, DESIGN_POINTS
+    from calibrate.design import DESIGN_EPISODES, DESIGN_POINTS
 
     p.add_argument("--no-surfaces", action="store_true",
                    help="--from-sim: do not fit the response surfaces (the model then knows "

@@ -21,6 +21,8 @@ from __future__ import annotations
 
 __all__ = [
     "DESIGN_METHODS",
+    "DESIGN_POINTS",
+    "DESIGN_EPISODES",
     "PointStats",
     "design_points",
     "point_controllers",
@@ -47,6 +49,10 @@ from pfsm.guards import threshold_distance
 from pfsm.scenario import Scenario
 from pfsm.seeding import child_seed
 from pfsm.surfaces import INPUTS, SurfaceInput
+
+#: The default design of ``--from-sim``'s response surfaces: points, episodes per controller.
+DESIGN_POINTS = 12
+DESIGN_EPISODES = 8
 
 DESIGN_METHODS = ("lhs", "sobol")
 _POINT_STREAM = 41  # child_seed(seed, 41, j): the episodes of design point j

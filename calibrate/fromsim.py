@@ -26,6 +26,7 @@ from pfsm.percepts import FLOORS
 from pfsm.scenario import Scenario
 from pfsm.seeding import child_seed, resolve_seed
 
+from .design import DESIGN_EPISODES, DESIGN_POINTS
 from .logs import read_logs
 from .pipeline import calibrate_logset
 from .result import CalibrationResult
@@ -35,9 +36,6 @@ from .stats import clopper_pearson
 __all__ = ["CONTROLLERS", "DESIGN_POINTS", "DESIGN_EPISODES", "controller_vector",
            "simulated_log", "calibrate_from_sim", "contexts_rule", "surfaces_of"]
 
-#: The default design of ``--from-sim``'s response surfaces: points, episodes per controller.
-DESIGN_POINTS = 12
-DESIGN_EPISODES = 8
 
 def start_distribution(scenario: Scenario, samples: int, seed: int) -> dict:
     """The start distribution of the simulator's own start rule, drawn ``samples`` times.

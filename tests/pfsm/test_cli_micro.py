@@ -143,3 +143,20 @@ def test_storm_adapter_without_stormpy(monkeypatch):
     monkeypatch.setitem(sys.modules, "stormpy", None)  # makes `import stormpy` fail
     with pytest.raises(DependencyMissing, match="stormpy"):
         storm.build_dtmc(np.eye(2), {})
+
+
+def test_rank_starts_without_the_heavy_libraries():
+    """`pfsm rank` (and every command's parser) is built without scipy, pandas, sympy, stormpy
+    or matplotlib: the parser of another command importing one cost the rank a second."""
+    import subprocess
+    import sys
+
+    code = ("import sys, io, contextlib\n"
+            "from pfsm.cli.main import main\n"
+            "with contextlib.redirect_stdout(io.StringIO()):\n"
+            "    assert main(['rank', '--json']) == 0\n"
+            "heavy = [m for m in ('scipy', 'pandas', 'sympy', 'stormpy', 'matplotlib')\n"
+            "         if m in sys.modules]\n"
+            "print(','.join(heavy))\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == ""
