@@ -1,4 +1,4 @@
-"""A4 against A3x and A3 at an equal pymunk budget, over several seeds (the issue's A4 targets).
+"""A4 against A3x and A3 at an equal pymunk budget, over several seeds (A4's targets).
 
 Each approach runs with the ``quick`` preset on the same parameter file (with response
 surfaces), its pymunk stages cut to ``BUDGET`` evaluations in all (A4's quick preset spends 60 +
@@ -25,7 +25,7 @@ import pytest
 from pfsm.scenario import DEFAULT_SCENARIO
 
 BUDGET, REEVAL, REEVAL_SEED = 100, 40, 777
-#: The issue's A4 targets (quick preset).
+#: A4's targets (quick preset).
 TARGET_MEAN, TARGET_SUBMICRO, TARGET_WALL_S = 0.12, 100, 120.0
 BUDGETS = {"A4": None, "A3x": {"screen": 40, "continuous": 60}, "A3": {"continuous": 100}}
 

@@ -28,7 +28,7 @@ import pytest
 from pfsm.scenario import DEFAULT_SCENARIO
 
 PANEL, EPISODES, PANEL_SEED, CALIBRATION_SEED = 24, 100, 5, 0
-#: The issue's targets on whole vectors.
+#: The model's targets on whole vectors.
 TARGET_MAE, TARGET_SPEARMAN = 0.04, 0.93
 
 

@@ -128,7 +128,7 @@ def test_from_sim_and_validate_on_short_episodes(tmp_path):
 
 @pytest.fixture(scope="module")
 def panel_validation(tmp_path_factory):
-    """The issue's panel: >= 30 FSMs, calibrated from pymunk, 50 episodes per FSM."""
+    """The target panel: >= 30 FSMs, calibrated from pymunk, 50 episodes per FSM."""
     result = calibrate_from_sim(episodes=30, seed=21, workers=2, scenario=DEFAULT_SCENARIO)
     path = tmp_path_factory.mktemp("panel") / "P.json"
     result.to_json(path)

@@ -1,4 +1,4 @@
-"""The ranking under requirements equals a brute-force filter, and the issue's example holds."""
+"""The ranking under requirements equals a brute-force filter, and the 0.885 example holds."""
 
 from __future__ import annotations
 
@@ -55,7 +55,7 @@ def test_a_vector_has_the_values_of_its_representative(ranked):
         assert got == pytest.approx(feas.values[rank.chain_of[i], 0], abs=1e-12)
 
 
-def test_the_issue_example_0885_changes_the_answer(ranked):
+def test_a_requirement_of_0885_changes_the_answer(ranked):
     rank = ranked[0]
     feas = rank_feasible(rank, [DONE_885], PRIOR)
     best_p = feas.values[:, 0].max()
