@@ -23,6 +23,8 @@ __all__ = [
     "DESIGN_METHODS",
     "DESIGN_POINTS",
     "DESIGN_EPISODES",
+    "contexts_rule",
+    "log_points",
     "PointStats",
     "design_points",
     "point_controllers",
@@ -296,4 +298,53 @@ def run_design(points: np.ndarray, *, episodes: int, seed: int, scenario: Scenar
         out.append(stats)
     if not math.isfinite(sum(p.wall_seconds for p in out)):
         raise InvalidLog("a design point's statistics are not finite")
+    return out
+
+
+def contexts_rule(rate_model: Any) -> str:
+    """The context rule (``origin`` or ``none``) of a rate model (a :class:`RateFit`, a
+    :class:`pfsm.ratemodel.RateModel` or its file block), ``origin`` without one."""
+    if rate_model is None:
+        return "origin"
+    model = getattr(rate_model, "model", rate_model)
+    contexts = getattr(getattr(model, "space", None), "contexts", None)
+    if contexts is None and isinstance(rate_model, Mapping):
+        contexts = rate_model.get("contexts")
+    return "origin" if contexts is not None and len(contexts) > 1 else "none"
+
+
+def log_points(logset: Any, *, scenario: Scenario, contexts: str, seed: int = 0,
+               inputs: Sequence[SurfaceInput] = INPUTS, table_iv: bool = True
+               ) -> list[PointStats]:
+    """Design points from logs that carry the parameter columns: one point per distinct
+    setting, its runs counted as :func:`run_design` counts a simulated point's.
+
+    Returns ``[]`` for logs without the columns. A setting outside an input's design range is
+    an :class:`InvalidLog` naming the parameter and the range.
+    """
+    from .logs import PARAMETER_COLUMNS, LogSet
+
+    samples = logset.samples
+    if not set(PARAMETER_COLUMNS) <= set(samples.columns):
+        return []
+    names = [i.name for i in inputs]
+    settings = samples.groupby(names, sort=True).size().index
+    out = []
+    for j, values in enumerate(settings):
+        x = dict(zip(names, (float(v) for v in values)))
+        for inp in inputs:
+            if not inp.low <= x[inp.name] <= inp.high:
+                raise InvalidLog(f"a logged run has {inp.name} = {x[inp.name]:g}, outside the "
+                                 f"surfaces' design range [{inp.low:g}, {inp.high:g}]")
+        mask = np.ones(len(samples), dtype=bool)
+        for n in names:
+            mask &= samples[n].to_numpy() == x[n]
+        part = samples[mask].reset_index(drop=True)
+        keys = set(part["arena_key"])
+        sub = LogSet(samples=part, arenas={k: a for k, a in logset.arenas.items() if k in keys},
+                     sources=logset.sources)
+        runs = int(part["run"].nunique())
+        out.append(point_statistics(sub, x, scenario=scenario, contexts=contexts, index=j,
+                                    seed=child_seed(seed, _POINT_STREAM, j), episodes=runs,
+                                    table_iv=table_iv))
     return out

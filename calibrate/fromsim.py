@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import tempfile
 import time
-from collections.abc import Callable, Mapping
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -26,7 +26,7 @@ from pfsm.percepts import FLOORS
 from pfsm.scenario import Scenario
 from pfsm.seeding import child_seed, resolve_seed
 
-from .design import DESIGN_EPISODES, DESIGN_POINTS
+from .design import DESIGN_EPISODES, DESIGN_POINTS, contexts_rule
 from .logs import read_logs
 from .pipeline import calibrate_logset
 from .result import CalibrationResult
@@ -128,18 +128,6 @@ def calibrate_from_sim(*, episodes: int = 20, seed: int = 0,
     logs = (f"pymunk:seed={seed},episodes={episodes}" if log_dir is None else str(log),)
     return CalibrationResult(**{**result.__dict__, "logs": logs, "extra": provenance,
                                 "surfaces": surf, "wall_seconds": time.perf_counter() - start})
-
-
-def contexts_rule(rate_model: Any) -> str:
-    """The context rule (``origin`` or ``none``) of a rate model (a :class:`RateFit`, a
-    :class:`pfsm.ratemodel.RateModel` or its file block), ``origin`` without one."""
-    if rate_model is None:
-        return "origin"
-    model = getattr(rate_model, "model", rate_model)
-    contexts = getattr(getattr(model, "space", None), "contexts", None)
-    if contexts is None and isinstance(rate_model, Mapping):
-        contexts = rate_model.get("contexts")
-    return "origin" if contexts is not None and len(contexts) > 1 else "none"
 
 
 def surfaces_of(rate_model: Any, *, scenario: Scenario, points: int = 12, episodes: int = 8,

@@ -30,6 +30,7 @@ from pfsm.grammar import BEHAVIORS
 __all__ = [
     "REQUIRED_COLUMNS",
     "OPTIONAL_COLUMNS",
+    "PARAMETER_COLUMNS",
     "DROP_REASONS",
     "LogSet",
     "read_logs",
@@ -37,8 +38,11 @@ __all__ = [
 ]
 
 REQUIRED_COLUMNS = ("run", "t", "x", "y", "theta", "behavior")
+#: The behaviour and condition parameters a run was made with (the response surfaces' inputs):
+#: all four or none, each constant within a run.
+PARAMETER_COLUMNS = ("a_BB", "d_BB", "a_LF", "p_range")
 OPTIONAL_COLUMNS = ("arena", "fsm_state", *(f"ir{i}" for i in range(8)),
-                    *(f"ground{i}" for i in range(4)))
+                    *(f"ground{i}" for i in range(4)), *PARAMETER_COLUMNS)
 NUMERIC_COLUMNS = ("t", "x", "y", "theta")
 #: Reasons a row can be dropped under ``policy="drop"``, in the order they are checked.
 DROP_REASONS = ("missing value", "non-numeric value", "unknown behaviour", "outside the arena",
@@ -393,12 +397,38 @@ def _validate_one(path: Path, arena: Arena | str | Path | None, policy: str,
     })
     if "fsm_state" in table.columns:
         out["fsm_state"] = _numeric(table["fsm_state"])[keep]
+    _parameter_columns(table, out, keep, path)
     # A run naming two arena files is ambiguous: its samples could not be classified consistently.
     per_run = out.groupby("run")["arena_key"].nunique()
     if (per_run > 1).any():
         run = per_run.index[per_run > 1][0]
         raise InvalidLog(f"log file {str(path)!r}: run {run} names more than one arena file")
     return out
+
+
+def _parameter_columns(table: pd.DataFrame, out: pd.DataFrame, keep: np.ndarray,
+                       path: Path) -> None:
+    """Copy the run parameters into ``out`` (all four or none, numbers, constant per run)."""
+    present = [c for c in PARAMETER_COLUMNS if c in table.columns]
+    if not present:
+        return
+    missing = [c for c in PARAMETER_COLUMNS if c not in table.columns]
+    if missing:
+        raise InvalidLog(f"log file {str(path)!r}: parameter column(s) {', '.join(present)} "
+                         f"without {', '.join(missing)}; the parameter columns "
+                         f"({', '.join(PARAMETER_COLUMNS)}) come all together or not at all")
+    for col in PARAMETER_COLUMNS:
+        v = _numeric(table[col])
+        bad = np.flatnonzero(~np.isfinite(v))
+        if bad.size:
+            raise InvalidLog(f"log file {str(path)!r}, {_where(path, int(bad[0]))}: column {col!r} = "
+                             f"{table[col].iloc[int(bad[0])]!r}; allowed: a number on every row")
+        out[col] = v[keep]
+        spread = out.groupby("run")[col].agg(lambda c: c.max() - c.min())
+        if (spread > 0).any():
+            run = spread.index[spread > 0][0]
+            raise InvalidLog(f"log file {str(path)!r}: run {run} has more than one value of "
+                             f"{col!r}; a run is made with one setting of its parameters")
 
 
 def read_logs(paths: str | Path | Iterable[str | Path], arena: Arena | str | Path | None = None,

@@ -21,7 +21,7 @@ from .rates import fit_rates
 from .resample import resample
 from .result import CalibrationResult
 
-__all__ = ["calibrate_logs", "calibrate_logset"]
+__all__ = ["calibrate_logs", "calibrate_logset", "log_surfaces"]
 
 
 def calibrate_logset(logset: LogSet, *, scenario: Scenario,
@@ -113,4 +113,44 @@ def calibrate_logs(paths: str | Path | Iterable[str | Path], arena: Arena | str 
                               replicates=replicates, max_gap_s=max_gap_s,
                               first_black=first_black, sensing=sensing, model=model,
                               allow_fallback=allow_fallback)
-    return CalibrationResult(**{**result.__dict__, "wall_seconds": time.perf_counter() - start})
+    changes: dict[str, Any] = {"wall_seconds": time.perf_counter() - start}
+    if model == "rates":
+        surf, note = log_surfaces(logset, result.rate_fit, scenario=scenario,
+                                  seed=rng if isinstance(rng, int) else 0,
+                                  allow_fallback=allow_fallback)
+        if surf is not None or note:
+            changes["surfaces"] = surf
+            changes["message"] = "; ".join(m for m in (result.message, note) if m)
+        changes["wall_seconds"] = time.perf_counter() - start
+    return CalibrationResult(**{**result.__dict__, **changes})
+
+
+def log_surfaces(logset: LogSet, rate_fit: Any, *, scenario: Scenario, seed: int = 0,
+                 allow_fallback: bool = False) -> tuple[Any, str]:
+    """Response surfaces from logs whose runs carry their parameters (``a_BB, d_BB, a_LF,
+    p_range``): each distinct setting a design point, fitted as ``--from-sim``'s design.
+
+    Returns ``(surfaces or None, note)``. Logs without the columns give ``(None, "")``; fewer
+    than three settings are an :class:`InvalidLog` naming the count, or with
+    ``allow_fallback`` no surfaces and a note saying so.
+    """
+    from .design import contexts_rule, log_points
+    from .surfaces import fit_surfaces
+
+    t0 = time.perf_counter()
+    contexts = contexts_rule(rate_fit)
+    points = log_points(logset, scenario=scenario, contexts=contexts, seed=seed)
+    if not points:
+        return None, ""
+    if len(points) < 3:
+        text = (f"the logs' parameter columns give {len(points)} distinct setting(s); the "
+                "response surfaces need at least 3")
+        if not allow_fallback:
+            raise InvalidLog(text + " (or --fallback: calibrate without surfaces)")
+        return None, text + ": calibrated without surfaces (fallback)"
+    design = {"method": "logs", "points": [list(p.x.values()) for p in points],
+              "inputs": list(points[0].x), "episodes": min(p.episodes for p in points),
+              "runs": [p.episodes for p in points], "seed": int(seed), "contexts": contexts,
+              "sensing_m": [p.sensing_m for p in points],
+              "simulation_seconds": 0.0, "wall_seconds": time.perf_counter() - t0}
+    return fit_surfaces(points, scenario=scenario, design=design), ""
