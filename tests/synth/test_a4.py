@@ -9,11 +9,10 @@ import pytest
 from pfsm.errors import SynthesisError
 from pfsm.grammar import decode
 from pfsm.scenario import DEFAULT_SCENARIO
-from synth import approaches
 from synth.approaches import run_approach
 from synth.presets import resolve_stages
 from tests.pfsm import surface_files
-from tests.synth.tiny import tiny
+from tests.synth.tiny import Crash, crash_after_saves, tiny
 
 
 @pytest.fixture(scope="module")
@@ -60,27 +59,14 @@ def test_same_seed_same_run(pfile):
           run_approach("A4", seed=8, params_file=pfile, **tiny("A4")))
 
 
-class _Crash(Exception):
-    pass
-
-
 @pytest.mark.parametrize("crash_after", [3, 7])
 def test_a_crashed_run_resumes_to_the_uninterrupted_result(pfile, tmp_path, monkeypatch,
                                                            crash_after):
     ref = run_approach("A4", seed=5, params_file=pfile, **tiny("A4"))
-    real_save = approaches._Run.save
-    calls = {"n": 0}
-
-    def crashing_save(self, **kw):
-        real_save(self, **kw)
-        calls["n"] += 1
-        if calls["n"] == crash_after:
-            raise _Crash
-
-    monkeypatch.setattr(approaches._Run, "save", crashing_save)
-    with pytest.raises(_Crash):
+    crash_after_saves(monkeypatch, crash_after)
+    with pytest.raises(Crash):
         run_approach("A4", seed=5, params_file=pfile, out=tmp_path, **tiny("A4"))
-    monkeypatch.setattr(approaches._Run, "save", real_save)
+    monkeypatch.undo()
     got = run_approach("A4", seed=5, params_file=pfile, out=tmp_path, resume=True,
                        **tiny("A4"))
     _same(got, ref)

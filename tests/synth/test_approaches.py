@@ -25,7 +25,6 @@ from pfsm.params import params_from_scenario
 from pfsm.rank import rank_all
 from pfsm.scenario import DEFAULT_SCENARIO
 from pfsm.sim.simulate import simulate
-from synth import approaches
 from synth.approaches import run_approach
 from synth.micro_batch import mc_runs_batch
 from synth.objectives import (
@@ -35,7 +34,7 @@ from synth.objectives import (
     VectorMap,
 )
 from synth.presets import APPROACHES, PRESETS, resolve_stages
-from tests.synth.tiny import HORIZON_S, tiny
+from tests.synth.tiny import HORIZON_S, Crash, crash_after_saves, tiny
 
 GOOD = decode(complete([1, 2, 1, 0, 0, 5, 1, 2]))  # a structure the exact ranking likes
 PRIOR = params_from_scenario(DEFAULT_SCENARIO)
@@ -213,27 +212,14 @@ def test_a3x_on_a_shape_too_large_to_rank():
     assert exact(best[None, :big.n_discrete])[0] == pytest.approx(hist[-1]["best_cost"])
 
 
-class _Crash(Exception):
-    pass
-
-
 @pytest.mark.parametrize("approach, crash_after", [("A2", 2), ("A3x", 3), ("A3x", 6)])
 def test_interrupted_runs_resume_to_the_uninterrupted_result(tmp_path, monkeypatch,
                                                             approach, crash_after):
     ref = run_approach(approach, seed=5, **tiny(approach))
-    real_save = approaches._Run.save
-    calls = {"n": 0}
-
-    def crashing_save(self, **kw):
-        real_save(self, **kw)
-        calls["n"] += 1
-        if calls["n"] == crash_after:
-            raise _Crash
-
-    monkeypatch.setattr(approaches._Run, "save", crashing_save)
-    with pytest.raises(_Crash):
+    crash_after_saves(monkeypatch, crash_after)
+    with pytest.raises(Crash):
         run_approach(approach, seed=5, out=tmp_path, **tiny(approach))
-    monkeypatch.setattr(approaches._Run, "save", real_save)
+    monkeypatch.undo()
     assert not (tmp_path / "result.json").exists()
     got = run_approach(approach, seed=5, out=tmp_path, resume=True, **tiny(approach))
     assert got.vector.tolist() == ref.vector.tolist()

@@ -26,3 +26,23 @@ def tiny(approach: str, **kw) -> dict:
            "horizon_s": HORIZON_S, "workers": 1, "progress": False}
     out.update(kw)
     return out
+
+
+class Crash(Exception):
+    """Raised by :func:`crash_after_saves` to stop a run as a kill would."""
+
+
+def crash_after_saves(monkeypatch, n: int) -> None:
+    """Make the ``n``-th checkpoint save of a run raise :class:`Crash` (after saving)."""
+    from synth import approaches
+
+    real_save = approaches._Run.save
+    calls = {"n": 0}
+
+    def crashing_save(self, **kw):
+        real_save(self, **kw)
+        calls["n"] += 1
+        if calls["n"] == n:
+            raise Crash
+
+    monkeypatch.setattr(approaches._Run, "save", crashing_save)
