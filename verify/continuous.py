@@ -165,22 +165,26 @@ def continuous_gradient(fsm: Fsm, params: Any, surfaces: ResponseSurfaces, *,
     mv, oa, sf = step_cost_terms(p)
     used = {int(b) for b in fsm.behaviors}
     d_inputs: dict[str, float] = {}
+    # one rate table for both m, or one before and one after black was seen
+    tables = [(None, rm0.rates)] if rm0.seen_rates is None else \
+        [(0, rm0.rates), (1, rm0.seen_rates)]
     for name in names:
-        dR = np.zeros_like(rm.rates)
-        for (key, idx, C), t in zip(rates_c, terms):
-            if name in key[0]:
-                col = key[0].index(name)
-                base, ratio, inside = rate_ratios(C, dphi[key][0], t)
-                weight = move_rates(rm0.rates[idx], base, ratio)[1] * inside
-                dR[idx] += weight * (C @ dphi[key][1][:, col])
         total = 0.0
-        for b in used:
-            if not dR[b - 1].any():
-                continue
-            Q = rm.generator(b) * p.dt_s
-            dQ = _generator(rm, b, dR[b - 1]) * p.dt_s
-            _, dKz = expm_frechet(Q, dQ)
-            total += float(np.sum(expand_seen(dKz, space) * adj.H[b - 1]))
+        for m_seen, R0 in tables:
+            dR = np.zeros_like(rm.rates)
+            for (key, idx, C), t in zip(rates_c, terms):
+                if name in key[0]:
+                    col = key[0].index(name)
+                    base, ratio, inside = rate_ratios(C, dphi[key][0], t)
+                    weight = move_rates(R0[idx], base, ratio)[1] * inside
+                    dR[idx] += weight * (C @ dphi[key][1][:, col])
+            for b in used:
+                if not dR[b - 1].any():
+                    continue
+                Q = rm.generator(b, m_seen or 0) * p.dt_s
+                dQ = _generator(rm, b, dR[b - 1]) * p.dt_s
+                _, dKz = expm_frechet(Q, dQ)
+                total += float(np.sum(expand_seen(dKz, space, only_m=m_seen) * adj.H[b - 1]))
         # rewards: calibrated cells by their surfaces, analytic ones through the speeds
         dtable = np.zeros((3, 3, 5, 2))
         for key, idx, C in costs_c:

@@ -127,11 +127,16 @@ def test_two_slots_of_one_behaviour_and_two_distances_are_named(model):
     assert any("read at" in a for a in sp.approximations)
 
 
-@pytest.mark.parametrize("which", ["model", "leveled"])
+@pytest.mark.parametrize("which", ["model", "leveled", "split"])
 def test_derivatives_match_central_differences(which, request):
+    import dataclasses
+
     from verify.continuous import continuous_gradient
 
-    params, surf = request.getfixturevalue(which)
+    params, surf = request.getfixturevalue("model" if which == "model" else "leveled")
+    if which == "split":  # rates of their own after black
+        rm = params.rates
+        params = params.with_(rates=dataclasses.replace(rm, seen_rates=rm.rates * 1.7))
     for v in VECTORS:
         fsm = decode(v)
         g = continuous_gradient(fsm, params, surf)
