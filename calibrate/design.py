@@ -328,18 +328,14 @@ def log_points(logset: Any, *, scenario: Scenario, contexts: str, seed: int = 0,
     if not set(PARAMETER_COLUMNS) <= set(samples.columns):
         return []
     names = [i.name for i in inputs]
-    settings = samples.groupby(names, sort=True).size().index
     out = []
-    for j, values in enumerate(settings):
+    for j, (values, part) in enumerate(samples.groupby(names, sort=True)):
         x = dict(zip(names, (float(v) for v in values)))
         for inp in inputs:
             if not inp.low <= x[inp.name] <= inp.high:
                 raise InvalidLog(f"a logged run has {inp.name} = {x[inp.name]:g}, outside the "
                                  f"surfaces' design range [{inp.low:g}, {inp.high:g}]")
-        mask = np.ones(len(samples), dtype=bool)
-        for n in names:
-            mask &= samples[n].to_numpy() == x[n]
-        part = samples[mask].reset_index(drop=True)
+        part = part.reset_index(drop=True)
         keys = set(part["arena_key"])
         sub = LogSet(samples=part, arenas={k: a for k, a in logset.arenas.items() if k in keys},
                      sources=logset.sources)

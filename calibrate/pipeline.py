@@ -113,7 +113,7 @@ def calibrate_logs(paths: str | Path | Iterable[str | Path], arena: Arena | str 
                               replicates=replicates, max_gap_s=max_gap_s,
                               first_black=first_black, sensing=sensing, model=model,
                               allow_fallback=allow_fallback)
-    changes: dict[str, Any] = {"wall_seconds": time.perf_counter() - start}
+    changes: dict[str, Any] = {}
     if model == "rates":
         surf, note = log_surfaces(logset, result.rate_fit, scenario=scenario,
                                   seed=rng if isinstance(rng, int) else 0,
@@ -121,7 +121,7 @@ def calibrate_logs(paths: str | Path | Iterable[str | Path], arena: Arena | str 
         if surf is not None or note:
             changes["surfaces"] = surf
             changes["message"] = "; ".join(m for m in (result.message, note) if m)
-        changes["wall_seconds"] = time.perf_counter() - start
+    changes["wall_seconds"] = time.perf_counter() - start
     return CalibrationResult(**{**result.__dict__, **changes})
 
 

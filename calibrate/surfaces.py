@@ -218,42 +218,51 @@ def _candidates() -> list[tuple[int, float]]:
     return [(d, lam) for d in DEGREES for lam in (RIDGE if d > 0 else (0.0,))]
 
 
-def _heldout_poisson(fam: _Family, points, inputs) -> np.ndarray:
-    """``(keys, candidates)`` held-out Poisson log-likelihood, leaving one point out."""
-    n = len(points)
+def _heldout(fam: _Family, points, inputs, score) -> np.ndarray:
+    """``(keys, candidates)``: ``score(data, X, lam)`` of every key's data and candidate."""
     cands = _candidates()
     out = np.zeros((len(fam.keys), len(cands)))
     mats = {d: _design_matrix(points, inputs, fam.names, d) for d in DEGREES}
     for c, (deg, lam) in enumerate(cands):
-        X = mats[deg]
-        for k, (counts, expo) in enumerate(fam.data):
-            for j in range(n):
-                tr = np.arange(n) != j
-                a, b_, _ = fit_poisson(counts[tr], expo[tr], X[tr], lam)
-                mu = expo[j] * np.exp(np.clip(a + X[j, 1:] @ b_, -50, 50))
-                out[k, c] += _poisson_loglik(counts[j], mu)
+        for k, data in enumerate(fam.data):
+            out[k, c] = score(data, mats[deg], lam)
     return out
+
+
+def _heldout_poisson(fam: _Family, points, inputs) -> np.ndarray:
+    """``(keys, candidates)`` held-out Poisson log-likelihood, leaving one point out."""
+
+    def score(data, X, lam):
+        counts, expo = data
+        total = 0.0
+        for j in range(len(X)):
+            tr = np.arange(len(X)) != j
+            a, b_, _ = fit_poisson(counts[tr], expo[tr], X[tr], lam)
+            mu = expo[j] * np.exp(np.clip(a + X[j, 1:] @ b_, -50, 50))
+            total += _poisson_loglik(counts[j], mu)
+        return total
+
+    return _heldout(fam, points, inputs, score)
 
 
 def _heldout_wls(fam: _Family, points, inputs) -> np.ndarray:
     """``(keys, candidates)`` held-out weighted squared error, leaving one point out."""
-    n = len(points)
-    cands = _candidates()
-    out = np.zeros((len(fam.keys), len(cands)))
-    mats = {d: _design_matrix(points, inputs, fam.names, d) for d in DEGREES}
-    for c, (deg, lam) in enumerate(cands):
-        X = mats[deg]
-        for k, (y, w) in enumerate(fam.data):
-            mean_w = np.mean(w[w > 0]) if np.any(w > 0) else 1.0
-            for j in range(n):
-                if not (w[j] > 0 and np.isfinite(y[j])):
-                    continue
-                tr = np.arange(n) != j
-                if np.count_nonzero(w[tr] > 0) == 0:
-                    continue
-                coef, _ = fit_wls(y[tr], w[tr], X[tr], lam)
-                out[k, c] += (w[j] / mean_w) * float(y[j] - X[j] @ coef) ** 2
-    return out
+
+    def score(data, X, lam):
+        y, w = data
+        mean_w = np.mean(w[w > 0]) if np.any(w > 0) else 1.0
+        total = 0.0
+        for j in range(len(X)):
+            if not (w[j] > 0 and np.isfinite(y[j])):
+                continue
+            tr = np.arange(len(X)) != j
+            if np.count_nonzero(w[tr] > 0) == 0:
+                continue
+            coef, _ = fit_wls(y[tr], w[tr], X[tr], lam)
+            total += (w[j] / mean_w) * float(y[j] - X[j] @ coef) ** 2
+        return total
+
+    return _heldout(fam, points, inputs, score)
 
 
 def _choose(scores: np.ndarray, higher_better: bool, tolerance: float) -> list[int]:

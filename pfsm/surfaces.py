@@ -57,6 +57,7 @@ __all__ = [
     "MovedRateModel",
 ]
 
+import itertools
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
@@ -385,41 +386,29 @@ class ResponseSurfaces:
         if hit is not None and hit[0] is rm:
             return hit[1]
         obs = [f"{FLOORS[f]} {COLLISIONS[c]}" for f, c in zip(rm.space.obs_f, rm.space.obs_c)]
-        S = len(obs)
+        S, E = len(obs), rm.rates.shape[1]
         # a phase of a stay (``WF OC (stuck)``) is the file's structure: never opened into
         plain = [n == o for n, o in zip(rm.space.state_names, obs)]
+        s0_of: dict[int, float] = {}  # coef . phi(x_0), once per surface
         groups: dict = {}
         for bi, b in enumerate(_BEHAVIORS):
-            for e in range(rm.rates.shape[1]):
-                for s in range(S):
-                    for s2 in range(S):
-                        sf = self.rates.get((b, obs[s], obs[s2])) if s != s2 else None
-                        if sf is None or sf.degree == 0:
-                            continue
-                        r0 = float(rm.rates[bi, e, s, s2])
-                        z0, _ = self._z(sf.inputs, DEFAULT_INPUTS)
-                        s0 = float(sf.coef @ features(z0, sf.degree)[0])
-                        seen = None if sf.levels is None else sf.levels[:rm.rates.shape[1]]
-                        if seen is None or not (seen != UNSEEN_LEVEL).any():
-                            if r0 <= 0.0:
-                                continue  # nothing to scale, and the design never saw it
-                            base = math.nan
-                        elif e < seen.size and seen[e] != UNSEEN_LEVEL:
-                            if r0 <= 0.0 and not (plain[s] and plain[s2]):
-                                continue
-                            base = math.exp(seen[e] - sf.coef[0] + s0)
-                        else:
-                            # the file has the move in a context the design never saw it in:
-                            # it rises as the context with the highest design rate does
-                            if r0 <= 0.0:
-                                continue
-                            base = math.exp(float(seen[seen != UNSEEN_LEVEL].max())
-                                            - sf.coef[0] + s0)
-                        lo, hi = sf.bounds if sf.bounds is not None else (-math.inf, math.inf)
-                        g = groups.setdefault((sf.inputs, sf.degree), ([], [], []))
-                        g[0].append((bi, e, s, s2))
-                        g[1].append(sf.coef)
-                        g[2].append((base, min(lo, s0), max(hi, s0), s0))
+            for e, s, s2 in itertools.product(range(E), range(S), range(S)):
+                sf = self.rates.get((b, obs[s], obs[s2])) if s != s2 else None
+                if sf is None or sf.degree == 0:
+                    continue
+                if id(sf) not in s0_of:
+                    z0, _ = self._z(sf.inputs, DEFAULT_INPUTS)
+                    s0_of[id(sf)] = float(sf.coef @ features(z0, sf.degree)[0])
+                s0 = s0_of[id(sf)]
+                base = _design_base(sf, e, E, float(rm.rates[bi, e, s, s2]),
+                                    plain[s] and plain[s2], s0)
+                if base is None:
+                    continue
+                lo, hi = sf.bounds if sf.bounds is not None else (-math.inf, math.inf)
+                g = groups.setdefault((sf.inputs, sf.degree), ([], [], []))
+                g[0].append((bi, e, s, s2))
+                g[1].append(sf.coef)
+                g[2].append((base, min(lo, s0), max(hi, s0), s0))
         out = [(k, tuple(np.array(i).T), np.array(c), tuple(np.array(t).T))
                for k, (i, c, t) in groups.items()]
         self._cache[ck] = (rm, out)
@@ -734,6 +723,26 @@ class _FastRateModel:
 
 #: The level a rate surface records for a context the design never saw its move in.
 UNSEEN_LEVEL = -30.0
+
+
+def _design_base(sf: Surface, e: int, n_contexts: int, r0: float, plain: bool,
+                 s0: float) -> float | None:
+    """The design's own rate at the defaults of move ``sf`` in context ``e``, NaN to scale the
+    file's rate ``r0`` by the ratio alone, or None when the move stays out of the model."""
+    seen = None if sf.levels is None else sf.levels[:n_contexts]
+    if seen is None or (seen == UNSEEN_LEVEL).all():
+        return math.nan if r0 > 0.0 else None  # nothing to scale, and the design never saw it
+    if e < seen.size and seen[e] != UNSEEN_LEVEL:
+        if r0 <= 0.0 and not plain:
+            return None
+        level = float(seen[e])
+    else:
+        # the file has the move in a context the design never saw it in:
+        # it rises as the context with the highest design rate does
+        if r0 <= 0.0:
+            return None
+        level = float(seen[seen != UNSEEN_LEVEL].max())
+    return math.exp(level - sf.coef[0] + s0)
 
 
 def rate_ratios(C: np.ndarray, dphi: np.ndarray, terms: tuple

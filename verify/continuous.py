@@ -168,16 +168,20 @@ def continuous_gradient(fsm: Fsm, params: Any, surfaces: ResponseSurfaces, *,
     # one rate table for both m, or one before and one after black was seen
     tables = [(None, rm0.rates)] if rm0.seen_rates is None else \
         [(0, rm0.rates), (1, rm0.seen_rates)]
+    # d rate / d s per move, the same for every input
+    weights = {}
+    for m_seen, R0 in tables:
+        for (key, idx, C), t in zip(rates_c, terms):
+            base, ratio, inside = rate_ratios(C, dphi[key][0], t)
+            weights[m_seen, key] = move_rates(R0[idx], base, ratio)[1] * inside
     for name in names:
         total = 0.0
-        for m_seen, R0 in tables:
+        for m_seen, _ in tables:
             dR = np.zeros_like(rm.rates)
-            for (key, idx, C), t in zip(rates_c, terms):
+            for key, idx, C in rates_c:
                 if name in key[0]:
                     col = key[0].index(name)
-                    base, ratio, inside = rate_ratios(C, dphi[key][0], t)
-                    weight = move_rates(R0[idx], base, ratio)[1] * inside
-                    dR[idx] += weight * (C @ dphi[key][1][:, col])
+                    dR[idx] += weights[m_seen, key] * (C @ dphi[key][1][:, col])
             for b in used:
                 if not dR[b - 1].any():
                     continue
