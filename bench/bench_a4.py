@@ -1,8 +1,8 @@
 """A4 against A3x and A3 at an equal pymunk budget, over several seeds (A4's targets).
 
 Each approach runs with the ``quick`` preset on the same parameter file (with response
-surfaces), its pymunk stages cut to ``BUDGET`` evaluations in all (A4's quick preset spends 60 +
-40; A3x gets ``screen=40, continuous=60``; A3 ``continuous=100``), and each final FSM is
+surfaces), its pymunk stages cut to ``BUDGET`` evaluations in all (A4's quick preset screens with
+all 100; A3x gets ``screen=40, continuous=60``; A3 ``continuous=100``), and each final FSM is
 re-evaluated over ``REEVAL`` fresh pymunk episodes, the same episodes for every approach and
 seed.  Prints, per approach, every seed's re-evaluated mean, the median, the pymunk evaluations
 and the wall time of the run::

@@ -50,7 +50,9 @@ from synth.result import ApproachResult
 from synth.rundir import RunDir
 from synth.screen import Screen
 
-#: OCBA's pooled prior on variances in the PSO-OCBA stages (PsoOcbaSettings.std_prior_weight).
+#: OCBA's pooled prior on variances in the PSO-OCBA stages (PsoOcbaSettings.std_prior_weight)
+#: and the screens (without it a screen trusted a design after two lucky episodes: A4's quick
+#: screens then picked designs 0.03 worse on average, docs/synthesis.md).
 #: The paper's scheme is 0; with it, episode costs that are bimodal (a start next to a black
 #: patch costs ~0.02, a stuck run ~1) let two lucky samples win, and A1, A2 and A3 ended at
 #: 0.68-0.72 in pymunk against the manual FSM's 0.36 (quick preset, seed 0); with 2 they end
@@ -362,7 +364,8 @@ class _Run:
         fun = self._objective(spec, vmap)
         viol = (None if self.reqs is None
                 else [self.reqs.violation(vmap.full(c)) for c in cands])
-        scr = Screen(cands, fun, spec.budget, _stage_seed(self.seed, self.approach, index), viol)
+        scr = Screen(cands, fun, spec.budget, _stage_seed(self.seed, self.approach, index), viol,
+                     std_prior_weight=STD_PRIOR_WEIGHT)
         if self.current is not None:
             scr.load_state(self.current)
         bar.update(scr.nfev, scr.iteration, math.nan)

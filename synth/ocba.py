@@ -31,6 +31,7 @@ __all__ = [
     "ocba_ratios",
     "ocba_allocation",
     "ocba_increment",
+    "pooled_stds",
     "sequential_ocba",
 ]
 
@@ -244,6 +245,23 @@ def ocba_increment(means, stds, counts, delta: int) -> np.ndarray:
     share = _apportion(deficit.astype(float), delta)
     add += share
     return add
+
+
+def pooled_stds(samples, prior_weight: float = 0.0) -> np.ndarray:
+    """Sample standard deviations of each design's ``samples``, shrunk towards the pooled one.
+
+    ``prior_weight`` counts the pooled variance as that many extra degrees of freedom; 0 gives
+    the plain sample standard deviations (0 for fewer than two samples).  Episode costs are
+    bimodal (a start next to a black patch costs ~0.02, a stuck run ~1), so two samples often
+    agree by luck; without the pool OCBA then trusts a design it has barely seen.
+    """
+    n = np.array([len(s) for s in samples], dtype=np.int64)
+    var = np.array([np.var(s, ddof=1) if len(s) > 1 else 0.0 for s in samples])
+    if prior_weight <= 0:
+        return np.sqrt(var)
+    dof = np.maximum(n - 1, 0)
+    pooled = float(np.sum(dof * var) / dof.sum()) if dof.sum() > 0 else 0.0
+    return np.sqrt((dof * var + prior_weight * pooled) / (dof + prior_weight))
 
 
 def sequential_ocba(

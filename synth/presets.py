@@ -21,8 +21,10 @@
   **whole** vector on the exact calibrated model (level ``micro-exact``), its swarm started
   from the ranking's best structures with their defaults (:mod:`synth.fullmodel`); stage
   ``screen``: OCBA in pymunk over the ``top_k`` best distinct designs it found (whole vectors);
-  stage ``continuous``: a small PSO-OCBA refinement of the winner's continuous part in pymunk,
-  started from it and from the defaults.
+  stage ``continuous`` (``paper`` only): a small PSO-OCBA refinement of the winner's continuous
+  part in pymunk, started from it and from the defaults.  At ``quick``'s 100 evaluations the
+  refinement changed the screen's winner by noise alone, and the screen chose better with all
+  100 (docs/synthesis.md), so ``quick`` screens only.
 
 Presets (:data:`PRESETS`): ``paper`` is Table III (particles by the paper's rule, which gives
 Table III's 32 / 16, 8 / 16, 8 for the default shape); ``quick`` is scaled down so a whole A3x
@@ -143,8 +145,7 @@ PRESETS: dict[str, dict[str, tuple[StageSpec, ...]]] = {
         "A4": (StageSpec("calibrate", "calibration", "calibrate", "full", design=(8, 6)),
                StageSpec("discrete", "micro-exact", "rank", "discrete", 2000, None, 16),
                StageSpec("full", "micro-exact", "mdpso-full", "full", 3000, None, 6),
-               StageSpec("screen", "submicro", "screen", "full", 60, None, 6),
-               _pso("continuous", "submicro", "continuous", 40, 4)),
+               StageSpec("screen", "submicro", "screen", "full", 100, None, 6)),
     },
 }
 

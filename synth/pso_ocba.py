@@ -66,7 +66,7 @@ from pfsm.seeding import child_sequence, resolve_seed
 from synth.checkpoint import read_checkpoint, write_checkpoint
 from synth.evaluation import BatchEvaluator, evaluation_seeds
 from synth.mdpso import MdpsoSettings, default_n_particles, initial_swarm, mdpso_move
-from synth.ocba import OcbaSettings, ocba_increment
+from synth.ocba import OcbaSettings, ocba_increment, pooled_stds
 from synth.result import IterationRecord, OptimizeResult
 from synth.space import SearchSpace
 
@@ -211,13 +211,7 @@ class _Pools:
 
     def stds(self, prior_weight: float = 0.0) -> np.ndarray:
         """Sample standard deviations, shrunk towards the pooled one with ``prior_weight``."""
-        n = self.counts()
-        var = np.array([np.var(s, ddof=1) if len(s) > 1 else 0.0 for s in self.samples])
-        if prior_weight <= 0:
-            return np.sqrt(var)
-        dof = np.maximum(n - 1, 0)
-        pooled = float(np.sum(dof * var) / dof.sum()) if dof.sum() > 0 else 0.0
-        return np.sqrt((dof * var + prior_weight * pooled) / (dof + prior_weight))
+        return pooled_stds(self.samples, prior_weight)
 
 
 class PsoOcba:

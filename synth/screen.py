@@ -16,7 +16,7 @@ import numpy as np
 
 from pfsm.errors import InvalidCheckpoint
 from synth.evaluation import evaluation_seeds
-from synth.ocba import OcbaSettings, ocba_increment
+from synth.ocba import OcbaSettings, ocba_increment, pooled_stds
 
 
 class Screen:
@@ -35,13 +35,17 @@ class Screen:
     violations : array_like, shape (m,), optional
         Constraint violation of each candidate (0: feasible); the best is then chosen by Deb's
         feasibility rule (feasible first, then smaller violation, then lower mean).
+    std_prior_weight : float
+        OCBA's standard deviations are shrunk towards the pooled one with this weight
+        (:func:`synth.ocba.pooled_stds`; 0: the sample ones, the paper's scheme).
     """
 
     def __init__(self, candidates: np.ndarray, fun, budget: int, seed: int,
-                 violations=None) -> None:
+                 violations=None, std_prior_weight: float = 0.0) -> None:
         self.candidates = np.asarray(candidates, dtype=float)
         self.violations = None if violations is None else np.asarray(violations, dtype=float)
         self.fun, self.budget, self.seed = fun, int(budget), int(seed)
+        self.std_prior_weight = float(std_prior_weight)
         self.ocba = OcbaSettings()  # the paper's n0 = 2 and delta = 4, as in the PSO-OCBA stages
         self.samples: list[list[float]] = [[] for _ in range(len(self.candidates))]
         self.nfev = 0
@@ -57,7 +61,7 @@ class Screen:
         if self.iteration == 0:
             add = np.full(m, self.ocba.n0, dtype=np.int64)
         else:
-            stds = np.array([np.std(s, ddof=1) if len(s) > 1 else 0.0 for s in self.samples])
+            stds = pooled_stds(self.samples, self.std_prior_weight)
             add = ocba_increment(self.means(), stds, counts,
                                  min(self.ocba.delta, self.budget - self.nfev))
         idx = np.repeat(np.arange(m), add)

@@ -27,12 +27,13 @@ def _same(a, b):
 
 
 def test_presets():
-    for preset in ("quick", "paper"):
-        st = resolve_stages("A4", preset)
-        assert [s.name for s in st] == ["calibrate", "discrete", "full", "screen", "continuous"]
-        assert [s.kind for s in st] == ["calibrate", "rank", "mdpso-full", "screen", "pso"]
+    st = resolve_stages("A4", "paper")
+    assert [s.name for s in st] == ["calibrate", "discrete", "full", "screen", "continuous"]
+    assert [s.kind for s in st] == ["calibrate", "rank", "mdpso-full", "screen", "pso"]
+    # quick's 100 pymunk evaluations all go to the screen
     quick = resolve_stages("A4", "quick")
-    assert sum(s.budget for s in quick if s.level == "submicro") <= 100
+    assert [s.kind for s in quick] == ["calibrate", "rank", "mdpso-full", "screen"]
+    assert sum(s.budget for s in quick if s.level == "submicro") == 100
     with pytest.raises(SynthesisError, match="calibrate"):
         resolve_stages("A4", budget={"calibrate": 3})
 
@@ -40,8 +41,8 @@ def test_presets():
 def test_stages_hand_on_whole_designs(pfile, tmp_path):
     res = run_approach("A4", seed=3, params_file=pfile, out=tmp_path, **tiny("A4"))
     names = [s["name"] for s in res.stages]
-    assert names == ["calibrate", "discrete", "full", "screen", "continuous"]
-    assert res.evaluations["submicro"] == 12 + 16
+    assert names == ["calibrate", "discrete", "full", "screen"]
+    assert res.evaluations["submicro"] == 12
     decode(res.vector)
     import json
 
@@ -52,6 +53,15 @@ def test_stages_hand_on_whole_designs(pfile, tmp_path):
     # the swarm's designs read one parameter set per behaviour, within the design box
     v = np.asarray(full["vector"])
     assert 0.1 <= v[8] <= 1.0
+
+
+def test_paper_refines_the_screens_winner(pfile):
+    kw = tiny("A4", budget={"full": 64, "screen": 16, "continuous": 16},
+              particles={"full": 8, "continuous": 4})
+    res = run_approach("A4", preset="paper", seed=3, params_file=pfile, **kw)
+    assert [s["name"] for s in res.stages][-2:] == ["screen", "continuous"]
+    assert res.evaluations["submicro"] == 16 + 16
+    decode(res.vector)
 
 
 def test_same_seed_same_run(pfile):

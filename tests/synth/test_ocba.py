@@ -16,8 +16,17 @@ from synth.ocba import (
     ocba_allocation,
     ocba_increment,
     ocba_ratios,
+    pooled_stds,
     sequential_ocba,
 )
+
+
+def test_pooled_stds_known_answers():
+    samples = [[0.0, 2.0], [1.0, 1.0, 1.0], [5.0]]
+    np.testing.assert_allclose(pooled_stds(samples), [math.sqrt(2), 0, 0])
+    # pooled variance (1 * 2 + 2 * 0) / 3; each shrunk with 2 extra degrees of freedom
+    np.testing.assert_allclose(pooled_stds(samples, 2.0),
+                               np.sqrt([(2 + 4 / 3) / 3, (4 / 3) / 4, 2 / 3]))
 
 
 def test_textbook_allocation():

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from pfsm.errors import InvalidCheckpoint
+from synth.evaluation import evaluation_seeds
 from synth.screen import Screen
 
 MEANS = np.array([0.5, 0.3, 0.32, 0.8])
@@ -47,3 +48,37 @@ def test_state_round_trip_continues_identically():
         _screen(seed=2).load_state(a.state_dict())
     with pytest.raises(InvalidCheckpoint, match="malformed"):
         _screen().load_state({"candidates": [[0.0]] * 4})
+
+
+def _lucky_start(seed):
+    """Candidate 0 costs 0.02 on the first two episodes of the screen and 0.6 after them (a
+    start next to a black patch, twice); candidates 1-3 cost 0.25, 0.3, 0.35 plus shared noise."""
+    first_two = set(evaluation_seeds(seed, 0, 2).tolist())
+
+    def fun(X, seeds):
+        out = []
+        for x, s in zip(X[:, 0].astype(int), seeds):
+            shock = np.random.default_rng(int(s)).normal(0, 0.15)
+            if x == 0:
+                out.append(0.02 if int(s) in first_two else 0.6 + shock)
+            else:
+                out.append(0.2 + 0.05 * x + shock)
+        return np.array(out)
+
+    return fun
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_the_pooled_prior_does_not_trust_two_lucky_episodes(seed):
+    def run(w):
+        scr = Screen(np.arange(4, dtype=float)[:, None], _lucky_start(seed), 60, seed,
+                     std_prior_weight=w)
+        while not scr.finished:
+            scr.step()
+        return scr
+
+    plain, pooled = run(0.0), run(2.0)
+    # the sample scheme: two identical samples, a zero spread, never sampled again, chosen
+    assert len(plain.samples[0]) == 2 and plain.best == 0
+    # the pooled spread makes OCBA look again; the later episodes show what it costs
+    assert len(pooled.samples[0]) > 2 and pooled.best == 1

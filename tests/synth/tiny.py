@@ -9,14 +9,14 @@ BUDGET = {
     "A2": {"discrete": 16, "continuous": 16},
     "A3": {"discrete": 96, "continuous": 16},
     "A3x": {"screen": 12, "continuous": 16},
-    "A4": {"full": 64, "screen": 12, "continuous": 16},
+    "A4": {"full": 64, "screen": 12},
 }
 PARTICLES = {
     "A1": {"full": 4},
     "A2": {"discrete": 4, "continuous": 4},
     "A3": {"discrete": 8, "continuous": 4},
     "A3x": {"continuous": 4},
-    "A4": {"full": 8, "continuous": 4},
+    "A4": {"full": 8},
 }
 
 
