@@ -130,6 +130,9 @@ def _add_design_options(p: argparse.ArgumentParser) -> None:
                         f"{DESIGN_EPISODES})")
     p.add_argument("--design", choices=("lhs", "sobol"), default="lhs",
                    help="--from-sim: Latin hypercube (default) or scrambled Sobol' points")
+    p.add_argument("--no-design-corners", action="store_true",
+                   help="--from-sim: only the space-filling points (default: also half of the "
+                        "parameter box's corners, 8 for four inputs, where designs tend to end)")
     p.add_argument("--design-dir", metavar="DIR",
                    help="--from-sim: keep each design point here, so a killed calibration "
                         "resumes (default: a temporary folder)")
@@ -164,7 +167,8 @@ def run(args: argparse.Namespace) -> int:
                                         design_points=args.design_points,
                                         design_episodes=args.design_episodes,
                                         design_method=args.design, design_dir=args.design_dir,
-                                        design_progress=design_bar)
+                                        design_progress=design_bar,
+                                        design_corners=not args.no_design_corners)
         finally:
             bar.close()
             design_bar.close()

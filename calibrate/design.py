@@ -24,6 +24,7 @@ __all__ = [
     "DESIGN_POINTS",
     "DESIGN_EPISODES",
     "contexts_rule",
+    "corner_points",
     "log_points",
     "PointStats",
     "design_points",
@@ -58,6 +59,27 @@ DESIGN_EPISODES = 8
 
 DESIGN_METHODS = ("lhs", "sobol")
 _POINT_STREAM = 41  # child_seed(seed, 41, j): the episodes of design point j
+
+
+def corner_points(inputs: Sequence[SurfaceInput] = INPUTS) -> np.ndarray:
+    """Corners of the inputs' box: all ``2^k`` for ``k <= 2`` inputs, else the half fraction
+    ``2^(k-1)`` whose last coordinate is the product of the others (in -1/+1 coding).
+
+    The half fraction is balanced (each input at each bound in half the corners) and, for
+    ``k >= 3``, no two inputs' levels are confounded with each other; rows in the order of
+    ``inputs``, shape ``(n, k)``.
+    """
+    import itertools
+
+    k = len(inputs)
+    if k <= 2:
+        signs = np.array(list(itertools.product((-1, 1), repeat=k)), dtype=float)
+    else:
+        head = np.array(list(itertools.product((-1, 1), repeat=k - 1)), dtype=float)
+        signs = np.column_stack([head, head.prod(axis=1)])
+    lo = np.array([i.low for i in inputs])
+    hi = np.array([i.high for i in inputs])
+    return lo + (signs + 1) / 2 * (hi - lo)
 
 
 def design_points(n: int, *, method: str = "lhs", seed: int = 0,

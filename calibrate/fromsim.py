@@ -71,8 +71,8 @@ def calibrate_from_sim(*, episodes: int = 20, seed: int = 0,
                        surfaces: bool = True, design_points: int = DESIGN_POINTS,
                        design_episodes: int = DESIGN_EPISODES, design_method: str = "lhs",
                        design_dir: str | Path | None = None, executor: Any = None,
-                       design_progress: Callable[[int, int], None] | None = None
-                       ) -> CalibrationResult:
+                       design_progress: Callable[[int, int], None] | None = None,
+                       design_corners: bool = True) -> CalibrationResult:
     """Simulate, log and calibrate (``pfsm calibrate --from-sim``).
 
     Parameters
@@ -92,7 +92,8 @@ def calibrate_from_sim(*, episodes: int = 20, seed: int = 0,
         Also fit the response surfaces (:mod:`calibrate.surfaces`) on a space-filling design
         of ``design_points`` points (``design_method``: ``lhs`` or ``sobol``) with
         ``design_episodes`` episodes per controller and point, each point kept in
-        ``design_dir`` (resumable; a temporary folder without it).
+        ``design_dir`` (resumable; a temporary folder without it); with ``design_corners``,
+        half of the box's corners too (:func:`calibrate.design.corner_points`).
     executor : optional
         Anything with a ``concurrent.futures``-style ``map`` (a Dask client's) for the episodes,
         instead of ``workers`` local processes.
@@ -121,9 +122,10 @@ def calibrate_from_sim(*, episodes: int = 20, seed: int = 0,
         surf = surfaces_of(result.rate_fit, scenario=scenario, points=design_points,
                            episodes=design_episodes, method=design_method, seed=seed,
                            workers=workers, executor=executor, folder=design_dir,
-                           progress=design_progress)
+                           progress=design_progress, corners=design_corners)
         provenance["design"] = {"points": design_points, "episodes": design_episodes,
                                 "method": design_method,
+                                "corners": surf.design.get("corners", 0),
                                 "wall_seconds": surf.design.get("wall_seconds")}
     logs = (f"pymunk:seed={seed},episodes={episodes}" if log_dir is None else str(log),)
     return CalibrationResult(**{**result.__dict__, "logs": logs, "extra": provenance,
@@ -133,7 +135,8 @@ def calibrate_from_sim(*, episodes: int = 20, seed: int = 0,
 def surfaces_of(rate_model: Any, *, scenario: Scenario, points: int = 12, episodes: int = 8,
                 method: str = "lhs", seed: int = 0, workers: int = 1, executor: Any = None,
                 folder: str | Path | None = None,
-                progress: Callable[[int, int], None] | None = None) -> Any:
+                progress: Callable[[int, int], None] | None = None,
+                corners: bool = True) -> Any:
     """The response surfaces of a calibration whose rate model is ``rate_model`` (its context
     rule is the design's), from a space-filling design in pymunk."""
     from .surfaces import calibrate_surfaces
@@ -141,4 +144,4 @@ def surfaces_of(rate_model: Any, *, scenario: Scenario, points: int = 12, episod
     return calibrate_surfaces(scenario=scenario, contexts=contexts_rule(rate_model),
                               points=points, episodes=episodes, method=method, seed=seed,
                               workers=workers, executor=executor, folder=folder,
-                              progress=progress).surfaces
+                              progress=progress, corners=corners).surfaces

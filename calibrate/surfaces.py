@@ -136,18 +136,33 @@ def fit_poisson(counts: np.ndarray, exposure: np.ndarray, X: np.ndarray, lam: fl
         m = Ei == e
         tot = y[m].sum()
         theta[e] = math.log(max(tot, 0.5) / exposure[J[m], e].sum()) if m.any() else -30.0
+    def objective(th: np.ndarray) -> float:
+        eta = np.clip(off + A @ th, -50, 50)
+        return float(y @ eta - np.exp(eta).sum() - 0.5 * (P * th * th).sum())
+
     for _ in range(max_iter):
         eta = np.clip(off + A @ theta, -50, 50)
         mu = np.exp(eta)
         g = A.T @ (y - mu) - P * theta
         H = (A * mu[:, None]).T @ A + np.diag(P)
-        step = np.linalg.solve(H, g)
-        theta = theta + step
-        if np.max(np.abs(step)) < 1e-9:
+        try:
+            step = np.linalg.solve(H, g)
+        except np.linalg.LinAlgError:  # a huge rate swamps a context's tiny prior
+            step = np.linalg.lstsq(H, g, rcond=None)[0]
+        # Newton's step, halved while it lowers the penalised likelihood: on a few points
+        # with one fast move a full step can overshoot into the clipped range and diverge
+        base, t = objective(theta), 1.0
+        while t > 1e-4 and objective(theta + t * step) < base - 1e-12 * abs(base):
+            t *= 0.5
+        theta = theta + t * step
+        if np.max(np.abs(t * step)) < 1e-9:
             break
     eta = np.clip(off + A @ theta, -50, 50)
     H = (A * np.exp(eta)[:, None]).T @ A + np.diag(P)
-    cov = np.linalg.inv(H)
+    try:
+        cov = np.linalg.inv(H)
+    except np.linalg.LinAlgError:
+        cov = np.linalg.pinv(H)
     return theta[:E], theta[E:], cov[E:, E:]
 
 
@@ -422,6 +437,7 @@ def _delay_behavior(key: str) -> str:
 
 def calibrate_surfaces(*, scenario: Scenario, contexts: str = "origin", points: int = 12,
                        episodes: int = 8, method: str = "lhs", seed: int = 0,
+                       corners: bool = True,
                        inputs: Sequence[SurfaceInput] = INPUTS, workers: int = 1,
                        executor: Any = None, folder: Any = None, table_iv: bool = True,
                        progress: Callable[[int, int], None] | None = None) -> SurfaceFit:
@@ -434,18 +450,26 @@ def calibrate_surfaces(*, scenario: Scenario, contexts: str = "origin", points: 
         The anchor rate model's context rule (``origin`` or ``none``).
     points, episodes, method, seed :
         Design points, episodes per controller and point, ``lhs`` or ``sobol``, seed.
+    corners : bool
+        Add :func:`calibrate.design.corner_points` after the ``points`` (recorded as the
+        design's ``corners``, their count).
     workers, executor, folder, progress :
         As :func:`calibrate.design.run_design`.
     """
-    from .design import design_points, run_design
+    from .design import corner_points, design_points, run_design
 
     t0 = time.perf_counter()
     inputs = tuple(inputs)
     X = design_points(points, method=method, seed=seed, inputs=inputs)
+    n_corners = 0
+    if corners:
+        C = corner_points(inputs)
+        X, n_corners = np.vstack([X, C]), len(C)
     stats = run_design(X, episodes=episodes, seed=seed, scenario=scenario, contexts=contexts,
                        folder=folder, workers=workers, executor=executor, inputs=inputs,
                        table_iv=table_iv, progress=progress)
-    design = {"method": method, "points": X.tolist(), "inputs": [i.name for i in inputs],
+    design = {"method": method, "points": X.tolist(), "corners": n_corners,
+              "inputs": [i.name for i in inputs],
               "episodes": episodes, "seed": seed, "contexts": contexts,
               "sensing_m": [p.sensing_m for p in stats],
               "simulation_seconds": sum(p.wall_seconds for p in stats)}

@@ -65,7 +65,8 @@ def calibrate_for_run(params: Any, params_file: str | None, *, scenario: Any, po
                            episodes=episodes, seed=seed, workers=workers, executor=executor,
                            folder=folder, progress=tick)
         data[SURFACES] = surf.to_dict()
-        return data, _episodes_of({"points": points, "episodes": episodes})
+        # the design's points include the box's corners (calibrate.design.corner_points)
+        return data, _episodes_of({"points": len(surf.design["points"]), "episodes": episodes})
     anchor = max(ANCHOR_EPISODES, episodes)
     res = calibrate_from_sim(episodes=anchor, seed=seed, scenario=scenario, workers=workers,
                              executor=executor, replicates=100, design_points=points,
@@ -74,4 +75,5 @@ def calibrate_for_run(params: Any, params_file: str | None, *, scenario: Any, po
                              progress=lambda k, n: done.__setitem__(0, k) or tick(0, n),
                              design_progress=tick)
     n_anchor = sum(episodes_per_controller(anchor).values())
-    return res.to_dict(), n_anchor + _episodes_of({"points": points, "episodes": episodes})
+    n_points = len(res.surfaces.design["points"]) if res.surfaces is not None else 0
+    return res.to_dict(), n_anchor + _episodes_of({"points": n_points, "episodes": episodes})

@@ -7,7 +7,13 @@ import json
 import numpy as np
 import pytest
 
-from calibrate.design import PointStats, design_points, point_controllers, run_design
+from calibrate.design import (
+    PointStats,
+    corner_points,
+    design_points,
+    point_controllers,
+    run_design,
+)
 from calibrate.surfaces import fit_poisson, fit_surfaces, fit_wls
 from pfsm.cli.main import main
 from pfsm.grammar import decode
@@ -30,6 +36,22 @@ def test_poisson_regression_recovers_slopes_and_shrinks_rare_moves():
     rare = rng.poisson(0.002 * expo * np.exp((z @ beta)[:, None]))  # a handful of events
     _, b_rare, _ = fit_poisson(rare, expo, X, lam=10.0)
     assert np.abs(b_rare).max() < 0.5 * np.abs(beta).max()
+
+
+def test_poisson_regression_survives_one_fast_move_on_few_points():
+    # a leave-one-out fit of a real 11-point design with one episode per point: one move in
+    # 0.03 s at one corner, 43 in 2.3 s at another; a full Newton step diverged (singular)
+    counts = np.zeros((10, 3))
+    counts[7, 0], counts[7, 1] = 1, 43
+    expo = np.zeros((10, 3))
+    expo[0, 0], expo[7, 0], expo[8, 0], expo[7, 1] = 1.95, 0.03, 5.09, 2.3
+    X = np.array([[1, .71, .88, -.55], [1, .43, -.72, .89], [1, -.5, .77, .78],
+                  [1, -1, -1, -1], [1, -1, -1, 1], [1, -1, 1, 1], [1, -1, 1, -1],
+                  [1, 1, -1, 1], [1, 1, 1, -1], [1, 1, 1, 1]])
+    a, b, cov = fit_poisson(counts, expo, X, lam=0.1)
+    assert np.isfinite(a).all() and np.isfinite(b).all() and np.isfinite(cov).all()
+    # the fitted rate where the 43 moves were seen is close to theirs
+    assert np.exp(a[1] + X[7, 1:] @ b) == pytest.approx(43 / 2.3, rel=0.3)
 
 
 def test_weighted_least_squares_is_exact_on_exact_data():
@@ -102,6 +124,22 @@ def test_design_points_are_seeded_and_in_range():
         decode(v)  # every controller is a valid vector
 
 
+def test_corner_points_are_a_balanced_half_fraction_of_the_box():
+    C = corner_points()
+    lo, hi = np.array([i.low for i in INPUTS]), np.array([i.high for i in INPUTS])
+    assert C.shape == (8, 4)
+    signs = np.where(np.isclose(C, hi), 1.0, np.where(np.isclose(C, lo), -1.0, np.nan))
+    assert not np.isnan(signs).any()  # every coordinate at a bound
+    assert len({tuple(r) for r in signs}) == 8  # distinct corners
+    assert np.all(signs.sum(axis=0) == 0)  # each input at each bound in half of them
+    assert np.allclose(signs.T @ signs, 8 * np.eye(4))  # no input confounded with another
+    assert np.all(signs.prod(axis=1) == 1)  # the generator: x4 = x1 x2 x3
+    # Braitenberg at full aggressivity and the shortest distance is among them
+    assert any(np.isclose(r[0], hi[0]) and np.isclose(r[1], lo[1]) for r in C)
+    two = corner_points(INPUTS[:2])
+    assert two.shape == (4, 2) and len({tuple(r) for r in two}) == 4  # all corners of a square
+
+
 def test_a_design_resumes_from_its_points(tmp_path):
     X = design_points(3, seed=1)[:1]
     kw = {"episodes": 1, "seed": 4, "scenario": DEFAULT_SCENARIO.with_(horizon_s=6.0),
@@ -120,7 +158,9 @@ def test_from_sim_writes_surfaces_the_model_reads(tmp_path, capsys):
     assert code == 0
     data = json.loads(out.read_text())
     assert data["surfaces"]["kind"] == "pfsm-response-surfaces"
-    assert len(data["surfaces"]["design"]["points"]) == 3
+    # the three space-filling points, then half of the box's corners
+    assert len(data["surfaces"]["design"]["points"]) == 3 + 8
+    assert data["surfaces"]["design"]["corners"] == 8
     capsys.readouterr()
     assert main(["cost", "[1 2 1 0 4 6 3 3 0.7 0.3 0.6 0 0.3 0.35 0.3 0.3]", "--params",
                  str(out), "--json"]) == 0

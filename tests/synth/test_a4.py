@@ -109,7 +109,13 @@ def test_without_surfaces_a4_calibrates_them(tmp_path, monkeypatch):
     cal = res.stages[0]
     assert cal["name"] == "calibrate" and cal["evaluations"] > 0
     assert (tmp_path / "run" / "a4_calibration.json").exists()
-    assert len(list((tmp_path / "run" / "a4_design").glob("point-*.json"))) == 3
+    # three space-filling points and half of the box's corners, each counted
+    assert len(list((tmp_path / "run" / "a4_design").glob("point-*.json"))) == 3 + 8
+    from calibrate.simlog import episodes_per_controller
+
+    per_point = sum(episodes_per_controller(1).values())
+    anchor = sum(episodes_per_controller(3).values())
+    assert cal["evaluations"] == anchor + (3 + 8) * per_point
     again = run_approach("A4", seed=1, out=tmp_path / "run", resume=True, scenario=scenario,
                          **kw)
     assert again.vector.tolist() == res.vector.tolist()
