@@ -74,7 +74,8 @@ def _print(res: dict, wall_cal: float | None) -> None:
           f"{res['spearman']:.3f} (target >= {TARGET_SPEARMAN})")
     print(f"    at the defaults:  MAE {res['mae_defaults']:.4f}, Spearman "
           f"{res['spearman_defaults']:.3f}")
-    print(f"    noise floor (MAE of an exact model against these means): {res['noise_floor']:.4f}")
+    print(f"    noise floor (MAE of an exact model against these means): {res['noise_floor']:.4f};"
+          f" its Spearman: {res['spearman_noise_ceiling']:.3f}")
     if wall_cal is not None:
         print(f"    calibration (model and surfaces): {wall_cal:.0f} s")
 

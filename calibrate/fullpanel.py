@@ -99,10 +99,14 @@ class FullValidation:
     seed: int
     wall_seconds: float = 0.0
     extra: dict = field(default_factory=dict)
+    #: Median Spearman correlation of a perfect model against these means
+    #: (:func:`calibrate.validate.noise_limits`).
+    spearman_noise_ceiling: float = float("nan")
 
     def to_dict(self) -> dict[str, Any]:
         return {"mae": self.mae, "spearman": self.spearman, "mae_defaults": self.mae_defaults,
                 "spearman_defaults": self.spearman_defaults, "noise_floor": self.noise_floor,
+                "spearman_noise_ceiling": self.spearman_noise_ceiling,
                 "episodes": self.episodes, "seed": self.seed, "wall_seconds": self.wall_seconds,
                 "entries": [{"vector": e.vector.tolist(), "micro": e.micro,
                              "micro_defaults": e.micro_defaults, "sim_mean": e.sim_mean,
@@ -126,6 +130,8 @@ def validate_full(params: Any, surfaces: Any, vectors, *, episodes: int = 100, s
     from pfsm.grammar import decode
     from pfsm.sim.simulate import simulate
     from pfsm.surfaces import specialise
+
+    from .validate import noise_limits
 
     t0 = time.perf_counter()
     entries = []
@@ -156,4 +162,5 @@ def validate_full(params: Any, surfaces: Any, vectors, *, episodes: int = 100, s
                           float(spearmanr(m, s)[0]), float(np.mean(np.abs(m0 - s))),
                           float(spearmanr(m0, s)[0]),
                           float(np.mean(np.sqrt(2 / np.pi) * se)), episodes, seed,
-                          time.perf_counter() - t0)
+                          time.perf_counter() - t0,
+                          spearman_noise_ceiling=noise_limits(s, se, seed)[1])

@@ -35,8 +35,8 @@ from pfsm.seeding import child_seed, resolve_seed
 
 from .controllers import panel_vector
 
-__all__ = ["PanelEntry", "ValidationResult", "load_calibrated", "panel_vectors", "validate",
-           "rescore", "save_scatter"]
+__all__ = ["PanelEntry", "ValidationResult", "load_calibrated", "noise_limits", "panel_vectors",
+           "validate", "rescore", "save_scatter"]
 
 
 def load_calibrated(path: str | Path, scenario: Scenario, *,
@@ -307,7 +307,7 @@ def _errors(micro: np.ndarray, sim_mean: np.ndarray) -> tuple[float, float, floa
             float(np.mean(d)))
 
 
-def _noise(sim_mean: np.ndarray, se: np.ndarray, seed: int, draws: int = 2000
+def noise_limits(sim_mean: np.ndarray, se: np.ndarray, seed: int, draws: int = 2000
            ) -> tuple[float, float]:
     """Median largest error and median Spearman of a perfect model over resampled panels."""
     rng = np.random.default_rng([seed, 0x5EED])
@@ -330,7 +330,7 @@ def _summarised(entries: list[PanelEntry], params: MicroParams, continuous: str,
     rho_p, mae_p, largest_p, bias_p = _errors(micro_p, sim_mean)
     se = np.array([e.sim_std / math.sqrt(e.episodes) for e in entries])
     floor = float(np.mean(math.sqrt(2 / math.pi) * se))
-    max_floor, ceiling = _noise(sim_mean, se, seed)
+    max_floor, ceiling = noise_limits(sim_mean, se, seed)
     return ValidationResult(tuple(entries), rho, mae, rho_p, mae_p, floor, params.name, continuous,
                             episodes, seed,
                             time.perf_counter() - start,

@@ -191,11 +191,11 @@ def test_validate_held_out_and_extra_fsms(tmp_path):
 
 
 def test_noise_ceiling_falls_with_the_standard_error():
-    from calibrate.validate import _noise
+    from calibrate.validate import noise_limits
 
     means = np.linspace(0.2, 0.8, 30)
-    tight = _noise(means, np.full(30, 0.005), seed=1)
-    loose = _noise(means, np.full(30, 0.05), seed=1)
+    tight = noise_limits(means, np.full(30, 0.005), seed=1)
+    loose = noise_limits(means, np.full(30, 0.05), seed=1)
     assert tight[1] > 0.99 > loose[1] and loose[0] > tight[0]
     # the median of the largest of 30 |N(0, s^2)| is about 2.4 s
     assert loose[0] == pytest.approx(2.4 * 0.05, rel=0.1)
