@@ -77,9 +77,14 @@ def corner_points(inputs: Sequence[SurfaceInput] = INPUTS) -> np.ndarray:
     else:
         head = np.array(list(itertools.product((-1, 1), repeat=k - 1)), dtype=float)
         signs = np.column_stack([head, head.prod(axis=1)])
+    return _in_box((signs + 1) / 2, inputs)
+
+
+def _in_box(u: np.ndarray, inputs: Sequence[SurfaceInput]) -> np.ndarray:
+    """Unit-cube rows ``u`` mapped onto the inputs' design ranges."""
     lo = np.array([i.low for i in inputs])
     hi = np.array([i.high for i in inputs])
-    return lo + (signs + 1) / 2 * (hi - lo)
+    return lo + u * (hi - lo)
 
 
 def design_points(n: int, *, method: str = "lhs", seed: int = 0,
@@ -103,9 +108,7 @@ def design_points(n: int, *, method: str = "lhs", seed: int = 0,
             u = qmc.Sobol(k, scramble=True, seed=rng).random(n)
     else:
         u = qmc.LatinHypercube(k, optimization="random-cd", seed=rng).random(n)
-    lo = np.array([i.low for i in inputs])
-    hi = np.array([i.high for i in inputs])
-    return lo + u * (hi - lo)
+    return _in_box(u, inputs)
 
 
 def point_controllers(x: Mapping[str, float]) -> dict[str, str]:

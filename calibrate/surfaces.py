@@ -151,7 +151,8 @@ def fit_poisson(counts: np.ndarray, exposure: np.ndarray, X: np.ndarray, lam: fl
             step = np.linalg.lstsq(H, g, rcond=None)[0]
         # Newton's step, halved while it lowers the penalised likelihood: on a few points
         # with one fast move a full step can overshoot into the clipped range and diverge
-        base, t = objective(theta), 1.0
+        base = float(y @ eta - mu.sum() - 0.5 * (P * theta * theta).sum())
+        t = 1.0
         while t > 1e-4 and objective(theta + t * step) < base - 1e-12 * abs(base):
             t *= 0.5
         theta = theta + t * step
