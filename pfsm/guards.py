@@ -37,6 +37,7 @@ __all__ = [
     "threshold_distance",
     "d_threshold_distance",
     "fsm_sensing",
+    "live_transitions",
     "floor_hold_probability",
 ]
 
@@ -200,19 +201,62 @@ class FsmSensing:
     approximated: tuple[str, ...] = ()
 
 
+#: Reads the floor and latch conditions, which do not depend on the sensing distance.
+_FLOOR_READER = GuardSemantics(sensing_m=math.nan)
+
+
+def _can_fire(t) -> bool:
+    """Whether some reading satisfies every condition of transition ``t`` together.
+
+    In-range conditions compare one reading (the largest infrared value over 1023) with their
+    thresholds: ``3`` needs it above ``p`` (possible below 1), ``4`` at or below ``p`` (possible
+    from :data:`FAR_READING`, the reading with nothing in range), so together they need every
+    ``3``'s threshold below every ``4``'s.  The other conditions read the floor and the latch,
+    independent of the infrared, as the model reads them (:class:`GuardSemantics`).
+    """
+    above = [float(g.params[0]) if g.params else 0.5 for g in t.conditions if g.id == _IN]
+    below = [float(g.params[0]) if g.params else 0.5 for g in t.conditions if g.id == _OUT]
+    lo = max(above, default=-math.inf)
+    hi = min(below, default=math.inf)
+    if lo >= 1.0 or hi < FAR_READING or lo >= hi:
+        return False
+    floor = np.ones(30, dtype=bool)
+    for g in t.conditions:
+        if g.id not in (_IN, _OUT):
+            floor &= _FLOOR_READER.mask(g.id, float(g.params[0]) if g.params else 0.5)
+    return bool(floor.any())
+
+
+def live_transitions(fsm) -> tuple:
+    """The transitions that can change the FSM's slot, in vector order.
+
+    A self-loop leaves the controller where it is whether it fires or not, a transition no
+    reading satisfies (``3`` and ``4`` at one threshold) never fires, and the transitions of a
+    slot the initial one cannot reach never run: none of them changes what the robot does, so
+    their thresholds must not change the model either.
+    """
+    fires = {t.index: t.destination != t.source and _can_fire(t) for t in fsm.transitions}
+    reached, todo = {fsm.initial_state}, [fsm.initial_state]
+    while todo:
+        q = todo.pop()
+        for t in fsm.transitions_from(q):
+            if fires[t.index] and t.destination not in reached:
+                reached.add(t.destination)
+                todo.append(t.destination)
+    return tuple(t for t in fsm.transitions if fires[t.index] and t.source in reached)
+
+
 def fsm_sensing(fsm, tolerance_m: float = DISTANCE_TOLERANCE_M) -> FsmSensing:
     """The sensing distance an FSM's in-range conditions (3 and 4) need.
 
     Thresholds below :data:`FAR_READING` (always in range) or at 1 (never) need no distance,
-    nor do the conditions of a self-loop (the controller stays in its slot whether it fires or
-    not, so they change nothing).  When the others do not share one distance (within
-    ``tolerance_m``), the model reads them all at the distance of the first in vector order, and
-    ``approximated`` names the others.
+    nor do the conditions of a transition that cannot change the slot (:func:`live_transitions`:
+    a self-loop, one that never fires, one from a slot never reached).  When the others do not
+    share one distance (within ``tolerance_m``), the model reads them all at the distance of
+    the first in vector order, and ``approximated`` names the others.
     """
     found: list[tuple[int, float, float]] = []
-    for t in fsm.transitions:
-        if t.destination == t.source:
-            continue
+    for t in live_transitions(fsm):
         for g in t.conditions:
             if g.id in (_IN, _OUT):
                 p = float(g.params[0]) if g.params else 0.5

@@ -67,7 +67,8 @@ from typing import Any
 import numpy as np
 
 from pfsm.errors import InvalidParams
-from pfsm.guards import GuardSemantics, d_threshold_distance, fsm_sensing, threshold_distance
+from pfsm.guards import (GuardSemantics, d_threshold_distance, fsm_sensing, live_transitions,
+                         threshold_distance)
 from pfsm.percepts import COLLISIONS, FLOORS
 from pfsm.ratemodel import RateModel
 
@@ -597,8 +598,8 @@ def fsm_inputs(fsm: Any) -> tuple[dict[str, float], tuple[str, ...]]:
 
     A behaviour's parameters come from its first slot; a later slot of the same behaviour with
     other values is read with the first slot's (an approximation, named).  ``p_range`` is the
-    threshold of the first in-range condition at a finite distance outside a self-loop
-    (:func:`pfsm.guards.fsm_sensing`), the default without one.
+    threshold of the first in-range condition at a finite distance on a transition that can
+    change the slot (:func:`pfsm.guards.live_transitions`), the default without one.
     """
     x = dict(DEFAULT_INPUTS)
     approx: list[str] = []
@@ -618,9 +619,7 @@ def fsm_inputs(fsm: Any) -> tuple[dict[str, float], tuple[str, ...]]:
                           "parameter set per behaviour")
     sens = fsm_sensing(fsm)
     if sens.distance_m is not None:
-        for t in fsm.transitions:
-            if t.destination == t.source:
-                continue  # a self-loop changes nothing (pfsm.guards.fsm_sensing)
+        for t in live_transitions(fsm):
             p = [float(g.params[0]) for g in t.conditions if g.id in (3, 4) and g.params
                  and 0.0 < threshold_distance(float(g.params[0])) < math.inf]
             if p:

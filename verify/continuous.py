@@ -14,7 +14,8 @@ the surfaces' derivative of the calibrated cells (the analytic cells through the
 
 A vector position maps to an input when the model reads it: a slot's parameter that is its
 behaviour's first slot's (later slots of the same behaviour are read with the first's, so their
-derivative is 0), the first in-range threshold at a finite distance outside a self-loop (the others, and every
+derivative is 0), the first in-range threshold at a finite distance on a transition that can
+change the slot (:func:`pfsm.guards.live_transitions`; the others, and every
 floor threshold, change what a condition reads only by steps: derivative 0 almost everywhere).
 Only the calibrated rate model is differentiated here (Table IV's model goes through its
 formulas, ``model="paper"`` is refused).  The tests check every number against central
@@ -97,7 +98,7 @@ def _generator(rm: Any, b: int, R_b: np.ndarray) -> np.ndarray:
 
 def _positions(fsm: Fsm, surfaces: ResponseSurfaces) -> dict[int, str]:
     """``{vector position: input}`` of the positions the model reads through an input."""
-    from pfsm.guards import threshold_distance
+    from pfsm.guards import live_transitions, threshold_distance
 
     sh = fsm.shape
     nd, nbp, ncp = sh.n_discrete, sh.n_behavior_params, sh.n_condition_params
@@ -113,9 +114,10 @@ def _positions(fsm: Fsm, surfaces: ResponseSurfaces) -> dict[int, str]:
             if name is not None:
                 out[nd + st.index * nbp + k] = name
     off = nd + sh.n_states * nbp
+    live = {t.index for t in live_transitions(fsm)}
     guards = [(t, g) for t in fsm.transitions for g in t.conditions]
     for j, (t, g) in enumerate(guards):
-        if g.id in (3, 4) and ncp and t.destination != t.source \
+        if g.id in (3, 4) and ncp and t.index in live \
                 and 0.0 < threshold_distance(float(g.params[0])) < math.inf:
             out[off + j * ncp] = "p_range"
             break

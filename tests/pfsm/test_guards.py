@@ -15,6 +15,7 @@ from pfsm.guards import (
     d_threshold_distance,
     floor_hold_probability,
     fsm_sensing,
+    live_transitions,
     threshold_distance,
 )
 from pfsm.montecarlo import simulate
@@ -107,3 +108,23 @@ def test_a_self_loops_conditions_need_no_distance():
     # slot 1 loops on itself: its threshold changes nothing, so it must not set the model's
     fsm = decode("[1 2 1 1 0 5 1 4 0.5 0.25 0.5 0 0.25 0.25 0.6 0.13]")
     assert fsm_sensing(fsm).distance_m is None
+
+
+@pytest.mark.parametrize("vector, live", [
+    # "in range and not in range" at one threshold: no reading satisfies both
+    ("[1 1 1 0 3 4 3 4 0.5 0.25 0.5 0.25 0.9 0.9 0.9 0.9]", []),
+    # above 0.3 and at most 0.9: a reading between the two does
+    ("[1 1 1 0 3 4 3 4 0.5 0.25 0.5 0.25 0.3 0.9 0.3 0.9]", [0, 1]),
+    # slot 0 loops on itself, so slot 1 and its transition never run
+    ("[1 2 0 0 0 0 4 0 0.5 0.25 0.5 0 0.25 0.25 0.7 0.25]", []),
+    # "not in range" below the reading with nothing in range never holds
+    ("[1 2 1 0 4 0 0 0 0.5 0.25 0.5 0 0.05 0.25 0.25 0.25]", []),
+    # grey and white at once: no floor holds both bands
+    ("[1 2 1 0 1 2 0 0 0.5 0.25 0.5 0 0.25 0.25 0.25 0.25]", []),
+    ("[1 2 1 0 4 6 3 3 0.5 0.25 0.5 0 0.25 0.35 0.25 0.25]", [0, 1]),
+])
+def test_only_transitions_that_can_change_the_slot_are_live(vector, live):
+    fsm = decode(vector)
+    assert [t.index for t in live_transitions(fsm)] == live
+    if not live:
+        assert fsm_sensing(fsm).distance_m is None

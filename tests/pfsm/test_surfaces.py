@@ -122,9 +122,24 @@ def test_the_block_round_trips(model):
 
 def test_two_slots_of_one_behaviour_and_two_distances_are_named(model):
     params, surf = model
-    sp = specialise(params, surf, decode("[1 1 1 0 3 4 4 3 0.5 0.3 0.7 0.4 0.3 0.3 0.5 0.5]"))
+    sp = specialise(params, surf, decode("[1 1 1 0 3 0 4 0 0.5 0.3 0.7 0.4 0.3 0.3 0.5 0.5]"))
     assert any("slot 1 (BB)" in a for a in sp.approximations)
     assert any("read at" in a for a in sp.approximations)
+
+
+def test_a_threshold_that_changes_no_slot_moves_nothing(model):
+    # Braitenberg alone: its "in range and not in range" transitions never fire, so their
+    # threshold changes nothing on the robot and must change nothing in the model
+    params, surf = model
+    costs = []
+    for p in (0.25, 0.6, 0.9):
+        fsm = decode(f"[1 1 1 0 3 4 3 4 0.8 0.3 0.8 0.3 {p} {p} {p} {p}]")
+        sp = specialise(params, surf, fsm)
+        assert sp.inputs["p_range"] == 0.25  # the default: no live transition reads it
+        costs.append(_cost(fsm, params, surf))
+    assert costs[0] == costs[1] == costs[2]
+    live = decode("[1 1 1 0 3 4 3 4 0.8 0.3 0.8 0.3 0.6 0.9 0.6 0.9]")
+    assert specialise(params, surf, live).inputs["p_range"] == 0.6
 
 
 @pytest.mark.parametrize("which", ["model", "leveled", "split"])
