@@ -23,6 +23,11 @@ times gets the slopes its data show and a rare one stays flat; ``selection`` rec
 family, every candidate's summed held-out score and how many surfaces chose each.  Each surface
 keeps the covariance of its coefficients (the inverse curvature of the penalised fit; for least
 squares scaled by the residual variance).
+
+Braitenberg's rates are also **corrected locally** by the design points' own counts
+(:mod:`pfsm.correction`): the surfaces keep several of its moves flat that change tenfold
+across the box, and the kernel-smoothed ratio of the points' counts to the surfaces' expected
+counts follows them near the points. The file stores the counts (``surfaces.correction``).
 """
 
 from __future__ import annotations
@@ -32,6 +37,9 @@ __all__ = [
     "RIDGE",
     "POISSON_TOLERANCE",
     "WLS_TOLERANCE",
+    "CORRECTED_BEHAVIORS",
+    "CORRECTION_BANDWIDTH",
+    "CORRECTION_PSEUDO_EVENTS",
     "SurfaceFit",
     "fit_poisson",
     "fit_wls",
@@ -47,6 +55,7 @@ from typing import Any
 
 import numpy as np
 
+from pfsm.correction import LocalCorrection
 from pfsm.errors import InvalidLog
 from pfsm.percepts import COLLISIONS, FLOORS
 from pfsm.scenario import Scenario
@@ -69,6 +78,13 @@ RIDGE = (0.1, 0.3, 1.0, 3.0, 10.0, 30.0, 100.0)
 POISSON_TOLERANCE = 1.0
 #: Relative held-out error a wigglier least-squares surface must gain to be chosen.
 WLS_TOLERANCE = 0.05
+#: Behaviours whose rates the design points' own counts correct near them
+#: (:mod:`pfsm.correction`). Light following's were measured worse with it: on two panels of
+#: whole vectors the mean absolute error rose by 0.002-0.003 against Braitenberg's alone.
+CORRECTED_BEHAVIORS = ("BB",)
+#: The correction's bandwidth (standardised units: the box spans [-1, 1] per input) and
+#: pseudo-events, chosen on two panels of whole vectors (0.1-0.3 and 1-10 were tried).
+CORRECTION_BANDWIDTH, CORRECTION_PSEUDO_EVENTS = 0.2, 3.0
 _NAMES15 = [f"{FLOORS[s // 5]} {COLLISIONS[s % 5]}" for s in range(15)]
 _BEHAVIORS = ("BB", "LF", "SP")
 
@@ -331,8 +347,11 @@ class SurfaceFit:
 def fit_surfaces(points: Sequence[PointStats], *, scenario: Scenario,
                  inputs: Sequence[SurfaceInput] = INPUTS, design: Mapping[str, Any] | None = None,
                  min_events: int = 3, table_iv: bool = True,
-                 parameter_layout: tuple[int, int] = (2, 1)) -> ResponseSurfaces:
-    """Every surface from the design points' statistics (see the module docstring)."""
+                 parameter_layout: tuple[int, int] = (2, 1),
+                 corrected: Sequence[str] = CORRECTED_BEHAVIORS) -> ResponseSurfaces:
+    """Every surface from the design points' statistics (see the module docstring);
+    ``corrected`` names the behaviours whose rates the points' counts correct locally
+    (:mod:`pfsm.correction`; empty: none)."""
     if len(points) < 3:
         raise InvalidLog(f"{len(points)} design point(s); the surfaces need at least 3 "
                          "(held-out selection leaves one out)")
@@ -426,10 +445,18 @@ def fit_surfaces(points: Sequence[PointStats], *, scenario: Scenario,
         for (kind, b, link), items in groups.items():
             tiv.update(wls_family(f"table iv {kind} {b}", BEHAVIOR_INPUTS[b],
                                   [k for k, _ in items], [d for _, d in items], link))
+    correction = None
+    if corrected:
+        idx = [_BEHAVIORS.index(b) for b in corrected]
+        correction = LocalCorrection(
+            np.array([[p.x.get(i.name, i.default) for i in inputs] for p in points]),
+            {b: np.stack([p.moves[bi] for p in points]) for b, bi in zip(corrected, idx)},
+            {b: np.stack([p.exposure[bi] for p in points]) for b, bi in zip(corrected, idx)},
+            CORRECTION_BANDWIDTH, CORRECTION_PSEUDO_EVENTS)
     return ResponseSurfaces(inputs=inputs, rates=rates, step_cost=step_cost, speeds=speeds,
                             table_iv=tiv, scenario=scenario.base(),
                             parameter_layout=parameter_layout, design=dict(design or {}),
-                            selection=selection)
+                            selection=selection, correction=correction)
 
 
 def _delay_behavior(key: str) -> str:

@@ -66,6 +66,7 @@ from typing import Any
 
 import numpy as np
 
+from pfsm.correction import LocalCorrection, kernel_ratio
 from pfsm.errors import InvalidParams
 from pfsm.guards import (GuardSemantics, d_threshold_distance, fsm_sensing, live_transitions,
                          threshold_distance)
@@ -125,6 +126,7 @@ INPUT_NAMES = tuple(i.name for i in INPUTS)
 BEHAVIOR_INPUTS = {"BB": ("a_BB", "d_BB", "p_range"), "LF": ("a_LF", "p_range"), "SP": ()}
 DEFAULT_INPUTS = {i.name: i.default for i in INPUTS}
 _BEHAVIORS = ("BB", "LF", "SP")
+_N15 = 15  # joint floor-and-collision states (the design counts moves between these)
 
 
 def transform(kind: str, x: float) -> float:
@@ -303,6 +305,9 @@ class ResponseSurfaces:
         The held-out error of every candidate family, and which was chosen.
     base : dict
         The parameter file's own numbers (for ``model="paper"``, laid over again per FSM).
+    correction : LocalCorrection or None
+        The design points' counts that correct the rates near them (:mod:`pfsm.correction`);
+        None reads the surfaces alone.
     """
 
     inputs: tuple[SurfaceInput, ...]
@@ -315,6 +320,7 @@ class ResponseSurfaces:
     design: dict = field(default_factory=dict)
     selection: dict = field(default_factory=dict)
     base: dict = field(default_factory=dict, repr=False)
+    correction: LocalCorrection | None = field(default=None, repr=False)
     _cache: dict = field(default_factory=dict, repr=False, compare=False)
 
     def input(self, name: str) -> SurfaceInput:
@@ -449,6 +455,52 @@ class ResponseSurfaces:
             return value
         return _unlink(s.link, _link(s.link, value) + self.delta(s, x))
 
+    def correction_factors(self, rm: Any, x: Mapping[str, float]) -> dict:
+        """``{behaviour index: (g, dg)}``: the local correction's factor ``c(x) / c(x_0)``
+        ``(E, 15, 15)`` of every rate between joint states, and ``{input: dg/d input}``; empty
+        without a correction (:mod:`pfsm.correction`)."""
+        corr = self.correction
+        if corr is None:
+            return {}
+        out = {}
+        for b, Z, moves, expected, z0 in self._correction_data(rm):
+            names = BEHAVIOR_INPUTS[b]
+            z, dz = self._z(names, x)
+            c, dc = kernel_ratio(z, Z, moves, expected, corr.bandwidth, corr.pseudo_events)
+            c0 = z0[1]
+            out[_BEHAVIORS.index(b)] = (c / c0, {n: dc[k] * dz[k] / c0
+                                                 for k, n in enumerate(names)})
+        return out
+
+    def _correction_data(self, rm: Any) -> list:
+        """Per corrected behaviour: its points' standardised inputs, counted and expected moves
+        (the surfaces' rates at each point times its exposure) and ``c(x_0)`` (cached per
+        rate model)."""
+        ck = ("correction", id(rm))
+        hit = self._cache.get(ck)
+        if hit is not None and hit[0] is rm:
+            return hit[1]
+        corr = self.correction
+        names_all = [i.name for i in self.inputs]
+        xs = [{**DEFAULT_INPUTS, **dict(zip(names_all, row))} for row in corr.points]
+        moved = [_moved_rates(rm, self, xj)[0] for xj in xs]
+        out = []
+        for b in corr.behaviors:
+            bi = _BEHAVIORS.index(b)
+            moves, expo = corr.moves[b], corr.exposure[b]
+            if moves.shape[1] != rm.rates.shape[1]:
+                raise InvalidParams(
+                    f"the surfaces' correction of {b} counts {moves.shape[1]} context(s); the "
+                    f"file's rate model has {rm.rates.shape[1]}")
+            names = BEHAVIOR_INPUTS[b]
+            Z = np.array([self._z(names, xj)[0] for xj in xs])
+            expected = expo[..., None] * np.array([R[bi, :, :_N15, :_N15] for R in moved])
+            z0 = self._z(names, DEFAULT_INPUTS)[0]
+            c0 = kernel_ratio(z0, Z, moves, expected, corr.bandwidth, corr.pseudo_events)[0]
+            out.append((b, Z, moves, expected, (z0, c0)))
+        self._cache[ck] = (rm, out)
+        return out
+
     # -- file ----------------------------------------------------------------------------
 
     def to_dict(self) -> dict[str, Any]:
@@ -470,6 +522,7 @@ class ResponseSurfaces:
                           for (b, f, c, m), v in self.step_cost.items()],
             "speeds": {b: v.to_dict() for b, v in self.speeds.items()},
             "table_iv": {k: v.to_dict() for k, v in self.table_iv.items()},
+            **({} if self.correction is None else {"correction": self.correction.to_dict()}),
         }
 
 
@@ -504,6 +557,8 @@ def surfaces_from_dict(block: Any, *, where: str, base: Mapping[str, Any] | None
             design=dict(block.get("design", {})),
             selection=dict(block.get("selection", {})),
             base=dict(base or {}),
+            correction=None if block.get("correction") is None else
+            LocalCorrection.from_dict(block["correction"], len(inputs)),
         )
     except InvalidParams as exc:
         raise InvalidParams(f"{where}: surfaces: {exc}") from None
@@ -796,6 +851,22 @@ def expm_small(A: np.ndarray) -> np.ndarray:
     return R
 
 
+def _moved_rates(rm: Any, surf: ResponseSurfaces, x: Mapping[str, float]
+                 ) -> tuple[np.ndarray, np.ndarray | None]:
+    """The rate model's rates (and rates after black) moved by the surfaces to ``x``: one
+    ratio per move, applied to the rates after black too when the file has them."""
+    rates_c, terms = surf.compiled_rates(rm), surf.compiled_rate_terms(rm)
+    dphi = surf.feature_deltas({k for k, _, _ in rates_c}, x)
+    R = np.array(rm.rates, dtype=float)
+    seen = None if rm.seen_rates is None else np.array(rm.seen_rates, dtype=float)
+    for (key, idx, C), t in zip(rates_c, terms):
+        base, ratio, _ = rate_ratios(C, dphi[key][0], t)
+        R[idx] = move_rates(rm.rates[idx], base, ratio)[0]
+        if seen is not None:
+            seen[idx] = move_rates(rm.seen_rates[idx], base, ratio)[0]
+    return R, seen
+
+
 def _moved_params(params: Any, surf: ResponseSurfaces, x: Mapping[str, float]) -> Any:
     """``params`` with every surface read at ``x`` (rate model or Table IV's quantities)."""
     speeds = dict(params.speeds_m_s)
@@ -805,17 +876,13 @@ def _moved_params(params: Any, surf: ResponseSurfaces, x: Mapping[str, float]) -
     if params.rates is None:
         return _moved_paper(params, surf, x)
     rm = params.rates
-    rates_c, costs_c = surf.compiled_rates(rm), surf.compiled_costs()
-    terms = surf.compiled_rate_terms(rm)
-    dphi = surf.feature_deltas({k for k, _, _ in rates_c} | {k for k, _, _ in costs_c}, x)
-    # one ratio per move, applied to the rates after black too when the file has them
-    R = np.array(rm.rates, dtype=float)
-    seen = None if rm.seen_rates is None else np.array(rm.seen_rates, dtype=float)
-    for (key, idx, C), t in zip(rates_c, terms):
-        base, ratio, _ = rate_ratios(C, dphi[key][0], t)
-        R[idx] = move_rates(rm.rates[idx], base, ratio)[0]
-        if seen is not None:
-            seen[idx] = move_rates(rm.seen_rates[idx], base, ratio)[0]
+    R, seen = _moved_rates(rm, surf, x)
+    for bi, (g, _) in surf.correction_factors(rm, x).items():
+        for table in (R, seen):
+            if table is not None:
+                table[bi, :, :_N15, :_N15] *= g
+    costs_c = surf.compiled_costs()
+    dphi = surf.feature_deltas({k for k, _, _ in costs_c}, x)
     cost = None if rm.step_cost is None else np.array(rm.step_cost)
     if cost is not None:
         for key, idx, C in costs_c:

@@ -176,6 +176,8 @@ def continuous_gradient(fsm: Fsm, params: Any, surfaces: ResponseSurfaces, *,
         for (key, idx, C), t in zip(rates_c, terms):
             base, ratio, inside = rate_ratios(C, dphi[key][0], t)
             weights[m_seen, key] = move_rates(R0[idx], base, ratio)[1] * inside
+    # the local correction multiplies a behaviour's rates by g(x): d(g R)/dx = g dR/dx + R dg/dx
+    factors = surfaces.correction_factors(rm0, x)
     for name in names:
         total = 0.0
         for m_seen, _ in tables:
@@ -184,6 +186,12 @@ def continuous_gradient(fsm: Fsm, params: Any, surfaces: ResponseSurfaces, *,
                 if name in key[0]:
                     col = key[0].index(name)
                     dR[idx] += weights[m_seen, key] * (C @ dphi[key][1][:, col])
+            now = rm.rates if m_seen in (None, 0) else rm.seen_rates
+            for bi, (g, dg) in factors.items():
+                block = (bi, slice(None), slice(None, g.shape[1]), slice(None, g.shape[2]))
+                dR[block] *= g
+                if name in dg:
+                    dR[block] += now[block] / g * dg[name]
             for b in used:
                 if not dR[b - 1].any():
                     continue

@@ -94,6 +94,18 @@ def test_the_selection_follows_the_data():
     assert ratio == pytest.approx(0.9 / 0.5, rel=0.25)
 
 
+def test_braitenbergs_counts_are_kept_for_the_local_correction():
+    pts = _points(1.0, 6)
+    surf = fit_surfaces(pts, scenario=DEFAULT_SCENARIO, table_iv=False)
+    corr = surf.correction
+    assert corr.behaviors == ("BB",)
+    assert np.array_equal(corr.moves["BB"], np.stack([p.moves[0] for p in pts]))
+    assert np.array_equal(corr.exposure["BB"], np.stack([p.exposure[0] for p in pts]))
+    assert corr.points.tolist() == [[p.x[i.name] for i in INPUTS] for p in pts]
+    assert fit_surfaces(pts, scenario=DEFAULT_SCENARIO, table_iv=False,
+                        corrected=()).correction is None
+
+
 def test_rate_surfaces_keep_levels_and_bounds():
     """Each context's level (the unseen marker where the move never happened), and the range of
     the linear predictor over the design points, which the model clamps to."""

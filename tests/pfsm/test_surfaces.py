@@ -10,6 +10,7 @@ import pytest
 from scipy.linalg import expm
 
 from pfsm.chain import build_chain, check_chain
+from pfsm.correction import LocalCorrection, kernel_ratio
 from pfsm.cli.main import main
 from pfsm.errors import InvalidParams
 from pfsm.evaluate import expected_cost
@@ -142,13 +143,89 @@ def test_a_threshold_that_changes_no_slot_moves_nothing(model):
     assert specialise(params, surf, live).inputs["p_range"] == 0.6
 
 
-@pytest.mark.parametrize("which", ["model", "leveled", "split"])
+def _with_correction(surf, seed=0, bandwidth=0.6, pseudo=3.0, behaviors=("BB", "LF")):
+    """``surf`` with a local correction of random counts at six points of the box."""
+    import dataclasses
+
+    rng = np.random.default_rng(seed)
+    lo = np.array([i.low for i in surf.inputs])
+    hi = np.array([i.high for i in surf.inputs])
+    pts = lo + (hi - lo) * rng.random((6, len(lo)))
+    moves = {b: rng.poisson(4.0, (6, 3, 15, 15)).astype(float) for b in behaviors}
+    expo = {b: rng.exponential(20.0, (6, 3, 15)) for b in behaviors}
+    return dataclasses.replace(surf, correction=LocalCorrection(pts, moves, expo, bandwidth,
+                                                                pseudo), _cache={})
+
+
+@pytest.fixture(scope="module")
+def corrected(leveled):
+    params, surf = leveled
+    return params, _with_correction(surf)
+
+
+def test_the_kernel_ratio_is_its_formula_and_its_derivative():
+    Z = np.array([[0.0, 0.0], [1.0, -0.5]])
+    n = np.array([[4.0, 0.0], [10.0, 2.0]])
+    E = np.array([[2.0, 1.0], [5.0, 8.0]])
+    z = np.array([0.3, 0.1])
+    c, dc = kernel_ratio(z, Z, n, E, 0.5, 3.0)
+    w = np.exp(-0.5 * ((z - Z) ** 2).sum(1) / 0.25)
+    assert c == pytest.approx((w @ n + 3.0) / (w @ E + 3.0), rel=1e-14)
+    for k in range(2):
+        e = np.eye(2)[k] * 1e-6
+        fd = (kernel_ratio(z + e, Z, n, E, 0.5, 3.0)[0]
+              - kernel_ratio(z - e, Z, n, E, 0.5, 3.0)[0]) / 2e-6
+        assert dc[k] == pytest.approx(fd, abs=1e-8)
+    # far from every point the ratio is the pseudo-events' 1
+    assert kernel_ratio(np.array([40.0, 40.0]), Z, n, E, 0.5, 3.0)[0] == pytest.approx(1.0)
+
+
+def test_the_correction_keeps_the_defaults_and_follows_the_points(leveled, corrected):
+    params, plain = leveled
+    _, surf = corrected
+    for v in ("[1 2 1 0 4 6 3 3]", "[1 1 0 1 0 4 6 4]"):
+        fsm = decode(complete(v))
+        assert specialise(params, surf, fsm).params is params
+    # at a design point, with a narrow kernel and many counts, Braitenberg's rates follow the
+    # point's counts over its expected counts (divided by the ratio at the defaults)
+    sharp = _with_correction(plain, bandwidth=0.05, pseudo=1e-9, behaviors=("BB",))
+    row = sharp.correction.points[2]
+    x = dict(zip([i.name for i in sharp.inputs], row))
+    fsm = decode(f"[1 2 1 0 4 6 3 3 {x['a_BB']} {x['d_BB']} {x['a_LF']} 0 "
+                 f"{x['p_range']} 0.35 {x['p_range']} {x['p_range']}]")
+    moved = specialise(params, sharp, fsm).params.rates.rates
+    alone = specialise(params, plain, fsm).params.rates.rates
+    g = sharp.correction_factors(params.rates, x)[0][0]
+    data = sharp._correction_data(params.rates)[0]
+    c0 = data[4][1]
+    expected = data[3][2]
+    ok = (expected > 1.0) & (alone[0, :, :15, :15] > 0)
+    ratio = sharp.correction.moves["BB"][2][ok] / expected[ok]
+    assert ok.sum() > 50 and np.allclose(g[ok], ratio / c0[ok], rtol=1e-6, atol=1e-8)
+    assert np.allclose(moved[0, :, :15, :15], alone[0, :, :15, :15] * g)
+    assert np.array_equal(moved[1], alone[1])  # light following is not corrected here
+
+
+def test_the_correction_round_trips_and_refuses_bad_counts(corrected, tmp_path):
+    params, surf = corrected
+    back = surfaces_from_dict(json.loads(json.dumps(surf.to_dict())), where="here")
+    for v in VECTORS:
+        fsm = decode(v)
+        assert _cost(fsm, params, back) == pytest.approx(_cost(fsm, params, surf), abs=1e-10)
+    block = json.loads(json.dumps(surf.to_dict()))
+    block["correction"]["behaviors"]["BB"]["exposure_s"] = [[[1.0]]]
+    with pytest.raises(InvalidParams, match="correction of BB"):
+        surfaces_from_dict(block, where="here")
+
+
+@pytest.mark.parametrize("which", ["model", "leveled", "split", "corrected"])
 def test_derivatives_match_central_differences(which, request):
     import dataclasses
 
     from verify.continuous import continuous_gradient
 
-    params, surf = request.getfixturevalue("model" if which == "model" else "leveled")
+    params, surf = request.getfixturevalue({"model": "model", "corrected": "corrected"}
+                                           .get(which, "leveled"))
     if which == "split":  # rates of their own after black
         rm = params.rates
         params = params.with_(rates=dataclasses.replace(rm, seen_rates=rm.rates * 1.7))
