@@ -42,6 +42,7 @@ __all__ = [
     "percept_kernels",
     "switch_kernels",
     "switched_percept_kernels",
+    "switches",
     "product_matrix",
     "initial_distribution",
     "step_cost_terms",
@@ -152,15 +153,38 @@ def switched_percept_kernels(params: MicroParams) -> np.ndarray:
                                                                  p.space.on_switch)))
 
 
+def switches(next_state: np.ndarray, behaviors: np.ndarray) -> np.ndarray:
+    """Whether reading percept ``p'`` in slot ``q`` puts another behaviour into the stay.
+
+    It does when the next slot ``q' = next_state[q, p']`` runs another behaviour, unless ``q'``
+    hands straight back to ``q`` on the same percept: such a pair alternates every control
+    step on the robot (it flickers), so neither behaviour starts a stay of its own, and the
+    rates the calibration measured after one handover (context "switched") do not describe
+    it; the stay keeps its context.  Works on one FSM, ``next_state`` ``(N_S, n)`` and
+    ``behaviors`` ``(N_S,)``, or on a batch, ``(N, N_S, n)`` and ``(N, N_S)``.
+
+    Returns
+    -------
+    ndarray of bool, the shape of ``next_state``
+    """
+    nq = np.asarray(next_state)
+    B = np.asarray(behaviors)
+    *lead, n_s, n = nq.shape
+    idx = np.indices(nq.shape, sparse=True)
+    back = nq[(*idx[:-2], nq, idx[-1])] == idx[-2]  # q' = nq[q, p'] hands back on p'
+    other = np.take_along_axis(B, nq.reshape(*lead, n_s * n), axis=-1).reshape(nq.shape)
+    return (other != B[..., :, None]) & ~back
+
+
 def product_matrix(next_state: np.ndarray, behaviors: Sequence[int], kernels: np.ndarray,
                    on_switch: np.ndarray | None = None, *,
                    switched: np.ndarray | None = None) -> np.ndarray:
     """The product matrix of an FSM over every state ``(q, p)``, reachable or not.
 
     From ``q * n + p`` the behaviour of ``q`` moves the percept to ``p'`` and the FSM then
-    switches to ``q' = next_state[q, p']``: ``M[q n + p, q' n + p''] = K_b[p, p']`` with ``p'' = p'``
-    when ``q'`` runs the same behaviour and ``p'' = on_switch[p']`` (same percept, context
-    "switched") when it runs another.
+    switches to ``q' = next_state[q, p']``: ``M[q n + p, q' n + p''] = K_b[p, p']`` with
+    ``p'' = on_switch[p']`` (same percept, context "switched") when that puts another behaviour
+    into the stay (:func:`switches`) and ``p'' = p'`` otherwise.
 
     Parameters
     ----------
@@ -189,12 +213,13 @@ def product_matrix(next_state: np.ndarray, behaviors: Sequence[int], kernels: np
     M = np.zeros((n_s * n, n_s * n))
     rows = np.arange(n)[:, None]
     cols_p = np.arange(n)
+    switch = switches(next_state, B)
     for q in range(n_s):
         # the FSM's choice depends on what a percept shows, which a switch does not change, so
         # each column is reached from one slot only: plain assignment is exact
         cols = next_state[q] * n + cols_p
-        same = B[next_state[q]] == B[q]
-        M[q * n + rows, cols[None, :]] = np.where(same[None, :], kernels[B[q] - 1], sw[B[q] - 1])
+        M[q * n + rows, cols[None, :]] = np.where(switch[q][None, :], sw[B[q] - 1],
+                                                  kernels[B[q] - 1])
     return M
 
 

@@ -123,7 +123,8 @@ def _simulate_rates(fsm: Fsm, params: MicroParams, R: int, T: int, gen: np.rando
     """Runs of a calibrated rate model: each run carries ``(q, s, e, m)`` and draws its next
     perceptual state and context from the model's step over ``(e, s)`` (the one for its ``m``),
     updates ``m``, lets the
-    FSM decide, and moves to the context "switched" when the FSM changed behaviour.  Only the
+    FSM decide, and moves to the context "switched" when the FSM changed behaviour (unless the
+    new slot hands straight back on the same percept, :func:`pfsm.kernels.switches`).  Only the
     one-step kernel over ``(e, s)`` is shared with the chain, not its product matrix."""
     rm = params.rates
     sp = rm.space
@@ -159,9 +160,12 @@ def _simulate_rates(fsm: Fsm, params: MicroParams, R: int, T: int, gen: np.rando
         z2 = (cum[m_, b, e_ * S + s_] < gen.random(R)[:, None]).sum(axis=1)
         e_, s_ = z2 // S, z2 % S
         m_ = m_ | (sp.obs_f[s_] == BF)
-        q2 = decide[q_, sp.obs_f[s_], sp.obs_c[s_], m_]
+        f2, c2 = sp.obs_f[s_], sp.obs_c[s_]
+        q2 = decide[q_, f2, c2, m_]
         if sp.switched is not None:
-            e_ = np.where(B[q2] != B[q_], sp.switched, e_)
+            # a new behaviour starts a stay unless its slot hands straight back (a flicker)
+            new = (B[q2] != B[q_]) & (decide[q2, f2, c2, m_] != q_)
+            e_ = np.where(new, sp.switched, e_)
         q_ = q2
     done_at = np.where(ever_done, steps_not_done, -1) if track_done else np.full(R, -1, np.int64)
     return total / T, done_at

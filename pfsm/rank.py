@@ -38,7 +38,8 @@ from pfsm.grammar import (
     enumerate_discrete,
 )
 from pfsm.horizon import resolve_horizon
-from pfsm.kernels import percept_kernels, require_params, state_reward, switch_kernels
+from pfsm.kernels import (percept_kernels, require_params, state_reward, switch_kernels,
+                          switches)
 from pfsm.params import MicroParams
 from pfsm.percepts import BF, CONDITIONS_BY_PERCEPT, N_PERCEPTS, P_FLOOR, P_SEEN
 
@@ -167,8 +168,8 @@ def _reachable(B: np.ndarray, nq: np.ndarray, K_support: np.ndarray, Ksw_support
     R = np.zeros((N, n_s, n), dtype=bool)
     rows = np.arange(N)[:, None]
     R.reshape(N, -1)[rows, init_cols] = True
-    # whether slot q's successor slot on each percept runs q's behaviour (no switch)
-    same = [np.take_along_axis(B, nq[:, q, :], axis=1) == B[:, q:q + 1] for q in range(n_s)]
+    # whether reading each percept in slot q puts another behaviour into the stay
+    switch = switches(nq, B)
     groups = [[np.flatnonzero(B[:, q] == b + 1) for b in range(K_support.shape[0])]
               for q in range(n_s)]
     frontier = R.copy()
@@ -181,8 +182,8 @@ def _reachable(B: np.ndarray, nq: np.ndarray, K_support: np.ndarray, Ksw_support
                     continue
                 f = frontier[members, q, :].astype(np.float32)
                 stay = (f @ K_support[b]) > 0
-                switch = (f @ Ksw_support[b]) > 0
-                moved[members] = np.where(same[q][members], stay, switch)
+                moved_sw = (f @ Ksw_support[b]) > 0
+                moved[members] = np.where(switch[members, q], moved_sw, stay)
             for dest in range(n_s):
                 nxt[:, dest, :] |= moved & (nq[:, q, :] == dest)
         frontier = nxt & ~R
@@ -255,9 +256,12 @@ def rank_all(params: MicroParams, *, shape: FsmShape = DEFAULT_SHAPE,
                                    @ (K[b] > 0).astype(np.float32)) > 0
     succ[:, 0, start] = True  # the first evaluation reads slot 0's row on the initial percepts
     active = Rq.any(axis=2)
+    # which landings start a new stay is part of the chain (a handover undone on the same
+    # percept does not), so chains merge only when they agree on it too
     key = np.concatenate(
         [R.astype(np.int8), np.where(active, Bc, 0).astype(np.int8),
-         np.where(succ, nqc, -1).reshape(N, -1).astype(np.int8)], axis=1)
+         np.where(succ, nqc, -1).reshape(N, -1).astype(np.int8),
+         (succ & switches(nqc, Bc)).reshape(N, -1).astype(np.int8)], axis=1)
     rep, chain_of_combo = _unique_rows(key)
 
     # 3. evaluate each distinct chain on its reachable states, grouped by size
@@ -270,7 +274,10 @@ def rank_all(params: MicroParams, *, shape: FsmShape = DEFAULT_SHAPE,
         idx = np.stack([np.flatnonzero(R[c]) for c in cand])  # (G, size) full state indices
         q_i, p_i = idx // n, idx % n
         b_i = np.take_along_axis(Bc[cand], q_i, axis=1)  # (G, size) behaviour of each state
-        same = b_i[:, :, None] == b_i[:, None, :]  # no switch between the two states' slots
+        # no new stay from i to j: one behaviour, or j's slot hands straight back to i's on
+        # j's percept (a flicker, pfsm.kernels.switches)
+        back = nqc[cand[:, None, None], q_i[:, None, :], p_i[:, None, :]] == q_i[:, :, None]
+        same = (b_i[:, :, None] == b_i[:, None, :]) | back
         P = np.where(same, K[b_i[:, :, None] - 1, p_i[:, :, None], p_i[:, None, :]],
                      Ksw[b_i[:, :, None] - 1, p_i[:, :, None], p_i[:, None, :]])
         lands = nqc[cand[:, None, None], q_i[:, :, None], p_i[:, None, :]] == q_i[:, None, :]

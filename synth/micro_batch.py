@@ -36,7 +36,7 @@ from pfsm.chain import next_state_table
 from pfsm.errors import InvalidParams
 from pfsm.grammar import Fsm
 from pfsm.horizon import resolve_horizon
-from pfsm.kernels import percept_kernels, state_reward
+from pfsm.kernels import percept_kernels, state_reward, switches
 from pfsm.params import MicroParams
 
 
@@ -114,6 +114,7 @@ def mc_runs_batch(fsms: Sequence[Fsm], seeds: Sequence[int] | np.ndarray,
     total = np.zeros(k)
     flatR = R.reshape(-1)
     flatNQ = NQ.reshape(-1)
+    flatSW = switches(NQ, B + 1).reshape(-1)  # (row, slot, landing percept): a new stay
     base = rows * n_s
     for t in range(T):
         qi = base + q
@@ -122,6 +123,6 @@ def mc_runs_batch(fsms: Sequence[Fsm], seeds: Sequence[int] | np.ndarray,
         p = (U[:, t + 1, None] >= cum).sum(axis=1)
         q2 = flatNQ[qi * n + p]
         if space.has_contexts:  # a behaviour switch moves the percept to its switched context
-            p = np.where(B[rows, q2] != B[rows, q], on_switch[p], p)
+            p = np.where(flatSW[qi * n + p], on_switch[p], p)
         q = q2
     return BatchRuns(total / T, seeds, T, time.perf_counter() - t0)

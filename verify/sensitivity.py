@@ -52,6 +52,7 @@ from pfsm.kernels import (
     product_matrix,
     require_params,
     state_reward,
+    switches,
     step_cost_terms,
 )
 from pfsm.params import BEHAVIOR_SHORTS, MicroParams
@@ -369,11 +370,13 @@ def adjoint(fsm: Fsm, params: MicroParams, horizon_steps: int | None = None) -> 
     n = space.n
     Bq = np.array(fsm.behaviors)
 
+    switch = switches(fc.next_state, Bq)
+
     def fold(Gm: np.ndarray) -> np.ndarray:
         H = np.zeros((3, n, n))
         for q in range(n_s):
             nxt = fc.next_state[q]
-            land = np.where(Bq[nxt] == Bq[q], np.arange(n), space.on_switch)
+            land = np.where(switch[q], space.on_switch, np.arange(n))
             cols = nxt * n + land
             H[Bq[q] - 1] += Gm[q * n:(q + 1) * n][:, cols]
         return H
