@@ -7,7 +7,7 @@ from pfsm.chain import build_chain, check_chain
 from pfsm.errors import InvalidParams
 from pfsm.evaluate import expected_cost
 from pfsm.export import export_chain
-from pfsm.grammar import MANUAL_FSM, complete, decode
+from pfsm.grammar import MANUAL_FSM, complete, decode, encode
 from pfsm.montecarlo import simulate
 from pfsm.params import params_from_scenario
 from pfsm.percepts import BF, COLLISIONS, FLOORS, NO, OC, OS, PerceptSpace
@@ -39,7 +39,9 @@ def synthetic(seed=0, contexts=True, stuck=True, density=0.3, seen=False):
     return RateModel(space, R, 0, seen_rates=R1)
 
 
-FSMS = [MANUAL_FSM, decode(complete("[2 1 1 0 2 2 6 6]")), decode(complete("[1 2 1 0 0 6 4 5]"))]
+FSMS = [MANUAL_FSM, decode(complete("[2 1 1 0 2 2 6 6]")), decode(complete("[1 2 1 0 0 6 4 5]")),
+        decode(complete("[1 2 1 0 1 0 1 4]"))]  # the last flickers on grey with nothing in range
+FLICKER = decode(complete("[1 2 1 0 1 0 1 4]"))
 
 
 @pytest.mark.parametrize("contexts, stuck", [(False, False), (True, True)])
@@ -92,11 +94,41 @@ def test_a_behaviour_switch_lands_in_the_switched_context():
             assert sp.context[chain.percepts[j]] == sp.switched
 
 
+def test_a_handover_undone_on_the_same_percept_keeps_the_stays_context():
+    # Braitenberg hands over to light following on grey, which hands back on grey with
+    # nothing in range: on those percepts the two slots alternate every control step
+    from pfsm.chain import next_state_table
+    from pfsm.kernels import switches
+
+    params = PRIOR.with_(rates=synthetic(3))
+    chain = build_chain(FLICKER, params)
+    sp = chain.space
+    nq = next_state_table(FLICKER, sp)
+    sw = switches(nq, np.array(FLICKER.behaviors))
+    assert sw.any() and (~sw & (nq != np.arange(2)[:, None])).any()  # both kinds occur
+    B = np.array(FLICKER.behaviors)
+    kinds, kept = set(), 0
+    for i, j in zip(*np.nonzero(chain.P)):
+        qi, qj, pj = chain.states[i, 0], chain.states[j, 0], chain.percepts[j]
+        if B[qi] != B[qj]:
+            flicker = nq[qj, pj] == qi
+            kinds.add(bool(flicker))
+            if flicker:
+                assert sp.context[pj] == sp.context[chain.percepts[i]] or \
+                    sp.context[pj] == 0  # kept, or a move of c set "own" inside the step
+                kept += sp.context[pj] != sp.switched
+            else:
+                assert sp.context[pj] == sp.switched
+    assert kinds == {True, False} and kept > 0
+
+
 def test_the_ranking_equals_one_chain_per_vector():
     params = PRIOR.with_(rates=synthetic(4, density=0.15))
     res = rank_all(params)
+    flick = np.flatnonzero((res.vectors == encode(FLICKER)[:8]).all(axis=1))
+    assert flick.size == 1
     rng = np.random.default_rng(0)
-    for i in rng.choice(res.n_vectors, 60, replace=False):
+    for i in np.r_[flick, rng.choice(res.n_vectors, 60, replace=False)]:
         chain = build_chain(decode(complete(res.vectors[i].astype(float))), params)
         assert expected_cost(chain).expected_cost == pytest.approx(res.costs[i], abs=1e-12)
 
