@@ -19,7 +19,9 @@ changes what a condition means (:mod:`pfsm.sim.controller`):
   white, and a grey band wider than the noise reads grey only;
 - **black seen** (6) latches when all four sensors read below ``p``: on the chain it is ``m``
   (black seen) when it latches on black only, and **always** when it latches on grey too
-  (within a second of the first grey reading, so from the start of almost every run).
+  (with probability at least 1/2 within ten seconds on grey: thresholds above 0.4765; the
+  robot usually spends longer than that on grey before it first sees black, and in pymunk a
+  latch FSM's cost crosses half-way between its two readings at about that threshold).
 
 A threshold whose meaning is none of these (two in-range thresholds at different distances in
 one FSM) is read at the model's one sensing distance: :func:`fsm_sensing` says which thresholds
@@ -58,7 +60,7 @@ _FLOOR_CONDITIONS = (1, 2, 5)
 _LATCH = 6
 _LEVEL = (0.5, 0.0, 1.0)  # grey level of GF, BF, WF under a ground sensor
 _CONTROL_STEPS_PER_MICRO = 0.1 / 0.032  # controller decisions per microscopic step
-_LATCH_WINDOW_STEPS = 1.0 / 0.032  # "latches on this floor": within a second on it
+_LATCH_WINDOW_STEPS = 10.0 / 0.032  # "latches on this floor": within ten seconds on it
 
 
 def threshold_distance(p: float) -> float:

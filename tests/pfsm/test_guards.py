@@ -44,6 +44,10 @@ def test_threshold_regimes():
     assert G.mask(2, 0.7)[grey] and G.mask(2, 0.7)[white] and not G.mask(2, 0.7)[black]
     assert not G.mask(1, 0.05)[grey]  # a band narrower than the noise never holds
     assert G.mask(6, 0.7).all()  # latched on grey: from the start
+    # near one half the latch fires on grey at a random time: "always" once it does so within
+    # ten seconds with probability 1/2 (0.4765), black only below
+    assert G.mask(6, 0.48).all()
+    assert np.array_equal(G.mask(6, 0.47), CONDITION_TABLE[6].reshape(-1))
     assert np.array_equal(G.mask(6, 0.3), CONDITION_TABLE[6].reshape(-1))
     assert not G.mask(6, 0.0).any()
 
