@@ -277,4 +277,9 @@ def surfaces_lines(surf) -> list[str]:
         chosen = ", ".join(f"{k}: {v}" for k, v in f.get("chosen", {}).items())
         out.append(f"  {f['family']} ({f['keys']} surfaces, {f['criterion']} "
                    f"{f['per_key']:.4g}): {chosen}")
+    c = getattr(surf, "correction", None)
+    if c is not None:
+        out.append(f"  local correction of {', '.join(c.behaviors)}'s rates by the counts of "
+                   f"{c.points.shape[0]} design points (bandwidth {c.bandwidth:g}, "
+                   f"{c.pseudo_events:g} pseudo-events)")
     return out

@@ -173,7 +173,10 @@ def test_from_sim_writes_surfaces_the_model_reads(tmp_path, capsys):
     # the three space-filling points, then half of the box's corners
     assert len(data["surfaces"]["design"]["points"]) == 3 + 8
     assert data["surfaces"]["design"]["corners"] == 8
-    capsys.readouterr()
+    corr = data["surfaces"]["correction"]
+    assert list(corr["behaviors"]) == ["BB"] and len(corr["points"]) == 11
+    assert "local correction of BB's rates by the counts of 11 design points" in \
+        capsys.readouterr().out
     assert main(["cost", "[1 2 1 0 4 6 3 3 0.7 0.3 0.6 0 0.3 0.35 0.3 0.3]", "--params",
                  str(out), "--json"]) == 0
     got = json.loads(capsys.readouterr().out)
