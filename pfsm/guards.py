@@ -14,9 +14,10 @@ changes what a condition means (:mod:`pfsm.sim.controller`):
   width ``p`` (``|g - 0.5| < p / 2``, ``g > 1 - p``, ``g < p``) on readings with Gaussian noise,
   clipped to ``[0, 1]``.  On floor colour ``f`` under all four sensors the condition holds with
   a probability per control step that follows from the noise; it holds on ``f`` here when it
-  fires within one microscopic step with probability at least one half.  So a black threshold
-  above one half reads grey as black as well, a white threshold above one half reads grey as
-  white, and a grey band wider than the noise reads grey only;
+  fires within ten seconds on ``f`` with probability at least one half (a transition fires at
+  the first control step its conditions hold).  So a black threshold above 0.4765 reads grey
+  as black as well, a white threshold above 0.4765 reads grey as white, and a grey band wider
+  than 0.017 reads grey;
 - **black seen** (6) latches when all four sensors read below ``p``: on the chain it is ``m``
   (black seen) when it latches on black only, and **always** when it latches on grey too
   (with probability at least 1/2 within ten seconds on grey: thresholds above 0.4765; the
@@ -59,8 +60,11 @@ _IN, _OUT = 3, 4
 _FLOOR_CONDITIONS = (1, 2, 5)
 _LATCH = 6
 _LEVEL = (0.5, 0.0, 1.0)  # grey level of GF, BF, WF under a ground sensor
-_CONTROL_STEPS_PER_MICRO = 0.1 / 0.032  # controller decisions per microscopic step
-_LATCH_WINDOW_STEPS = 10.0 / 0.032  # "latches on this floor": within ten seconds on it
+#: Control steps in which a floor condition (or the latch) must fire with probability 1/2 to
+#: hold on a floor: ten seconds there.  A transition fires at the first control step its
+#: conditions hold, so what matters is whether it fires while the robot is on that floor,
+#: not at one given step.
+_WINDOW_STEPS = 10.0 / 0.032
 
 
 def threshold_distance(p: float) -> float:
@@ -165,11 +169,11 @@ class GuardSemantics:
             on = np.zeros(3, dtype=bool)
             for f in range(len(FLOORS)):
                 q = floor_hold_probability(cond, p, f, self.ground_noise)
-                on[f] = 1.0 - (1.0 - q) ** _CONTROL_STEPS_PER_MICRO >= 0.5
+                on[f] = 1.0 - (1.0 - q) ** _WINDOW_STEPS >= 0.5
             return on[P_FLOOR]
         if cond == _LATCH:
             latch = [1.0 - (1.0 - floor_hold_probability(5, p, f, self.ground_noise))
-                     ** _LATCH_WINDOW_STEPS >= 0.5 for f in range(len(FLOORS))]
+                     ** _WINDOW_STEPS >= 0.5 for f in range(len(FLOORS))]
             if latch[GF] or latch[WF]:
                 return np.ones(30, dtype=bool)  # latched from the first steps of a run
             if latch[BF]:

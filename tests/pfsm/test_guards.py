@@ -42,7 +42,12 @@ def test_threshold_regimes():
     grey, black, white = (percept_index(f, 0, 1) for f in (GF, BF, WF))
     assert G.mask(5, 0.7)[grey] and G.mask(5, 0.7)[black] and not G.mask(5, 0.7)[white]
     assert G.mask(2, 0.7)[grey] and G.mask(2, 0.7)[white] and not G.mask(2, 0.7)[black]
-    assert not G.mask(1, 0.05)[grey]  # a band narrower than the noise never holds
+    assert not G.mask(1, 0.01)[grey]  # a band far narrower than the noise never holds
+    # a condition holds on a floor when it fires there within ten seconds with probability
+    # 1/2: black at 0.49 fires on grey at 0.019 per control step, at 0.47 at 0.0006
+    assert G.mask(5, 0.49)[grey] and not G.mask(5, 0.47)[grey]
+    assert G.mask(2, 0.49)[grey] and not G.mask(2, 0.47)[grey]
+    assert G.mask(1, 0.05)[grey] and not G.mask(1, 0.05)[black]
     assert G.mask(6, 0.7).all()  # latched on grey: from the start
     # near one half the latch fires on grey at a random time: "always" once it does so within
     # ten seconds with probability 1/2 (0.4765), black only below
