@@ -25,7 +25,7 @@ counts and applies the factor.
 
 from __future__ import annotations
 
-__all__ = ["CORRECTION_KIND", "LocalCorrection", "kernel_ratio"]
+__all__ = ["CORRECTION_KIND", "N_JOINT_STATES", "LocalCorrection", "kernel_ratio"]
 
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -37,7 +37,8 @@ from pfsm.errors import InvalidParams
 
 #: The ``kind`` of the ``surfaces.correction`` block.
 CORRECTION_KIND = "kernel-ratio"
-_N_JOINT = 15  # joint floor-and-collision states the design counts moves between
+#: Joint floor-and-collision states (``f * 5 + c``) the design counts moves between.
+N_JOINT_STATES = 15
 
 
 def kernel_ratio(z: np.ndarray, Z: np.ndarray, moves: np.ndarray, expected: np.ndarray,
@@ -102,11 +103,11 @@ class LocalCorrection:
                                 f"{self.pseudo_events!r}; allowed: numbers > 0")
         for b, m in self.moves.items():
             e = self.exposure.get(b)
-            if e is None or m.ndim != 4 or m.shape[0] != n or m.shape[2:] != (_N_JOINT,) * 2 \
+            if e is None or m.ndim != 4 or m.shape[0] != n or m.shape[2:] != (N_JOINT_STATES,) * 2 \
                     or e.shape != m.shape[:3]:
                 raise InvalidParams(f"correction of {b}: moves {m.shape} and exposure "
                                     f"{None if e is None else e.shape} do not match {n} points "
-                                    f"x contexts x {_N_JOINT} joint states")
+                                    f"x contexts x {N_JOINT_STATES} joint states")
             if (m < 0).any() or (e < 0).any():
                 raise InvalidParams(f"correction of {b}: negative moves or exposure")
 

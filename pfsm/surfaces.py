@@ -19,6 +19,8 @@ the FSM's in-range conditions ``p_range`` (through its distance): the chain's OS
 Every surface is used **anchored**: in its link space (log for rates, speeds and delays, logit
 for probabilities, identity for costs) the file's value plus ``s(x) - s(x_0)``, ``x_0`` the
 defaults, so a discrete-only vector (completed by behaviour) gets exactly the file's model.
+Braitenberg's rates are further multiplied by a local correction from the design points' own
+counts (:mod:`pfsm.correction`), also anchored at the defaults.
 
 :func:`specialise` turns the file's :class:`~pfsm.params.MicroParams` into those of one FSM: its
 behaviours' parameters, its sensing distance and what its conditions read at their thresholds
@@ -66,7 +68,7 @@ from typing import Any
 
 import numpy as np
 
-from pfsm.correction import LocalCorrection, kernel_ratio
+from pfsm.correction import N_JOINT_STATES, LocalCorrection, kernel_ratio
 from pfsm.errors import InvalidParams
 from pfsm.guards import (GuardSemantics, d_threshold_distance, fsm_sensing, live_transitions,
                          threshold_distance)
@@ -126,7 +128,7 @@ INPUT_NAMES = tuple(i.name for i in INPUTS)
 BEHAVIOR_INPUTS = {"BB": ("a_BB", "d_BB", "p_range"), "LF": ("a_LF", "p_range"), "SP": ()}
 DEFAULT_INPUTS = {i.name: i.default for i in INPUTS}
 _BEHAVIORS = ("BB", "LF", "SP")
-_N15 = 15  # joint floor-and-collision states (the design counts moves between these)
+_N15 = N_JOINT_STATES  # the design counts moves between the joint states only
 
 
 def transform(kind: str, x: float) -> float:
@@ -463,11 +465,10 @@ class ResponseSurfaces:
         if corr is None:
             return {}
         out = {}
-        for b, Z, moves, expected, z0 in self._correction_data(rm):
+        for b, Z, moves, expected, c0 in self._correction_data(rm):
             names = BEHAVIOR_INPUTS[b]
             z, dz = self._z(names, x)
             c, dc = kernel_ratio(z, Z, moves, expected, corr.bandwidth, corr.pseudo_events)
-            c0 = z0[1]
             out[_BEHAVIORS.index(b)] = (c / c0, {n: dc[k] * dz[k] / c0
                                                  for k, n in enumerate(names)})
         return out
@@ -497,7 +498,7 @@ class ResponseSurfaces:
             expected = expo[..., None] * np.array([R[bi, :, :_N15, :_N15] for R in moved])
             z0 = self._z(names, DEFAULT_INPUTS)[0]
             c0 = kernel_ratio(z0, Z, moves, expected, corr.bandwidth, corr.pseudo_events)[0]
-            out.append((b, Z, moves, expected, (z0, c0)))
+            out.append((b, Z, moves, expected, c0))
         self._cache[ck] = (rm, out)
         return out
 

@@ -197,7 +197,7 @@ def test_the_correction_keeps_the_defaults_and_follows_the_points(leveled, corre
     alone = specialise(params, plain, fsm).params.rates.rates
     g = sharp.correction_factors(params.rates, x)[0][0]
     data = sharp._correction_data(params.rates)[0]
-    c0 = data[4][1]
+    c0 = data[4]
     expected = data[3][2]
     ok = (expected > 1.0) & (alone[0, :, :15, :15] > 0)
     ratio = sharp.correction.moves["BB"][2][ok] / expected[ok]
