@@ -256,12 +256,13 @@ def rank_all(params: MicroParams, *, shape: FsmShape = DEFAULT_SHAPE,
                                    @ (K[b] > 0).astype(np.float32)) > 0
     succ[:, 0, start] = True  # the first evaluation reads slot 0's row on the initial percepts
     active = Rq.any(axis=2)
-    # which landings start a new stay is part of the chain (a handover undone on the same
-    # percept does not), so chains merge only when they agree on it too
-    key = np.concatenate(
-        [R.astype(np.int8), np.where(active, Bc, 0).astype(np.int8),
-         np.where(succ, nqc, -1).reshape(N, -1).astype(np.int8),
-         (succ & switches(nqc, Bc)).reshape(N, -1).astype(np.int8)], axis=1)
+    # with contexts, which landings start a new stay is part of the chain (a handover undone
+    # on the same percept does not), so chains merge only when they agree on it too
+    parts = [R.astype(np.int8), np.where(active, Bc, 0).astype(np.int8),
+             np.where(succ, nqc, -1).reshape(N, -1).astype(np.int8)]
+    if space.has_contexts:
+        parts.append((succ & switches(nqc, Bc)).reshape(N, -1).astype(np.int8))
+    key = np.concatenate(parts, axis=1)
     rep, chain_of_combo = _unique_rows(key)
 
     # 3. evaluate each distinct chain on its reachable states, grouped by size

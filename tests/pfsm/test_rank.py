@@ -27,6 +27,8 @@ def own_cost(vector_discrete, shape=DEFAULT_SHAPE, T=1200):
 def test_covers_the_whole_default_space(ranked):
     assert ranked.n_vectors == 86_436 == len({tuple(v) for v in ranked.vectors.tolist()})
     assert ranked.n_distinct < ranked.candidates < ranked.n_vectors
+    # Table IV's model has no contexts, so which handovers start a stay splits no chain
+    assert ranked.n_distinct == 1325
     assert np.isfinite(ranked.costs).all() and (ranked.costs >= 0).all() and (ranked.costs <= 1).all()
 
 
