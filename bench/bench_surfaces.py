@@ -11,7 +11,8 @@ correlation, next to the same model without surfaces (every vector read at the d
     python bench/bench_surfaces.py --params P.json --panel 24 --episodes 100 --seed 5 \\
         --cache panel.json
 
-(``--params`` skips the calibration; ``--cache`` keeps the pymunk means of the panel.)
+(``--params`` skips the calibration; ``--cache`` keeps the pymunk means of the panel;
+``--fixed`` scores every vector the cache holds instead, to compare two models on one set.)
 """
 
 from __future__ import annotations
@@ -45,8 +46,18 @@ def calibrate(path: Path, *, seed: int, workers: int, points: int, episodes: int
     return time.perf_counter() - t0
 
 
+def cached_vectors(sim_cache: dict, *, episodes: int, seed: int) -> list:
+    """Every vector a panel cache holds for ``episodes`` and ``seed``, in the order it was
+    simulated: a fixed set, whatever panel the model under test would draw."""
+    import numpy as np
+
+    tail = f"|{episodes}|{seed}"
+    return [np.array([float(x) for x in k[:-len(tail)].split()])
+            for k in sim_cache if k.endswith(tail)]
+
+
 def score(params_file: Path, *, panel: int, episodes: int, seed: int, workers: int,
-          cache: Path | None, tied: bool = True) -> dict:
+          cache: Path | None, tied: bool = True, fixed: bool = False) -> dict:
     from calibrate.fullpanel import full_panel, validate_full
     from pfsm.params import load_params
     from pfsm.surfaces import load_surfaces
@@ -54,7 +65,8 @@ def score(params_file: Path, *, panel: int, episodes: int, seed: int, workers: i
     params = load_params(params_file, scenario=DEFAULT_SCENARIO)
     surf = load_surfaces(params_file, scenario=DEFAULT_SCENARIO)
     sim_cache = json.loads(cache.read_text()) if cache is not None and cache.exists() else {}
-    vectors = full_panel(surf, params, panel, seed=seed, tied=tied)
+    vectors = cached_vectors(sim_cache, episodes=episodes, seed=seed) if fixed else \
+        full_panel(surf, params, panel, seed=seed, tied=tied)
     res = validate_full(params, surf, vectors, episodes=episodes, seed=seed,
                         scenario=DEFAULT_SCENARIO, workers=workers, sim_cache=sim_cache)
     if cache is not None:
@@ -105,8 +117,14 @@ def main(argv: list[str] | None = None) -> int:
                     help="draw every continuous value on its own (what the model approximates)")
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--cache", type=Path, help="keep the panel's pymunk means here")
+    ap.add_argument("--fixed", action="store_true",
+                    help="score every vector --cache holds for this seed instead of drawing the "
+                         "panel (half of a panel is the model's own best structures, so two "
+                         "models draw different panels; a fixed set compares them)")
     ap.add_argument("--json", action="store_true")
     a = ap.parse_args(argv)
+    if a.fixed and (a.cache is None or not a.cache.exists()):
+        ap.error("--fixed scores the vectors of an existing --cache file; give one")
     wall = None
     p = a.params
     if p is None:
@@ -114,7 +132,7 @@ def main(argv: list[str] | None = None) -> int:
         wall = calibrate(p, seed=a.calibration_seed, workers=a.workers, points=a.points,
                          episodes=20, design_episodes=a.design_episodes)
     res = score(p, panel=a.panel, episodes=a.episodes, seed=a.seed, workers=a.workers,
-                cache=a.cache, tied=not a.untied)
+                cache=a.cache, tied=not a.untied, fixed=a.fixed)
     if a.json:
         json.dump(res, sys.stdout, indent=1)
     else:
