@@ -218,15 +218,16 @@ def test_the_correction_round_trips_and_refuses_bad_counts(corrected, tmp_path):
         surfaces_from_dict(block, where="here")
 
 
-@pytest.mark.parametrize("which", ["model", "leveled", "split", "corrected"])
+@pytest.mark.parametrize("which", ["model", "leveled", "split", "corrected", "corrected split"])
 def test_derivatives_match_central_differences(which, request):
     import dataclasses
 
     from verify.continuous import continuous_gradient
 
-    params, surf = request.getfixturevalue({"model": "model", "corrected": "corrected"}
-                                           .get(which, "leveled"))
-    if which == "split":  # rates of their own after black
+    params, surf = request.getfixturevalue(
+        {"model": "model", "corrected": "corrected", "corrected split": "corrected"}
+        .get(which, "leveled"))
+    if which.endswith("split"):  # rates of their own after black
         rm = params.rates
         params = params.with_(rates=dataclasses.replace(rm, seen_rates=rm.rates * 1.7))
     for v in VECTORS:
