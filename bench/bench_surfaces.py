@@ -71,7 +71,28 @@ def score(params_file: Path, *, panel: int, episodes: int, seed: int, workers: i
                         scenario=DEFAULT_SCENARIO, workers=workers, sim_cache=sim_cache)
     if cache is not None:
         cache.write_text(json.dumps(sim_cache))
-    return res.to_dict()
+    out = res.to_dict()
+    for e in out["entries"]:
+        e["flickers"] = flickers(e["vector"], params, surf)
+    return out
+
+
+def flickers(vector, params, surf) -> bool:
+    """Whether two of the FSM's slots hand over to each other on some percept (as the chain
+    reads its thresholds): such FSMs alternate every control step there."""
+    import numpy as np
+
+    from pfsm.chain import next_state_table
+    from pfsm.grammar import decode
+    from pfsm.kernels import switches
+    from pfsm.surfaces import specialise
+
+    fsm = decode(np.asarray(vector, dtype=float))
+    p = specialise(params, surf, fsm, extrapolate=True).params
+    nq = next_state_table(fsm, p.space, p.guards)
+    B = np.asarray(fsm.behaviors)
+    undone = (B[nq] != B[:, None]) & ~switches(nq, B)  # another behaviour, handed straight back
+    return bool(undone.any())
 
 
 def _print(res: dict, wall_cal: float | None) -> None:
@@ -80,8 +101,14 @@ def _print(res: dict, wall_cal: float | None) -> None:
     for e in res["entries"]:
         v = " ".join(f"{x:.3g}" for x in e["vector"])
         note = f"  ({len(e['approximations'])} approx.)" if e["approximations"] else ""
+        note += "  flickers" if e.get("flickers") else ""
         print(f"    [{v}]  micro {e['micro']:.3f}  defaults {e['micro_defaults']:.3f}  "
               f"pymunk {e['sim_mean']:.3f} +- {e['sim_se']:.3f}{note}")
+    for kind, keep in (("flickering", True), ("steady", False)):
+        err = [e["micro"] - e["sim_mean"] for e in res["entries"] if e.get("flickers") == keep]
+        if err:
+            print(f"    {kind} FSMs: {len(err)}, MAE {sum(map(abs, err)) / len(err):.4f}, "
+                  f"mean signed {sum(err) / len(err):+.4f}")
     print(f"    with surfaces:    MAE {res['mae']:.4f} (target <= {TARGET_MAE}), Spearman "
           f"{res['spearman']:.3f} (target >= {TARGET_SPEARMAN})")
     print(f"    at the defaults:  MAE {res['mae_defaults']:.4f}, Spearman "
