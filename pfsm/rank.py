@@ -38,8 +38,7 @@ from pfsm.grammar import (
     enumerate_discrete,
 )
 from pfsm.horizon import resolve_horizon
-from pfsm.kernels import (percept_kernels, require_params, state_reward, switch_kernels,
-                          switches)
+from pfsm.kernels import percept_kernels, require_params, state_reward, switch_kernels, switches
 from pfsm.params import MicroParams
 from pfsm.percepts import BF, CONDITIONS_BY_PERCEPT, N_PERCEPTS, P_FLOOR, P_SEEN
 

@@ -70,8 +70,13 @@ import numpy as np
 
 from pfsm.correction import N_JOINT_STATES, LocalCorrection, kernel_ratio
 from pfsm.errors import InvalidParams
-from pfsm.guards import (GuardSemantics, d_threshold_distance, fsm_sensing, live_transitions,
-                         threshold_distance)
+from pfsm.guards import (
+    GuardSemantics,
+    d_threshold_distance,
+    fsm_sensing,
+    live_transitions,
+    threshold_distance,
+)
 from pfsm.percepts import COLLISIONS, FLOORS
 from pfsm.ratemodel import RateModel
 

@@ -52,8 +52,8 @@ from pfsm.kernels import (
     product_matrix,
     require_params,
     state_reward,
-    switches,
     step_cost_terms,
+    switches,
 )
 from pfsm.params import BEHAVIOR_SHORTS, MicroParams
 from pfsm.perception import FLOOR_TRANSITIONS, collision_matrix, floor_matrix

@@ -10,8 +10,8 @@ import pytest
 from scipy.linalg import expm
 
 from pfsm.chain import build_chain, check_chain
-from pfsm.correction import LocalCorrection, kernel_ratio
 from pfsm.cli.main import main
+from pfsm.correction import LocalCorrection, kernel_ratio
 from pfsm.errors import InvalidParams
 from pfsm.evaluate import expected_cost
 from pfsm.grammar import MANUAL_FSM, FsmShape, complete, decode
