@@ -277,7 +277,7 @@ def surfaces_lines(surf) -> list[str]:
         chosen = ", ".join(f"{k}: {v}" for k, v in f.get("chosen", {}).items())
         out.append(f"  {f['family']} ({f['keys']} surfaces, {f['criterion']} "
                    f"{f['per_key']:.4g}): {chosen}")
-    c = getattr(surf, "correction", None)
+    c = surf.correction
     if c is not None:
         out.append(f"  local correction of {', '.join(c.behaviors)}'s rates by the counts of "
                    f"{c.points.shape[0]} design points (bandwidth {c.bandwidth:g}, "

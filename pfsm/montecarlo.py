@@ -20,7 +20,7 @@ from pfsm.errors import InvalidParams
 from pfsm.evaluate import CostResult, storm_cost_property
 from pfsm.grammar import Fsm
 from pfsm.horizon import resolve_horizon
-from pfsm.kernels import require_params, step_cost_table
+from pfsm.kernels import require_params, step_cost_table, switches
 from pfsm.params import MicroParams
 from pfsm.percepts import BF, CONDITION_TABLE, NO, OC, OS, WC, WF, WS
 from pfsm.seeding import make_generator
@@ -141,6 +141,8 @@ def _simulate_rates(fsm: Fsm, params: MicroParams, R: int, T: int, gen: np.rando
             for c in range(5):
                 for m in range(2):
                     decide[q, f, c, m] = _fsm_step(fsm, q, f, c, m, params.guards)
+    # whether reading (f, c, m) in slot q starts a new stay (a handover not undone at once)
+    new_stay = switches(decide.reshape(n_s, -1), B).reshape(decide.shape)
     starts = np.array([int(np.flatnonzero((sp.obs_f == f) & (sp.obs_c == NO))[0]) for f in range(3)])
     f0 = np.searchsorted(np.cumsum(params.P_i)[:-1], gen.random(R), side="right")
     s_ = starts[f0]
@@ -163,9 +165,7 @@ def _simulate_rates(fsm: Fsm, params: MicroParams, R: int, T: int, gen: np.rando
         f2, c2 = sp.obs_f[s_], sp.obs_c[s_]
         q2 = decide[q_, f2, c2, m_]
         if sp.switched is not None:
-            # a new behaviour starts a stay unless its slot hands straight back (a flicker)
-            new = (B[q2] != B[q_]) & (decide[q2, f2, c2, m_] != q_)
-            e_ = np.where(new, sp.switched, e_)
+            e_ = np.where(new_stay[q_, f2, c2, m_], sp.switched, e_)
         q_ = q2
     done_at = np.where(ever_done, steps_not_done, -1) if track_done else np.full(R, -1, np.int64)
     return total / T, done_at

@@ -257,10 +257,11 @@ def rank_all(params: MicroParams, *, shape: FsmShape = DEFAULT_SHAPE,
     active = Rq.any(axis=2)
     # with contexts, which landings start a new stay is part of the chain (a handover undone
     # on the same percept does not), so chains merge only when they agree on it too
+    switch = switches(nqc, Bc)  # (N, n_s, n): reading p' in slot q starts a new stay
     parts = [R.astype(np.int8), np.where(active, Bc, 0).astype(np.int8),
              np.where(succ, nqc, -1).reshape(N, -1).astype(np.int8)]
     if space.has_contexts:
-        parts.append((succ & switches(nqc, Bc)).reshape(N, -1).astype(np.int8))
+        parts.append((succ & switch).reshape(N, -1).astype(np.int8))
     key = np.concatenate(parts, axis=1)
     rep, chain_of_combo = _unique_rows(key)
 
@@ -274,12 +275,11 @@ def rank_all(params: MicroParams, *, shape: FsmShape = DEFAULT_SHAPE,
         idx = np.stack([np.flatnonzero(R[c]) for c in cand])  # (G, size) full state indices
         q_i, p_i = idx // n, idx % n
         b_i = np.take_along_axis(Bc[cand], q_i, axis=1)  # (G, size) behaviour of each state
-        # no new stay from i to j: one behaviour, or j's slot hands straight back to i's on
-        # j's percept (a flicker, pfsm.kernels.switches)
-        back = nqc[cand[:, None, None], q_i[:, None, :], p_i[:, None, :]] == q_i[:, :, None]
-        same = (b_i[:, :, None] == b_i[:, None, :]) | back
-        P = np.where(same, K[b_i[:, :, None] - 1, p_i[:, :, None], p_i[:, None, :]],
-                     Ksw[b_i[:, :, None] - 1, p_i[:, :, None], p_i[:, None, :]])
+        # i -> j lands in j's slot from i's (``lands`` below), so it starts a new stay when
+        # reading j's percept in i's slot does
+        new_stay = switch[cand[:, None, None], q_i[:, :, None], p_i[:, None, :]]
+        P = np.where(new_stay, Ksw[b_i[:, :, None] - 1, p_i[:, :, None], p_i[:, None, :]],
+                     K[b_i[:, :, None] - 1, p_i[:, :, None], p_i[:, None, :]])
         lands = nqc[cand[:, None, None], q_i[:, :, None], p_i[:, None, :]] == q_i[:, None, :]
         P = np.where(lands, P, 0.0)
         x0 = np.zeros(idx.shape)
