@@ -8,6 +8,11 @@ seed.  Prints, per approach, every seed's re-evaluated mean, the median, the pym
 and the wall time of the run::
 
     python bench/bench_a4.py --params P.json --seeds 0 1 2 3 4 --reeval 40
+
+With ``--screened N`` every A4 run's screened designs are re-evaluated over ``N`` episodes too
+(the same seed), and the model's error at them is printed per first handover (the conditions
+on which a design leaves its initial behaviour), with the best screened design of each run
+beside the screen's pick.
 """
 
 from __future__ import annotations
@@ -16,7 +21,9 @@ import argparse
 import json
 import statistics
 import sys
+import tempfile
 import time
+from collections import defaultdict
 from pathlib import Path
 
 import numpy as np
@@ -30,22 +37,69 @@ TARGET_MEAN, TARGET_SUBMICRO, TARGET_WALL_S = 0.12, 100, 120.0
 BUDGETS = {"A4": None, "A3x": {"screen": 40, "continuous": 60}, "A3": {"continuous": 100}}
 
 
-def run(approach: str, params: Path, seed: int, workers: int) -> dict:
+def first_handover(vector) -> str:
+    """The conditions on which a design leaves its initial slot for another, in words."""
+    from pfsm.grammar import CONDITIONS, decode
+
+    fsm = decode(vector)
+    out = []
+    for t in fsm.transitions_from(fsm.initial_state):
+        if t.destination != t.source:
+            ids = {g.id for g in t.conditions} - {0} or {0}  # "always true" adds nothing
+            out.append(" and ".join(sorted(CONDITIONS[i].description for i in ids)))
+    return "; ".join(out) or "(never)"
+
+
+def _reevaluate(vector, workers: int, episodes: int) -> tuple[float, float]:
     from pfsm.grammar import decode
     from pfsm.sim.simulate import simulate
+
+    sim = simulate(decode(np.asarray(vector, dtype=float)), episodes, REEVAL_SEED,
+                   scenario=DEFAULT_SCENARIO, workers=workers)
+    return float(sim.mean), float(np.std(sim.costs, ddof=1) / np.sqrt(episodes))
+
+
+def run(approach: str, params: Path, seed: int, workers: int, screened: int = 0) -> dict:
     from synth import run_approach
 
-    t0 = time.perf_counter()
-    res = run_approach(approach, preset="quick", seed=seed, params_file=str(params),
-                       budget=BUDGETS[approach], workers=workers, progress=False)
-    wall = time.perf_counter() - t0
-    sim = simulate(decode(res.vector), REEVAL, REEVAL_SEED, scenario=DEFAULT_SCENARIO,
-                   workers=workers)
-    return {"approach": approach, "seed": seed, "vector": res.vector.tolist(),
-            "optimiser_cost": res.cost, "reeval_mean": float(sim.mean),
-            "reeval_se": float(np.std(sim.costs, ddof=1) / np.sqrt(REEVAL)),
-            "evaluations": res.evaluations, "wall_seconds": wall,
-            "stages": [dict(s) for s in res.stages]}
+    with tempfile.TemporaryDirectory(prefix="bench-a4-") as tmp:
+        out = Path(tmp) / "run" if screened and approach == "A4" else None
+        t0 = time.perf_counter()
+        res = run_approach(approach, preset="quick", seed=seed, params_file=str(params),
+                           budget=BUDGETS[approach], workers=workers, progress=False, out=out)
+        wall = time.perf_counter() - t0
+        done = (json.loads((out / "checkpoint.json").read_text())["state"]["done"]
+                if out is not None else [])
+    mean, se = _reevaluate(res.vector, workers, REEVAL)
+    row = {"approach": approach, "seed": seed, "vector": res.vector.tolist(),
+           "optimiser_cost": res.cost, "reeval_mean": mean, "reeval_se": se,
+           "evaluations": res.evaluations, "wall_seconds": wall,
+           "stages": [dict(s) for s in res.stages]}
+    full = [d for d in done if d["name"] == "full"]
+    if full:
+        row["screened"] = [
+            {"vector": v, "micro": c, "handover": first_handover(v),
+             **dict(zip(("pymunk", "pymunk_se"), _reevaluate(v, workers, screened)))}
+            for v, c in zip(full[0]["top_full"], full[0]["top_costs"])]
+    return row
+
+
+def report_screened(rows: list[dict]) -> None:
+    """The model's error at the screened designs, per first handover, and each run's best."""
+    rows = [r for r in rows if r.get("screened")]
+    if not rows:
+        return
+    fam = defaultdict(list)
+    for r in rows:
+        for d in r["screened"]:
+            fam[d["handover"]].append(d["pymunk"] - d["micro"])
+    print("\n[bench_a4] screened designs: pymunk minus chain, per first handover")
+    for k, v in sorted(fam.items(), key=lambda kv: -len(kv[1])):
+        sd = f", sd {np.std(v, ddof=1):.3f}" if len(v) > 1 else ""
+        print(f"    {len(v):3d} designs  {np.mean(v):+.3f}{sd}  leave on: {k}")
+    best = [min(d["pymunk"] for d in r["screened"]) for r in rows]
+    print(f"    best screened design per run: median {statistics.median(best):.3f} "
+          f"(the screen's picks: {statistics.median(r['reeval_mean'] for r in rows):.3f})")
 
 
 def report(rows: list[dict]) -> None:
@@ -81,11 +135,13 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--approaches", nargs="+", default=list(BUDGETS))
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--out", type=Path, help="append every row as a JSON line here")
+    ap.add_argument("--screened", type=int, default=0, metavar="N",
+                    help="also re-evaluate every A4 run's screened designs over N episodes")
     a = ap.parse_args(argv)
     rows = []
     for approach in a.approaches:
         for s in a.seeds:
-            r = run(approach, a.params, s, a.workers)
+            r = run(approach, a.params, s, a.workers, a.screened)
             rows.append(r)
             if a.out is not None:
                 with a.out.open("a") as fh:
@@ -93,6 +149,7 @@ def main(argv: list[str] | None = None) -> int:
             print(f"{approach} seed {s}: {r['reeval_mean']:.3f} ({r['wall_seconds']:.0f} s)",
                   file=sys.stderr, flush=True)
     report(rows)
+    report_screened(rows)
     return 0
 
 
