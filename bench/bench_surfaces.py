@@ -74,7 +74,26 @@ def score(params_file: Path, *, panel: int, episodes: int, seed: int, workers: i
     out = res.to_dict()
     for e in out["entries"]:
         e["flickers"] = flickers(e["vector"], params, surf)
+        e["black_handover"] = black_handover(e["vector"])
     return out
+
+
+def black_handover(vector) -> bool:
+    """Whether the FSM hands over to another behaviour on a black reading alone (black floor or
+    black seen, no grey or white condition beside it): the robot's sensors make that reading
+    before its centre, which the chain reads (docs/microscopic-model.md, "Where a floor is
+    read")."""
+    import numpy as np
+
+    from pfsm.grammar import decode
+
+    fsm = decode(np.asarray(vector, dtype=float))
+    for t in fsm.transitions:
+        ids = {g.id for g in t.conditions}
+        if fsm.states[t.destination].behavior != fsm.states[t.source].behavior \
+                and ids & {5, 6} and not ids & {1, 2}:
+            return True
+    return False
 
 
 def flickers(vector, params, surf) -> bool:
@@ -102,10 +121,13 @@ def _print(res: dict, wall_cal: float | None) -> None:
         v = " ".join(f"{x:.3g}" for x in e["vector"])
         note = f"  ({len(e['approximations'])} approx.)" if e["approximations"] else ""
         note += "  flickers" if e.get("flickers") else ""
+        note += "  black handover" if e.get("black_handover") else ""
         print(f"    [{v}]  micro {e['micro']:.3f}  defaults {e['micro_defaults']:.3f}  "
               f"pymunk {e['sim_mean']:.3f} +- {e['sim_se']:.3f}{note}")
-    for kind, keep in (("flickering", True), ("steady", False)):
-        err = [e["micro"] - e["sim_mean"] for e in res["entries"] if e.get("flickers") == keep]
+    for kind, key, keep in (("flickering", "flickers", True), ("steady", "flickers", False),
+                            ("black-handover", "black_handover", True),
+                            ("other", "black_handover", False)):
+        err = [e["micro"] - e["sim_mean"] for e in res["entries"] if e.get(key) == keep]
         if err:
             print(f"    {kind} FSMs: {len(err)}, MAE {sum(map(abs, err)) / len(err):.4f}, "
                   f"mean signed {sum(err) / len(err):+.4f}")
