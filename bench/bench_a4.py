@@ -7,7 +7,7 @@ re-evaluated over ``REEVAL`` fresh pymunk episodes, the same episodes for every 
 seed.  Prints, per approach, every seed's re-evaluated mean, the median, the pymunk evaluations
 and the wall time of the run::
 
-    python bench/bench_a4.py --params P.json --seeds 0 1 2 3 4 --reeval 40
+    python bench/bench_a4.py --params P.json --seeds 0 1 2 3 4
 
 With ``--screened N`` every A4 run's screened designs are re-evaluated over ``N`` episodes too
 (the same seed), and the model's error at them is printed per first handover (the conditions
