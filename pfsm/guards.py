@@ -200,11 +200,17 @@ class FsmSensing:
         Every distinct distance among them.
     approximated : tuple of str
         Thresholds read at another distance than their own, in words (empty when exact).
+    threshold, guard : float or None, int or None
+        The first of them the vector gives explicitly, and its position among the FSM's
+        conditions (transition index times conditions per transition, plus its place): the
+        threshold the surfaces read as ``p_range``.
     """
 
     distance_m: float | None
     distances_m: tuple[float, ...] = ()
     approximated: tuple[str, ...] = ()
+    threshold: float | None = None
+    guard: int | None = None
 
 
 #: Reads the floor and latch conditions, which do not depend on the sensing distance.
@@ -262,13 +268,17 @@ def fsm_sensing(fsm, tolerance_m: float = DISTANCE_TOLERANCE_M) -> FsmSensing:
     the first in vector order, and ``approximated`` names the others.
     """
     found: list[tuple[int, float, float]] = []
+    explicit: tuple[float, int] | None = None
+    n_c = fsm.shape.n_conditions
     for t in live_transitions(fsm):
-        for g in t.conditions:
+        for k, g in enumerate(t.conditions):
             if g.id in (_IN, _OUT):
                 p = float(g.params[0]) if g.params else 0.5
                 d = threshold_distance(p)
                 if 0.0 < d < math.inf:
                     found.append((t.index, p, d))
+                    if explicit is None and g.params:
+                        explicit = (p, t.index * n_c + k)
     if not found:
         return FsmSensing(None)
     distinct: list[float] = []
@@ -278,4 +288,5 @@ def fsm_sensing(fsm, tolerance_m: float = DISTANCE_TOLERANCE_M) -> FsmSensing:
     ref = found[0][2]
     approx = tuple(f"transition {t}: threshold {p:g} ({d:.3f} m) read at {ref:.3f} m"
                    for t, p, d in found if abs(d - ref) > tolerance_m)
-    return FsmSensing(ref, tuple(distinct), approx)
+    threshold, guard = explicit if explicit is not None else (None, None)
+    return FsmSensing(ref, tuple(distinct), approx, threshold, guard)

@@ -74,7 +74,6 @@ from pfsm.guards import (
     GuardSemantics,
     d_threshold_distance,
     fsm_sensing,
-    live_transitions,
     threshold_distance,
 )
 from pfsm.percepts import COLLISIONS, FLOORS
@@ -679,13 +678,8 @@ def fsm_inputs(fsm: Any) -> tuple[dict[str, float], tuple[str, ...]]:
                           f"{', '.join(f'{v:g}' for v in first[b][1])}: the model has one "
                           "parameter set per behaviour")
     sens = fsm_sensing(fsm)
-    if sens.distance_m is not None:
-        for t in live_transitions(fsm):
-            p = [float(g.params[0]) for g in t.conditions if g.id in (3, 4) and g.params
-                 and 0.0 < threshold_distance(float(g.params[0])) < math.inf]
-            if p:
-                x["p_range"] = p[0]
-                break
+    if sens.threshold is not None:
+        x["p_range"] = sens.threshold
     approx.extend(sens.approximated)
     return x, tuple(approx)
 

@@ -26,7 +26,6 @@ from __future__ import annotations
 
 __all__ = ["ContinuousGradient", "continuous_gradient"]
 
-import math
 import time
 from dataclasses import dataclass, field
 from typing import Any
@@ -98,7 +97,7 @@ def _generator(rm: Any, b: int, R_b: np.ndarray) -> np.ndarray:
 
 def _positions(fsm: Fsm, surfaces: ResponseSurfaces) -> dict[int, str]:
     """``{vector position: input}`` of the positions the model reads through an input."""
-    from pfsm.guards import live_transitions, threshold_distance
+    from pfsm.guards import fsm_sensing
 
     sh = fsm.shape
     nd, nbp, ncp = sh.n_discrete, sh.n_behavior_params, sh.n_condition_params
@@ -113,14 +112,9 @@ def _positions(fsm: Fsm, surfaces: ResponseSurfaces) -> dict[int, str]:
             name = ins.get((BEHAVIORS[st.behavior].short, k))
             if name is not None:
                 out[nd + st.index * nbp + k] = name
-    off = nd + sh.n_states * nbp
-    live = {t.index for t in live_transitions(fsm)}
-    guards = [(t, g) for t in fsm.transitions for g in t.conditions]
-    for j, (t, g) in enumerate(guards):
-        if g.id in (3, 4) and ncp and t.index in live \
-                and 0.0 < threshold_distance(float(g.params[0])) < math.inf:
-            out[off + j * ncp] = "p_range"
-            break
+    guard = fsm_sensing(fsm).guard  # the condition whose threshold is read as p_range
+    if guard is not None and ncp:
+        out[nd + sh.n_states * nbp + guard * ncp] = "p_range"
     return out
 
 

@@ -137,3 +137,14 @@ def test_only_transitions_that_can_change_the_slot_are_live(vector, live):
     assert [t.index for t in live_transitions(fsm)] == live
     if not live:
         assert fsm_sensing(fsm).distance_m is None
+
+
+@pytest.mark.parametrize("vector, threshold, guard", [
+    ("[1 1 1 0 3 4 3 4 0.5 0.25 0.5 0.25 0.3 0.9 0.3 0.9]", 0.3, 0),
+    # slot 0 leaves on "always": the first in-range threshold is transition 1's first condition
+    ("[1 2 1 0 0 0 3 0 0.5 0.25 0.5 0 0.25 0.25 0.7 0.25]", 0.7, 2),
+    ("[1 1 1 0 3 4 3 4 0.5 0.25 0.5 0.25 0.9 0.9 0.9 0.9]", None, None),  # nothing live
+])
+def test_sensing_names_the_threshold_read_as_p_range(vector, threshold, guard):
+    s = fsm_sensing(decode(vector))
+    assert (s.threshold, s.guard) == (threshold, guard)
