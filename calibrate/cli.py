@@ -61,6 +61,10 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="where the logs cannot support a rate-model estimate (too little time "
                         "under a behaviour, too few contacts), take Table IV's and record it, "
                         "instead of stopping with an error")
+    p.add_argument("--lag", choices=("centre", "none"), default="centre",
+                   help="rate model: give every perceptual state a hidden copy 'centre behind' "
+                        "(the ground sensors have read black, the centre has not: the FSM "
+                        "reads black seen, the cost does not; centre, the default) or not (none)")
     p.add_argument("--bootstrap", type=int, default=1000, metavar="B",
                    help="bootstrap replicates for the intervals (default 1000)")
     _add_design_options(p)
@@ -168,7 +172,8 @@ def run(args: argparse.Namespace) -> int:
                                         design_episodes=args.design_episodes,
                                         design_method=args.design, design_dir=args.design_dir,
                                         design_progress=design_bar,
-                                        design_corners=not args.no_design_corners)
+                                        design_corners=not args.no_design_corners,
+                                        lag=args.lag)
         finally:
             bar.close()
             design_bar.close()
@@ -177,7 +182,7 @@ def run(args: argparse.Namespace) -> int:
                                 allow_fallback=args.fallback,
                                 policy="drop" if args.drop_bad_rows else "stop",
                                 rng=args.seed, replicates=args.bootstrap,
-                                first_black=args.first_black)
+                                first_black=args.first_black, lag=args.lag)
     else:
         raise InvalidLog("nothing to calibrate from: give --log FILE (repeatable) or --from-sim")
     if args.output:

@@ -202,7 +202,7 @@ def point_statistics(logset: Any, x: Mapping[str, float], *, scenario: Scenario,
     native = classify(logset.samples, logset.arenas, scenario, sensing="rays", floor="sensors",
                       sensing_m=sensing)
     fit = fit_rates(native, scenario=scenario, prior=params_from_scenario(scenario),
-                    contexts=contexts, phases="none", allow_fallback=True,
+                    contexts=contexts, phases="none", lag="none", allow_fallback=True,
                     max_gap_s=max_gap_s, rng=seed)
     steps = fit.cell_steps
     mean = np.where(np.isfinite(fit.step_cost), fit.step_cost, 0.0)

@@ -72,7 +72,7 @@ def calibrate_from_sim(*, episodes: int = 20, seed: int = 0,
                        design_episodes: int = DESIGN_EPISODES, design_method: str = "lhs",
                        design_dir: str | Path | None = None, executor: Any = None,
                        design_progress: Callable[[int, int], None] | None = None,
-                       design_corners: bool = True) -> CalibrationResult:
+                       design_corners: bool = True, lag: str = "centre") -> CalibrationResult:
     """Simulate, log and calibrate (``pfsm calibrate --from-sim``).
 
     Parameters
@@ -83,7 +83,7 @@ def calibrate_from_sim(*, episodes: int = 20, seed: int = 0,
         Seeds the simulation and the bootstrap.
     log_dir : path, optional
         Keep the log and arena files there (default: a temporary folder, removed after).
-    model, allow_fallback : str, bool
+    model, allow_fallback, lag : str, bool, str
         As :func:`calibrate.pipeline.calibrate_logs`.
     start_samples : int
         Worlds drawn from the simulator's start rule for the start distribution ``initial``
@@ -113,7 +113,7 @@ def calibrate_from_sim(*, episodes: int = 20, seed: int = 0,
         logset = read_logs(log, None, min_duration_s=scenario.dt_micro_s)
         result = calibrate_logset(logset, scenario=scenario, rng=seed, replicates=replicates,
                                   first_black=first_black, model=model,
-                                  allow_fallback=allow_fallback, initial=initial)
+                                  allow_fallback=allow_fallback, initial=initial, lag=lag)
     finally:
         if tmp is not None:
             tmp.cleanup()

@@ -31,7 +31,8 @@ def calibrate_logset(logset: LogSet, *, scenario: Scenario,
                      extra: Mapping[str, Any] | None = None,
                      first_black: bool = False, sensing: str = "rays", model: str = "rates",
                      allow_fallback: bool = False,
-                     initial: Mapping[str, Any] | None = None) -> CalibrationResult:
+                     initial: Mapping[str, Any] | None = None,
+                     lag: str = "centre") -> CalibrationResult:
     """Calibrate from already validated samples (see :func:`calibrate_logs`)."""
     start = time.perf_counter()
     if model not in MODELS:
@@ -53,7 +54,7 @@ def calibrate_logset(logset: LogSet, *, scenario: Scenario,
                           floor="sensors")
         rate_fit = fit_rates(native, scenario=scenario, prior=params_from_scenario(scenario),
                              allow_fallback=allow_fallback, max_gap_s=max_gap_s, rng=rng,
-                             name="rates")
+                             name="rates", lag=lag)
     n_dropped = sum(logset.dropped.values())
     message = (f"dropped {n_dropped} bad row(s)" if n_dropped else "")
     return CalibrationResult(
@@ -70,7 +71,7 @@ def calibrate_logs(paths: str | Path | Iterable[str | Path], arena: Arena | str 
                    dt_s: float | None = None, rng: np.random.Generator | int | None = 0,
                    replicates: int = 1000, max_gap_s: float = 1.0,
                    first_black: bool = False, sensing: str = "rays", model: str = "rates",
-                   allow_fallback: bool = False) -> CalibrationResult:
+                   allow_fallback: bool = False, lag: str = "centre") -> CalibrationResult:
     """Calibrate the microscopic model from logs in the schema of ``docs/cli.md``.
 
     Parameters
@@ -101,6 +102,9 @@ def calibrate_logs(paths: str | Path | Iterable[str | Path], arena: Arena | str 
     allow_fallback : bool
         Where the logs cannot support a rate-model estimate, take Table IV's (recorded under
         ``rate_model.fallbacks``) instead of refusing.
+    lag : {"centre", "none"}
+        Give the rate model "centre behind" copies of its states (the ground sensors have read
+        black, the centre has not yet: :func:`calibrate.rates.centre_lag`), or not.
 
     Returns
     -------
@@ -112,7 +116,7 @@ def calibrate_logs(paths: str | Path | Iterable[str | Path], arena: Arena | str 
     result = calibrate_logset(logset, scenario=scenario, dt_s=dt, rng=rng,
                               replicates=replicates, max_gap_s=max_gap_s,
                               first_black=first_black, sensing=sensing, model=model,
-                              allow_fallback=allow_fallback)
+                              allow_fallback=allow_fallback, lag=lag)
     changes: dict[str, Any] = {}
     if model == "rates":
         surf, note = log_surfaces(logset, result.rate_fit, scenario=scenario,

@@ -53,6 +53,7 @@ __all__ = [
     "CONTEXT_RULES",
     "PHASE_RULES",
     "SEEN_RULES",
+    "LAG_RULES",
     "MIN_CELL_STEPS",
     "RateFit",
     "contexts_of",
@@ -65,6 +66,10 @@ __all__ = [
 ]
 
 CONTEXT_RULES = ("none", "origin")
+LAG_RULES = ("none", "centre")
+#: Pseudo-arrivals that shrink a behaviour's share of arrivals with the centre behind towards
+#: the share pooled over behaviours.
+LAG_PRIOR_ENTRIES = 5.0
 PHASE_RULES = ("none", "lf-contact")
 SEEN_RULES = ("none", "split")
 #: Steps a cell of the step-cost table needs before its mean replaces the analytic cost.
@@ -292,8 +297,11 @@ def _seen_so_far(run: np.ndarray, f: np.ndarray) -> np.ndarray:
     return (black - before > 0).astype(np.int64)
 
 
-def _step_costs(df: Any, scenario: Any, max_gap_s: float) -> tuple[np.ndarray, np.ndarray]:
-    """Eq. 1's mean step cost and step count per ``(b - 1, f, c, m)`` cell."""
+def _step_costs(df: Any, scenario: Any, max_gap_s: float, lag: bool = False
+                ) -> tuple[np.ndarray, np.ndarray]:
+    """Eq. 1's mean step cost and step count per ``(b - 1, f, c, m)`` cell (with ``lag``,
+    ``m`` is black seen by the sensors and the centre both: a sample whose centre is still
+    behind falls in the cell of black not seen, as its "centre behind" state reads)."""
     t = df["t"].to_numpy(float)
     run = df["run"].to_numpy()
     x, y = df["x"].to_numpy(float), df["y"].to_numpy(float)
@@ -303,6 +311,8 @@ def _step_costs(df: Any, scenario: Any, max_gap_s: float) -> tuple[np.ndarray, n
     oa = df["sigma_oa"].to_numpy(float)
     seen = _seen_so_far(run, f)  # the cell's m: black seen as the model reads the floor
     seen_true = _seen_so_far(run, truth)  # sigma_F's m: black under the centre
+    if lag:
+        seen = seen & seen_true
     dt = np.r_[np.diff(t), 0.0]
     ok = np.r_[run[1:] == run[:-1], False] & (dt > 0) & (dt <= max_gap_s)
     i = np.flatnonzero(ok)
@@ -319,7 +329,8 @@ def _step_costs(df: Any, scenario: Any, max_gap_s: float) -> tuple[np.ndarray, n
 
 
 def fit_rates(df: Any, *, scenario: Any, prior: MicroParams, contexts: str = "auto",
-              phases: str = "auto", seen: str = "none", prior_s: float = 5.0, min_exposure_s: float = 60.0,
+              phases: str = "auto", seen: str = "none", lag: str = "centre", prior_s: float = 5.0,
+              min_exposure_s: float = 60.0,
               min_stays: int = 20, allow_fallback: bool = False, max_gap_s: float = 1.0,
               rng: np.random.Generator | int | None = 0, name: str = "rates") -> RateFit:
     """Estimate the rate model from classified samples at their own resolution.
@@ -340,6 +351,10 @@ def fit_rates(df: Any, *, scenario: Any, prior: MicroParams, contexts: str = "au
         once black was seen, shrunk towards the rates of all the logs).  ``seen`` is ``"none"``
         by default: on pymunk's logs the held-out likelihood prefers the split, but on held-out
         FSMs it predicts no better (``docs/calibration.md``, "Measured").
+    lag : str
+        A rule of :data:`LAG_RULES`: ``"centre"`` (the default) adds a "centre behind" copy of
+        every perceptual state (:func:`centre_lag`), ``"none"`` reads black seen by the
+        sensors as seen by the centre.  Logs without ``f_truth`` give no copies.
     prior_s : float
         Pseudo-exposure (s) that shrinks a context's rate towards the pooled one.
     min_exposure_s, min_stays : float, int
@@ -350,8 +365,12 @@ def fit_rates(df: Any, *, scenario: Any, prior: MicroParams, contexts: str = "au
     """
     for what, value, allowed in (("contexts", contexts, CONTEXT_RULES),
                                  ("phases", phases, PHASE_RULES), ("seen", seen, SEEN_RULES)):
+        if what != "seen" and value == "auto":
+            continue
         if value != "auto" and value not in allowed:
             raise InvalidLog(f"{what} = {value!r}; allowed: auto, {', '.join(allowed)}")
+    if lag not in LAG_RULES:
+        raise InvalidLog(f"lag = {lag!r}; allowed: {', '.join(LAG_RULES)}")
     gen = np.random.default_rng(rng)
     t = df["t"].to_numpy(float)
     run = df["run"].to_numpy()
@@ -476,12 +495,87 @@ def fit_rates(df: Any, *, scenario: Any, prior: MicroParams, contexts: str = "au
         names += [f"{FLOORS[k]} OC (stuck)" for k in range(3)]
         obs_f += [0, 1, 2]
         obs_c += [OC] * 3
+    lag_of, share = None, None
+    if lag == "centre" and "f_truth" in df.columns:
+        u = _centre_behind(run_code, f, df["f_truth"].to_numpy(np.int64))
+        share = entry_shares(t, run_code, behavior, m, u, max_gap_s=max_gap_s)
+        ux = count_moves(t, run_code, behavior, s + _S * u, e, E, 2 * _S, max_gap_s=max_gap_s,
+                         keep_runs=u)
+        lam = centre_lag(lam, ux, prior_s)
+        if lam_seen is not None:
+            lam_seen = centre_lag(lam_seen, ux, prior_s)
+        S0 = len(names)
+        lag_of = [-1] * S0 + list(range(S0))
+        names += [f"{n} (centre behind)" for n in names]
+        obs_f += obs_f
+        obs_c += obs_c
+        selection.append({"what": "centre lag", "rule": "centre", "entry_share":
+                          {b: float(v) for b, v in zip(_SHORT, share)}, "chosen": True})
     ctx = _ORIGIN if E > 1 else ("",)
-    space = PerceptSpace(obs_f, obs_c, names, ctx, 1 if E > 1 else None, 2 if E > 1 else 0)
-    cost, steps = _step_costs(df, scenario, max_gap_s)
-    model = RateModel(space, lam, 0, None, name, lam_seen)
+    space = PerceptSpace(obs_f, obs_c, names, ctx, 1 if E > 1 else None, 2 if E > 1 else 0,
+                         lag_of)
+    cost, steps = _step_costs(df, scenario, max_gap_s, lag=lag_of is not None)
+    model = RateModel(space, lam, 0, None, name, lam_seen, share)
     return RateFit(model, intervals, counts, tuple(selection), fit, test, tuple(fallbacks), cost,
                    steps, prior_s, seen_intervals, seen_counts)
+
+
+def _centre_behind(run: np.ndarray, f: np.ndarray, f_truth: np.ndarray) -> np.ndarray:
+    """Per sample: the ground sensors have read black in its run, the centre has not been on it."""
+    return (_seen_so_far(run, f) == 1) & (_seen_so_far(run, f_truth) == 0)
+
+
+def entry_shares(t: np.ndarray, run: np.ndarray, behavior: np.ndarray, m: np.ndarray,
+                 u: np.ndarray, *, max_gap_s: float = 1.0,
+                 prior: float = LAG_PRIOR_ENTRIES) -> np.ndarray:
+    """``(3,)``: per behaviour, the share of first arrivals on black (``m`` 0 to 1 between two
+    samples of a run) after which the centre is behind (``u``), shrunk towards the share
+    pooled over behaviours by ``prior`` pseudo-arrivals."""
+    same = np.r_[run[1:] == run[:-1], False]
+    dt = np.r_[np.diff(t), 0.0]
+    i = np.flatnonzero(same & (dt <= max_gap_s) & (m == 0))
+    i = i[m[i + 1] == 1]
+    n = np.bincount(behavior[i] - 1, minlength=3).astype(float)
+    k = np.bincount(behavior[i] - 1, weights=u[i + 1].astype(float), minlength=3)
+    pooled = k.sum() / n.sum() if n.sum() > 0 else 0.0
+    return (k + prior * pooled) / (n + prior)
+
+
+def centre_lag(lam: np.ndarray, behind: MoveCounts, prior_s: float) -> np.ndarray:
+    """``(3, E, 2S, 2S)``: ``lam`` ``(3, E, S, S)`` with a "centre behind" copy ``S + s`` of
+    every state ``s``.
+
+    ``behind`` counts the samples whose centre is behind over the log's states ``s + 15 u``
+    (``u`` = centre behind after the move).  A copy moves between copies at its own logged
+    rates, shrunk towards the plain state's by ``prior_s`` seconds of pseudo-exposure (a copy
+    the logs never show moves as its plain state); it leaves for a plain state (the centre
+    reaches black) at the logged rate shrunk towards the rate pooled over contexts.  A copy of
+    a hidden phase (a stuck contact) moves as the phase and leaves as its observable state's
+    copy does.  Arrivals on a copy are not here: :attr:`pfsm.ratemodel.RateModel.lag_entry`.
+    """
+    n3, E, S, _ = lam.shape
+    out = np.zeros((n3, E, 2 * S, 2 * S))
+    out[:, :, :S, :S] = lam
+    out[:, :, S:, S:] = lam
+    own = MoveCounts(behind.exposure[:, :, _S:], behind.moves[:, :, _S:, _S:])
+    out[:, :, S:S + _S, S:S + _S] = shrunk_towards(own, lam[:, :, :_S, :_S], prior_s)
+    leave = shrunk_rates(MoveCounts(behind.exposure[:, :, _S:], behind.moves[:, :, _S:, :_S]),
+                         prior_s)
+    # the centre reaching black without a change of the sensors' state is a move to the plain
+    # state itself, which shrunk_rates leaves out as a diagonal: put it back
+    expo = behind.exposure[:, :, _S:]
+    pe = expo.sum(axis=1, keepdims=True)
+    diag = behind.moves[:, :, _S + np.arange(_S), np.arange(_S)]
+    pooled = np.where(pe > 0, diag.sum(axis=1, keepdims=True) / np.maximum(pe, 1e-300), 0.0)
+    denom = expo + prior_s
+    leave[..., np.arange(_S), np.arange(_S)] = np.where(
+        denom > 0, (diag + prior_s * pooled) / np.where(denom > 0, denom, 1.0),
+        np.broadcast_to(pooled, diag.shape))  # never behind in a context: the pooled rate
+    out[:, :, S:S + _S, :_S] = leave
+    for k in range(_S, S):  # hidden phases: leave as the observable state's copy does
+        plain = int(np.flatnonzero(np.arange(_S) % 5 == OC)[k - _S])
+        out[:, :, S + k, :_S] = leave[:, :, plain, :]
+    return out
 
 
 def _intervals(counts: MoveCounts) -> np.ndarray:

@@ -200,7 +200,8 @@ def build_chain(fsm: Fsm, params: MicroParams) -> Chain:
     idx = np.flatnonzero(reach)
     P = M[np.ix_(idx, idx)]
     q, p = idx // n, idx % n
-    f, c, m = space.floor[p], space.collision[p], space.seen[p]
+    # m is black seen as the cost reads it: a "centre behind" copy shows it not seen yet
+    f, c, m = space.floor[p], space.collision[p], space.cost_seen[p]
     states = np.stack([q, f, c, m], axis=1)
     reward = state_reward(B[q], f, c, m, params)
     labels = {
@@ -247,7 +248,8 @@ def check_chain(chain: Chain) -> None:
     if (q < 0).any() or (q >= chain.fsm.shape.n_states).any() or (f < 0).any() or (f > 2).any() \
             or (c < 0).any() or (c > 4).any() or ((m != 0) & (m != 1)).any():
         raise NotStochastic("a state has a coordinate out of range")
-    if ((f == BF) & (m == 0)).any():
+    behind = chain.space.lag[chain.space.state[chain.percept_of]]
+    if ((f == BF) & (m == 0) & ~behind).any():
         raise NotStochastic("a state is on black floor with black not seen (m = 0)")
     if set(chain.labels) != set(LABELS):
         raise NotStochastic(f"labels {sorted(chain.labels)}; expected {list(LABELS)}")

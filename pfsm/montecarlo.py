@@ -155,13 +155,14 @@ def _simulate_rates(fsm: Fsm, params: MicroParams, R: int, T: int, gen: np.rando
     for _ in range(T):
         f, c = sp.obs_f[s_], sp.obs_c[s_]
         b = B[q_] - 1
-        total += cost[b, f, c, m_]
+        m_cost = m_ & ~sp.lag[s_]  # a "centre behind" copy: the cost has not seen black
+        total += cost[b, f, c, m_cost]
         if track_done:
-            ever_done |= (f == WF) & (m_ == 1)
+            ever_done |= (f == WF) & (m_cost == 1)
             steps_not_done += ~ever_done
         z2 = (cum[m_, b, e_ * S + s_] < gen.random(R)[:, None]).sum(axis=1)
         e_, s_ = z2 // S, z2 % S
-        m_ = m_ | (sp.obs_f[s_] == BF)
+        m_ = m_ | sp.sets_seen[s_]
         f2, c2 = sp.obs_f[s_], sp.obs_c[s_]
         q2 = decide[q_, f2, c2, m_]
         if sp.switched is not None:

@@ -123,10 +123,15 @@ class PerceptSpace:
         The context a behaviour switch sets (None without contexts).
     start_context : int
         The context of the start.
+    lag_of : sequence of int, length S, optional
+        For a hidden state "centre behind" (the four ground sensors have read black, the
+        robot's centre, which the cost reads, has not been on black yet), the index of the
+        state it copies; -1 for every other state (the default).  The FSM reads such a state
+        as the state it copies, with black seen; the cost reads black as not seen.
     """
 
     def __init__(self, obs_f, obs_c, state_names, contexts=("",), switched=None,
-                 start_context=0):
+                 start_context=0, lag_of=None):
         self.obs_f = np.asarray(obs_f, dtype=np.int64)
         self.obs_c = np.asarray(obs_c, dtype=np.int64)
         self.state_names = tuple(state_names)
@@ -136,6 +141,23 @@ class PerceptSpace:
         S, E = self.obs_f.size, len(self.contexts)
         if self.obs_c.size != S or len(self.state_names) != S:
             raise ValueError("obs_f, obs_c and state_names need one entry per perceptual state")
+        self.lag_of = np.full(S, -1, dtype=np.int64) if lag_of is None \
+            else np.asarray(lag_of, dtype=np.int64)
+        if self.lag_of.size != S or (self.lag_of >= S).any() or (self.lag_of < -1).any():
+            raise ValueError("lag_of needs one entry per perceptual state: -1 or a state index")
+        copied = self.lag_of[self.lag_of >= 0]
+        if (self.lag_of[copied] >= 0).any() or len(set(copied.tolist())) != copied.size or \
+                (self.obs_f[copied] != self.obs_f[self.lag_of >= 0]).any() or \
+                (self.obs_c[copied] != self.obs_c[self.lag_of >= 0]).any():
+            raise ValueError("a 'centre behind' state copies one other state, at most once, "
+                             "and shows what it shows")
+        #: ``(S,)`` whether a state is a "centre behind" copy
+        self.lag = self.lag_of >= 0
+        #: ``(S,)`` the "centre behind" copy of every state (-1: none)
+        self.lag_copy = np.full(S, -1, dtype=np.int64)
+        self.lag_copy[copied] = np.flatnonzero(self.lag)
+        #: ``(S,)`` landing on the state sets black seen (black floor, or sensors on black)
+        self.sets_seen = (self.obs_f == BF) | self.lag
         self.n_states, self.n_contexts = S, E
         self.n = S * E * 2
         p = np.arange(self.n)
@@ -145,6 +167,8 @@ class PerceptSpace:
         self.collision = self.obs_c[z % S]
         self.seen = p % 2
         self.state = z % S
+        #: ``(n,)`` black seen as the cost reads it (under the centre): not in a lag copy
+        self.cost_seen = self.seen & ~self.lag[self.state]
         self.context = z // S
         #: ``(n,)`` the paper-space index (:func:`percept_index`) of every percept
         self.observable = (self.floor * 5 + self.collision) * 2 + self.seen
@@ -158,12 +182,18 @@ class PerceptSpace:
         else:
             self.on_switch = (switched * S + self.state) * 2 + self.seen
         for a in (self.floor, self.collision, self.seen, self.state, self.context,
-                  self.observable, self.conditions, self.consistent, self.on_switch):
+                  self.observable, self.conditions, self.consistent, self.on_switch,
+                  self.lag_of, self.lag, self.lag_copy, self.sets_seen, self.cost_seen):
             a.setflags(write=False)
 
     @property
     def has_contexts(self) -> bool:
         return self.switched is not None
+
+    @property
+    def has_lag(self) -> bool:
+        """Whether the space holds "centre behind" copies."""
+        return bool(self.lag.any())
 
     def index(self, s: int, m: int, e: int = 0) -> int:
         """Percept index of perceptual state ``s``, black seen ``m``, context ``e``."""

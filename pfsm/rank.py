@@ -286,7 +286,8 @@ def rank_all(params: MicroParams, *, shape: FsmShape = DEFAULT_SHAPE,
         for f, prob in enumerate(params.P_i):
             hit = idx == init_cols[cand, f][:, None]
             x0 += np.where(hit, prob, 0.0)
-        r = state_reward(b_i, space.floor[p_i], space.collision[p_i], space.seen[p_i], params)
+        r = state_reward(b_i, space.floor[p_i], space.collision[p_i], space.cost_seen[p_i],
+                         params)
         chain_costs[members] = horizon_sums(P, x0, r, T) / T
 
     # every vector reads its chain through its slot settings

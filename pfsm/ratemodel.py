@@ -59,6 +59,12 @@ class RateModel:
         The rates once black was seen (``m = 1``), when they differ: where the robot is after a
         black patch is not where it was before (a patch lies away from the white zone), so
         Braitenberg reaches white more slowly after one.  None: ``rates`` for both.
+    lag_entry : ndarray, shape (3,), or None
+        With "centre behind" copies in the space: per behaviour, the share of first arrivals
+        on black (``m = 0`` to ``1``) at which the four ground sensors read black while the
+        centre is still off it.  Before black was seen, every move onto a black state goes to
+        that state's copy with this share (the copy's own rates, read from ``rates``, carry
+        the centre on).  None: no copies.
     """
 
     space: PerceptSpace
@@ -67,9 +73,19 @@ class RateModel:
     step_cost: np.ndarray | None = field(default=None, repr=False)
     name: str = "rates"
     seen_rates: np.ndarray | None = field(default=None, repr=False)
+    lag_entry: np.ndarray | None = field(default=None, repr=False)
 
     def __post_init__(self) -> None:
         S, E = self.space.n_states, self.space.n_contexts
+        if self.lag_entry is not None:
+            share = np.array(self.lag_entry, dtype=float)
+            if share.shape != (3,) or not np.isfinite(share).all() or (share < 0).any() \
+                    or (share > 1).any():
+                raise InvalidParams(f"lag_entry {share.tolist()}; allowed: three shares in [0, 1]")
+            if not self.space.has_lag:
+                raise InvalidParams("lag_entry needs 'centre behind' states in the space")
+            share.setflags(write=False)
+            object.__setattr__(self, "lag_entry", share)
         for key in ("rates", "seen_rates"):
             if getattr(self, key) is None:
                 continue
@@ -101,13 +117,35 @@ class RateModel:
     def generator(self, b: int, m: int = 0) -> np.ndarray:
         """``(E S, E S)`` generator over ``z = e S + s`` of behaviour id ``b`` with black seen
         ``m``."""
+        return self.generator_of(self.rates_at(m)[b - 1], b, m)
+
+    def entry_split(self, R: np.ndarray, b: int, m: int) -> np.ndarray:
+        """``(E, S, S)`` rates ``R`` of behaviour id ``b`` with, before black was seen, the share
+        :attr:`lag_entry` of every move from a plain state off black onto a black state moved
+        to that state's "centre behind" copy; ``R`` itself otherwise.  Linear in ``R``."""
+        if self.lag_entry is None or m:
+            return R
+        sp = self.space
+        share = float(self.lag_entry[b - 1])
+        src = np.flatnonzero(~sp.lag & (sp.obs_f != BF))
+        dst = np.flatnonzero(~sp.lag & (sp.obs_f == BF) & (sp.lag_copy >= 0))
+        out = np.array(R, dtype=float)
+        moved = out[:, src[:, None], dst[None, :]] * share
+        out[:, src[:, None], dst[None, :]] -= moved
+        out[:, src[:, None], sp.lag_copy[dst][None, :]] += moved
+        return out
+
+    def generator_of(self, rates_b: np.ndarray, b: int, m: int = 0) -> np.ndarray:
+        """``(E S, E S)`` generator of behaviour id ``b`` with black seen ``m`` from its rates
+        ``rates_b`` ``(E, S, S)`` (linear in them: a derivative of the rates in their place
+        gives the generator's)."""
         sp = self.space
         S, E = sp.n_states, sp.n_contexts
         Q = np.zeros((E * S, E * S))
         changes_c = sp.obs_c[:, None] != sp.obs_c[None, :]
-        rates = self.rates_at(m)
+        rates_b = self.entry_split(rates_b, b, m)
         for e in range(E):
-            R = rates[b - 1, e]
+            R = rates_b[e]
             rows = e * S + np.arange(S)
             # a move that changes what is in range starts a stay of the behaviour's own
             Q[rows[:, None], self.own_context * S + np.arange(S)[None, :]] += np.where(changes_c, R, 0)
@@ -129,9 +167,10 @@ class RateModel:
         """``(3, n, n)`` over the space's percepts: :meth:`step_kernels` and ``m``'s update."""
         sp = self.space
         Kzm = [self.step_kernels(dt_s, 0)]
-        Kzm.append(Kzm[0] if self.seen_rates is None else self.step_kernels(dt_s, 1))
+        same = self.seen_rates is None and self.lag_entry is None  # one step for both m
+        Kzm.append(Kzm[0] if same else self.step_kernels(dt_s, 1))
         Z = sp.n_states * sp.n_contexts
-        black = (sp.obs_f == BF)[np.arange(Z) % sp.n_states]  # (Z,) lands on black
+        black = sp.sets_seen[np.arange(Z) % sp.n_states]  # (Z,) lands on black
         K = np.zeros((3, sp.n, sp.n))
         for m in (0, 1):
             rows = np.arange(Z) * 2 + m
@@ -161,8 +200,7 @@ class RateModel:
         moves = listed(self.rates)
         out: dict[str, Any] = {
             "kind": RATES_KIND,
-            "states": [{"name": n, "floor": FLOORS[f], "collision": COLLISIONS[c]}
-                       for n, f, c in zip(sp.state_names, sp.obs_f, sp.obs_c)],
+            "states": [_state_dict(sp, s) for s in range(sp.n_states)],
             "contexts": list(sp.contexts),
             "own_context": sp.contexts[self.own_context],
             "switched_context": None if sp.switched is None else sp.contexts[sp.switched],
@@ -171,10 +209,20 @@ class RateModel:
         }
         if self.seen_rates is not None:
             out["moves_after_black"] = listed(self.seen_rates)
+        if self.lag_entry is not None:
+            out["lag_entry"] = {b: float(v) for b, v in zip(_BEHAVIORS, self.lag_entry)}
         if self.step_cost is not None:
             out["step_cost"] = [[[[None if np.isnan(v) else float(v) for v in cell] for cell in cc]
                                  for cc in bb] for bb in self.step_cost.tolist()]
         return out
+
+
+def _state_dict(sp: PerceptSpace, s: int) -> dict[str, Any]:
+    out: dict[str, Any] = {"name": sp.state_names[s], "floor": FLOORS[sp.obs_f[s]],
+                           "collision": COLLISIONS[sp.obs_c[s]]}
+    if sp.lag[s]:
+        out["centre_behind_of"] = sp.state_names[sp.lag_of[s]]
+    return out
 
 
 def rate_model_from_dict(data: Any, *, where: str, name: str = "rates") -> RateModel:
@@ -197,10 +245,13 @@ def rate_model_from_dict(data: Any, *, where: str, name: str = "rates") -> RateM
         switched = None if data.get("switched_context") is None \
             else contexts.index(data["switched_context"])
         start = contexts.index(data["start_context"])
+        lag_of = [-1 if s.get("centre_behind_of") is None else names.index(s["centre_behind_of"])
+                  for s in states]
     except (KeyError, TypeError, ValueError) as exc:
         raise InvalidParams(
             f"{where}: rate_model needs states [{{name, floor (GF/BF/WF), collision (NO/OS/OC/WS/WC)}}], "
-            f"contexts, own_context, switched_context and start_context naming contexts ({exc})"
+            f"contexts, own_context, switched_context and start_context naming contexts, and "
+            f"centre_behind_of naming a state where given ({exc})"
         ) from None
     if len(set(names)) != len(names) or not contexts:
         raise InvalidParams(f"{where}: rate_model needs distinct state names and at least one context")
@@ -208,7 +259,10 @@ def rate_model_from_dict(data: Any, *, where: str, name: str = "rates") -> RateM
         if not any(fo == f and co == 0 for fo, co in zip(obs_f, obs_c)):
             raise InvalidParams(f"{where}: rate_model.states lacks a state on {FLOORS[f]} with "
                                 "nothing in range")
-    space = PerceptSpace(obs_f, obs_c, names, contexts, switched, start)
+    try:
+        space = PerceptSpace(obs_f, obs_c, names, contexts, switched, start, lag_of)
+    except ValueError as exc:
+        raise InvalidParams(f"{where}: rate_model.states: {exc}") from None
     S, E = len(names), len(contexts)
 
     def read_moves(key: str) -> np.ndarray:
@@ -246,7 +300,14 @@ def rate_model_from_dict(data: Any, *, where: str, name: str = "rates") -> RateM
             raise InvalidParams(f"{where}: rate_model.step_cost must be a (3, 3, 5, 2) table of "
                                 "numbers or null") from None
         cost = table
+    lag = data.get("lag_entry")
+    if lag is not None:
+        try:
+            lag = np.array([float(lag[b]) for b in _BEHAVIORS])
+        except (KeyError, TypeError, ValueError):
+            raise InvalidParams(f"{where}: rate_model.lag_entry must give a share in [0, 1] for "
+                                f"each of {', '.join(_BEHAVIORS)}") from None
     try:
-        return RateModel(space, R, own, cost, name, seen)
+        return RateModel(space, R, own, cost, name, seen, lag)
     except (InvalidParams, ValueError) as exc:
         raise InvalidParams(f"{where}: {exc}") from None

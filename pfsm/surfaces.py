@@ -887,7 +887,7 @@ def _moved_params(params: Any, surf: ResponseSurfaces, x: Mapping[str, float]) -
     if cost is not None:
         for key, idx, C in costs_c:
             cost[idx] = np.clip(cost[idx] + C @ dphi[key][0], 0.0, 1.0)  # NaN stays NaN
-    moved = MovedRateModel(rm.space, R, rm.own_context, cost, rm.name, seen)
+    moved = MovedRateModel(rm.space, R, rm.own_context, cost, rm.name, seen, rm.lag_entry)
     return params.with_(rates=moved, speeds_m_s=speeds)
 
 

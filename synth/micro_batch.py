@@ -101,7 +101,8 @@ def mc_runs_batch(fsms: Sequence[Fsm], seeds: Sequence[int] | np.ndarray,
     B = np.array([f.behaviors for f in fsms], dtype=np.intp) - 1  # (k, n_s) behaviour index
     NQ = np.stack([next_state_table(f, space, params.guards) for f in fsms])  # (k, n_s, n)
     # Reward of every (row, slot, percept): (k, n_s, n).
-    R = state_reward(B[:, :, None] + 1, space.floor, space.collision, space.seen, params)
+    R = state_reward(B[:, :, None] + 1, space.floor, space.collision, space.cost_seen,
+                    params)
     on_switch = space.on_switch
     U = np.empty((k, T + 1))
     for i, s in enumerate(seeds.tolist()):

@@ -82,17 +82,21 @@ class ContinuousGradient:
                 "wall_seconds": self.wall_seconds}
 
 
-def _generator(rm: Any, b: int, R_b: np.ndarray) -> np.ndarray:
-    """The generator of behaviour ``b`` for rates ``R_b`` of either sign (it is linear in
-    them): the model's own construction on the positive and the negative parts."""
-    from pfsm.ratemodel import RateModel
+def _generator(rm: Any, b: int, R_b: np.ndarray, m: int = 0) -> np.ndarray:
+    """The generator of behaviour ``b`` with black seen ``m`` for rates ``R_b`` of either sign
+    (it is linear in them): the model's own construction on the positive and the negative
+    parts."""
+    return (rm.generator_of(np.maximum(R_b, 0.0), b, m)
+            - rm.generator_of(np.maximum(-R_b, 0.0), b, m))
 
-    def of(part: np.ndarray) -> np.ndarray:
-        full = np.zeros_like(rm.rates)
-        full[b - 1] = part
-        return RateModel(rm.space, full, rm.own_context).generator(b)
 
-    return of(np.maximum(R_b, 0.0)) - of(np.maximum(-R_b, 0.0))
+def _tables(rm: Any) -> list:
+    """``[(m, rates)]``: one rate table for both ``m`` (``m`` None), or one before and one
+    after black was seen (rates of their own after black, or a first arrival on black that
+    can leave the centre behind, which only a step before black was seen does)."""
+    if rm.seen_rates is None and rm.lag_entry is None:
+        return [(None, rm.rates)]
+    return [(0, rm.rates), (1, rm.rates if rm.seen_rates is None else rm.seen_rates)]
 
 
 def _positions(fsm: Fsm, surfaces: ResponseSurfaces) -> dict[int, str]:
@@ -162,8 +166,7 @@ def continuous_gradient(fsm: Fsm, params: Any, surfaces: ResponseSurfaces, *,
     used = {int(b) for b in fsm.behaviors}
     d_inputs: dict[str, float] = {}
     # one rate table for both m, or one before and one after black was seen
-    tables = [(None, rm0.rates)] if rm0.seen_rates is None else \
-        [(0, rm0.rates), (1, rm0.seen_rates)]
+    tables = _tables(rm0)
     # d rate / d s per move, the same for every input
     weights = {}
     for m_seen, R0 in tables:
@@ -180,7 +183,7 @@ def continuous_gradient(fsm: Fsm, params: Any, surfaces: ResponseSurfaces, *,
                 if name in key[0]:
                     col = key[0].index(name)
                     dR[idx] += weights[m_seen, key] * (C @ dphi[key][1][:, col])
-            now = rm.rates if m_seen in (None, 0) else rm.seen_rates
+            now = rm.rates if m_seen in (None, 0) or rm.seen_rates is None else rm.seen_rates
             for bi, (g, dg) in factors.items():
                 block = (bi, slice(None), slice(None, g.shape[1]), slice(None, g.shape[2]))
                 dR[block] *= g
@@ -190,7 +193,7 @@ def continuous_gradient(fsm: Fsm, params: Any, surfaces: ResponseSurfaces, *,
                 if not dR[b - 1].any():
                     continue
                 Q = rm.generator(b, m_seen or 0) * p.dt_s
-                dQ = _generator(rm, b, dR[b - 1]) * p.dt_s
+                dQ = _generator(rm, b, dR[b - 1], m_seen or 0) * p.dt_s
                 _, dKz = expm_frechet(Q, dQ)
                 total += float(np.sum(expand_seen(dKz, space, only_m=m_seen) * adj.H[b - 1]))
         # rewards: calibrated cells by their surfaces, analytic ones through the speeds

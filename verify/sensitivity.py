@@ -211,7 +211,8 @@ def _full_states(n_s: int, space: Any = None) -> tuple[np.ndarray, np.ndarray, n
         p = np.tile(np.arange(N_PERCEPTS), n_s)
         return np.repeat(np.arange(n_s), N_PERCEPTS), P_FLOOR[p], P_COLL[p], P_SEEN[p]
     p = np.tile(np.arange(space.n), n_s)
-    return np.repeat(np.arange(n_s), space.n), space.floor[p], space.collision[p], space.seen[p]
+    return (np.repeat(np.arange(n_s), space.n), space.floor[p], space.collision[p],
+            space.cost_seen[p])
 
 
 # --------------------------------------------------------------------------- derivatives
@@ -270,16 +271,22 @@ def _rate_entries(params: MicroParams, H: np.ndarray, Hd: np.ndarray, T: int
     S = sp.n_states
     out: list[ParameterSensitivity] = []
     # one table for both m, or one before and one after black was seen
-    tables = [(None, rm.rates)] if rm.seen_rates is None else [(0, rm.rates), (1, rm.seen_rates)]
+    tables = [(None, rm.rates)] if rm.seen_rates is None and rm.lag_entry is None else \
+        [(0, rm.rates), (1, rm.rates if rm.seen_rates is None else rm.seen_rates)]
     for bi, b in enumerate(BEHAVIOR_SHORTS):
         for m, rates in tables:
             Q = rm.generator(bi + 1, m or 0) * params.dt_s
             for e, s, s2 in zip(*np.nonzero(rates[bi])):
                 z = e * S + s
                 e2 = rm.own_context if sp.obs_c[s2] != sp.obs_c[s] else e
-                dQ = np.zeros_like(Q)
-                dQ[z, e2 * S + s2] += params.dt_s
-                dQ[z, z] -= params.dt_s
+                if rm.lag_entry is None:
+                    dQ = np.zeros_like(Q)
+                    dQ[z, e2 * S + s2] += params.dt_s
+                    dQ[z, z] -= params.dt_s
+                else:  # a move onto black may be split into its "centre behind" copy
+                    unit = np.zeros(rates.shape[1:])
+                    unit[e, s, s2] = 1.0
+                    dQ = rm.generator_of(unit, bi + 1, m or 0) * params.dt_s
                 _, dKz = expm_frechet(Q, dQ)
                 dK = expand_seen(dKz, sp, only_m=m)
                 name = f"{b} {sp.state_names[s]} -> {sp.state_names[s2]}"
@@ -298,7 +305,7 @@ def expand_seen(Kz: np.ndarray, space: Any, only_m: int | None = None) -> np.nda
     """``(n, n)``: a ``(Z, Z)`` step over perceptual states and contexts with ``m``'s update
     (on the rows of one ``m`` only, when the step is that ``m``'s)."""
     Z = space.n_states * space.n_contexts
-    black = (space.obs_f == BF)[np.arange(Z) % space.n_states]
+    black = space.sets_seen[np.arange(Z) % space.n_states]
     K = np.zeros((space.n, space.n))
     for m in (0, 1):
         if only_m is not None and m != only_m:

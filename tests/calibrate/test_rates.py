@@ -150,3 +150,68 @@ def test_rates_after_black_are_their_own_when_the_logs_say_so():
                      allow_fallback=True)
     assert {d["what"]: d for d in same.selection if d.get("chosen")}["after black"]["rule"] \
         == "none" and same.model.seen_rates is None
+
+
+def lag_log(runs: int, seconds: float, seed: int, rate_in: float, share: float, catch_up: float,
+            leave: float, turn_away: float) -> pd.DataFrame:
+    """Braitenberg on grey reaching black at ``rate_in``: with ``share`` its sensors read black
+    while its centre is still on grey (``f`` black, ``f_truth`` grey), and the centre catches up
+    at ``catch_up`` or the sensors leave the patch again at ``turn_away``; the plain black state
+    leaves for grey at ``leave``.  Sampled every 32 ms."""
+    rng = np.random.default_rng(seed)
+    rows = []
+    for r in range(runs):
+        state, t, clock, seen = "GF", 0.0, 0.0, False  # GF, BF, lagBF, lagGF
+        while clock < seconds:
+            out = {"GF": ({"lagBF": rate_in * share, "BF": rate_in * (1 - share)} if not seen
+                          else {"BF": rate_in}),
+                   "BF": {"GF": leave}, "lagBF": {"BF": catch_up, "lagGF": turn_away},
+                   "lagGF": {"lagBF": rate_in}}[state]
+            total = sum(out.values())
+            end = min(clock + rng.exponential(1 / total), seconds)
+            f, truth = {"GF": (0, 0), "BF": (1, 1), "lagBF": (1, 0), "lagGF": (0, 0)}[state]
+            while t < end:
+                rows.append((f"r{r}", t, f, truth))
+                t += DT
+            clock = end
+            if clock < seconds:
+                targets = list(out)
+                state = targets[rng.choice(len(targets), p=np.array(list(out.values())) / total)]
+                seen |= state != "GF"
+    df = pd.DataFrame(rows, columns=["run", "t", "f", "f_truth"])
+    df["behavior"], df["c"] = 1, NO
+    df["x"] = df["y"] = 1.0
+    df["sigma_oa"] = 0.0
+    return df
+
+
+def test_the_centre_lag_recovers_its_share_and_rates_and_the_cost_reads_the_centre():
+    from calibrate.rates import entry_shares
+
+    df = lag_log(runs=400, seconds=30, seed=3, rate_in=0.5, share=0.3, catch_up=3.0,
+                 leave=0.4, turn_away=2.0)
+    fit = fit_rates(df, scenario=DEFAULT_SCENARIO, prior=PRIOR, contexts="none", phases="none",
+                    prior_s=0.0, allow_fallback=True)
+    rm = fit.model
+    sp = rm.space
+    assert sp.has_lag and sp.n_states == 30 and rm.lag_entry[0] == pytest.approx(0.3, abs=0.05)
+    lag_bf, lag_gf = int(sp.lag_copy[BF_NO]), int(sp.lag_copy[GF_NO])
+    R = rm.rates[0, 0]
+    assert R[lag_bf, BF_NO] == pytest.approx(3.0, rel=0.2)  # the centre catches up
+    assert R[lag_bf, lag_gf] == pytest.approx(2.0, rel=0.25)  # the sensors leave first
+    assert R[lag_gf, lag_bf] == pytest.approx(0.5, rel=0.2)
+    # arrivals: the plain rate holds them all, the share sends some to the copy before black
+    Q0 = rm.generator(1, 0)
+    assert Q0[GF_NO, BF_NO] + Q0[GF_NO, lag_bf] == pytest.approx(0.5, rel=0.15)
+    # a sample with the centre behind is costed as black not seen
+    m = fit.cell_steps[0, 1, NO]  # Braitenberg on the sensors' black, NO, by m
+    assert m[0] > 0 and m[1] > 0
+    t = df["t"].to_numpy()
+    run = pd.factorize(df["run"])[0]
+    u = np.zeros(len(df), dtype=bool)
+    share = entry_shares(t, run, df["behavior"].to_numpy(), np.ones(len(df), int), u)
+    assert np.isnan(share).all() or np.allclose(share, 0.0)  # no arrivals: nothing to share
+    none = fit_rates(df, scenario=DEFAULT_SCENARIO, prior=PRIOR, contexts="none", phases="none",
+                     prior_s=0.0, allow_fallback=True, lag="none")
+    assert not none.model.space.has_lag and none.model.lag_entry is None
+    assert none.cell_steps[0, 1, NO, 0] == 0  # without copies the sensors' black is seen

@@ -18,9 +18,10 @@ from pfsm.scenario import DEFAULT_SCENARIO
 PRIOR = params_from_scenario(DEFAULT_SCENARIO)
 
 
-def synthetic(seed=0, contexts=True, stuck=True, density=0.3, seen=False):
+def synthetic(seed=0, contexts=True, stuck=True, density=0.3, seen=False, lag=False):
     """A random rate model over the 15 joint states (and a stuck copy of OC per floor; with
-    ``seen``, rates of their own after black was seen)."""
+    ``seen``, rates of their own after black was seen; with ``lag``, a "centre behind" copy of
+    every state, entered on a share of first arrivals on black)."""
     rng = np.random.default_rng(seed)
     obs_f, obs_c = [s // 5 for s in range(15)], [s % 5 for s in range(15)]
     names = [f"{FLOORS[s // 5]} {COLLISIONS[s % 5]}" for s in range(15)]
@@ -28,15 +29,26 @@ def synthetic(seed=0, contexts=True, stuck=True, density=0.3, seen=False):
         obs_f += [0, 1, 2]
         obs_c += [OC] * 3
         names += [f"{FLOORS[f]} OC (stuck)" for f in range(3)]
+    lag_of, share = None, None
+    if lag:
+        S0 = len(names)
+        lag_of = [-1] * S0 + list(range(S0))
+        names += [f"{n} (centre behind)" for n in names]
+        obs_f, obs_c = obs_f * 2, obs_c * 2
+        share = np.array([0.3, 0.6, 0.2])
     ctx = ("own", "switched", "start") if contexts else ("",)
-    space = PerceptSpace(obs_f, obs_c, names, ctx, 1 if contexts else None, 2 if contexts else 0)
+    space = PerceptSpace(obs_f, obs_c, names, ctx, 1 if contexts else None, 2 if contexts else 0,
+                         lag_of)
     S, E = len(names), len(ctx)
     R = rng.exponential(0.4, (3, E, S, S)) * (rng.random((3, E, S, S)) < density)
     R[2] = 0.0  # stop moves nothing
+    if lag:  # the centre catches up (a copy leaves for its plain state) fast
+        half = S // 2
+        R[:2, :, half + np.arange(half), np.arange(half)] = rng.uniform(2.0, 10.0, (2, E, half))
     if not seen:
-        return RateModel(space, R, 0)
+        return RateModel(space, R, 0, lag_entry=share)
     R1 = R * rng.uniform(0.2, 3.0, R.shape)  # the same moves, at other rates after black
-    return RateModel(space, R, 0, seen_rates=R1)
+    return RateModel(space, R, 0, seen_rates=R1, lag_entry=share)
 
 
 FSMS = [MANUAL_FSM, decode(complete("[2 1 1 0 2 2 6 6]")), decode(complete("[1 2 1 0 0 6 4 5]")),
@@ -64,11 +76,11 @@ def test_the_step_is_a_kernel_and_a_collision_change_starts_an_own_stay(contexts
     assert np.all(K[:, sp.seen == 1][:, :, sp.seen == 0] == 0) and black.size
 
 
-@pytest.mark.parametrize("seen", [False, True])
-def test_chain_monte_carlo_and_storm_agree_on_a_rate_model(tmp_path, seen):
+@pytest.mark.parametrize("seen, lag", [(False, False), (True, False), (False, True)])
+def test_chain_monte_carlo_and_storm_agree_on_a_rate_model(tmp_path, seen, lag):
     from verify import storm
 
-    params = PRIOR.with_(rates=synthetic(2, seen=seen))
+    params = PRIOR.with_(rates=synthetic(2, seen=seen, lag=lag))
     for fsm in FSMS:
         chain = build_chain(fsm, params)
         check_chain(chain)
@@ -122,8 +134,9 @@ def test_a_handover_undone_on_the_same_percept_keeps_the_stays_context():
     assert kinds == {True, False} and kept > 0
 
 
-def test_the_ranking_equals_one_chain_per_vector():
-    params = PRIOR.with_(rates=synthetic(4, density=0.15))
+@pytest.mark.parametrize("lag", [False, True])
+def test_the_ranking_equals_one_chain_per_vector(lag):
+    params = PRIOR.with_(rates=synthetic(4, density=0.15, lag=lag))
     res = rank_all(params)
     flick = np.flatnonzero((res.vectors == encode(FLICKER)[:8]).all(axis=1))
     assert flick.size == 1
@@ -133,10 +146,13 @@ def test_the_ranking_equals_one_chain_per_vector():
         assert expected_cost(chain).expected_cost == pytest.approx(res.costs[i], abs=1e-12)
 
 
-def test_the_file_block_round_trips_and_bad_blocks_name_the_entry():
-    rm = synthetic(5)
+@pytest.mark.parametrize("lag", [False, True])
+def test_the_file_block_round_trips_and_bad_blocks_name_the_entry(lag):
+    rm = synthetic(5, lag=lag)
     back = rate_model_from_dict(rm.to_dict(), where="P.json")
     assert np.array_equal(back.rates, rm.rates)
+    assert np.array_equal(back.space.lag_of, rm.space.lag_of)
+    assert (back.lag_entry is None) == (not lag)
     assert np.allclose(back.percept_kernels(0.1), rm.percept_kernels(0.1))
     bad = rm.to_dict()
     bad["moves"]["LF"][0]["rate_per_s"] = -1.0
@@ -144,3 +160,54 @@ def test_the_file_block_round_trips_and_bad_blocks_name_the_entry():
         rate_model_from_dict(bad, where="P.json")
     with pytest.raises(InvalidParams, match="kind"):
         rate_model_from_dict({"kind": "other"}, where="P.json")
+
+
+def test_a_first_arrival_on_black_leaves_the_centre_behind_at_its_share_only_before_black():
+    rm = synthetic(6, contexts=False, stuck=False, lag=True)
+    sp = rm.space
+    gf, bf = 0 * 5 + NO, 1 * 5 + NO
+    lag_bf = int(sp.lag_copy[bf])
+    for b in (1, 2):
+        total = rm.rates[b - 1, 0, gf, bf] + rm.rates[b - 1, 0, gf, lag_bf]
+        Q0, Q1 = rm.generator(b, 0), rm.generator(b, 1)
+        share = rm.lag_entry[b - 1]
+        # before black: the share goes to the copy; after: every arrival is plain
+        assert Q0[gf, lag_bf] == pytest.approx(rm.rates[b - 1, 0, gf, lag_bf]
+                                               + share * rm.rates[b - 1, 0, gf, bf])
+        assert Q0[gf, bf] == pytest.approx((1 - share) * rm.rates[b - 1, 0, gf, bf])
+        assert Q1[gf, bf] == pytest.approx(rm.rates[b - 1, 0, gf, bf])
+        assert Q0[gf, bf] + Q0[gf, lag_bf] == pytest.approx(total)
+    # a copy reads as black seen for the FSM, as not seen for the cost
+    p = sp.index(lag_bf, 1)
+    assert sp.seen[p] == 1 and sp.cost_seen[p] == 0 and sp.observable[p] == sp.index(bf, 1)
+    K = rm.percept_kernels(0.1)
+    landing_on_copy = sp.lag[sp.state]
+    assert np.all(K[:, :, landing_on_copy & (sp.seen == 0)] == 0)  # a copy sets black seen
+
+
+def test_a_stop_on_the_sensors_black_pays_as_not_seen_in_chain_and_monte_carlo():
+    # Braitenberg until black floor, then stop: a stop with the centre behind never catches
+    # up (stop moves nothing), so it pays 1 per step instead of 0.5
+    rm = synthetic(7, contexts=True, stuck=True, lag=True)
+    fsm = decode(complete("[1 3 1 1 5 0 0 0]"))
+    chain = build_chain(fsm, PRIOR.with_(rates=rm))
+    exact = expected_cost(chain).expected_cost
+    none = RateModel(rm.space, rm.rates, 0, lag_entry=np.zeros(3))
+    exact0 = expected_cost(build_chain(fsm, PRIOR.with_(rates=none))).expected_cost
+    assert exact > exact0
+    sp = chain.space
+    stopped = (chain.states[:, 0] == 1) & sp.lag[sp.state[chain.percepts]]
+    assert stopped.any()
+    for i in np.flatnonzero(stopped):  # it stays, and pays as black not seen: 1 per step
+        assert chain.P[i, i] == pytest.approx(1.0) and chain.reward[i] == pytest.approx(1.0)
+        assert chain.states[i, 3] == 0 and not chain.labels["black_seen"][i]
+    mc = simulate(fsm, PRIOR.with_(rates=rm), runs=4000, rng=1)
+    assert abs(mc.mean - exact) < 4.5 * mc.std_error
+
+
+def test_a_centre_behind_copy_must_copy_a_plain_state_once():
+    names = ["GF NO", "BF NO", "WF NO", "BF NO (centre behind)"]
+    with pytest.raises(ValueError, match="centre behind"):
+        PerceptSpace([0, 1, 2, 0], [0, 0, 0, 0], names, lag_of=[-1, -1, -1, 1])
+    with pytest.raises(InvalidParams, match="lag_entry"):
+        RateModel(synthetic(1, lag=False).space, synthetic(1).rates, 0, lag_entry=np.ones(3))

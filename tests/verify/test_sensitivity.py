@@ -206,3 +206,33 @@ def test_rates_after_black_have_their_own_derivatives():
         assert rates[name].d_cost == pytest.approx(fd, rel=1e-5, abs=1e-9)
         checked += 1
     assert checked >= 3
+
+
+def test_a_centre_lag_models_rate_derivatives_match_central_differences():
+    # one rate table serves both m; before black a move onto black is split into its
+    # "centre behind" copy, so the derivative is the sum of the two entries
+    from pfsm.ratemodel import RateModel
+    from tests.pfsm.test_ratemodel import synthetic
+
+    rm = synthetic(8, contexts=False, stuck=False, density=0.2, lag=True)
+    params = PRIOR.with_(rates=rm)
+    res = sensitivities(MANUAL_FSM, params, horizon_steps=300)
+    rates = {e.name: e for e in res.entries if e.kind == "rate"}
+    sp = rm.space
+    onto_black = [(b, e, s, s2) for b, e, s, s2 in zip(*np.nonzero(rm.rates))
+                  if sp.obs_f[s] != 1 and sp.obs_f[s2] == 1 and not sp.lag[s] and not sp.lag[s2]]
+    picked = onto_black[:3] + list(zip(*np.nonzero(rm.rates)))[::53][:3]
+    for b, e, s, s2 in picked:
+        name = f"{('BB', 'LF', 'SP')[b]} {sp.state_names[s]} -> {sp.state_names[s2]}"
+        h = 1e-5 * max(rm.rates[b, e, s, s2], 1e-2)
+
+        def cost(delta, b=b, e=e, s=s, s2=s2):
+            R = np.array(rm.rates)
+            R[b, e, s, s2] += delta
+            p2 = PRIOR.with_(rates=RateModel(sp, R, rm.own_context, lag_entry=rm.lag_entry))
+            return expected_cost(build_chain(MANUAL_FSM, p2), 300).expected_cost
+
+        fd = (cost(h) - cost(-h)) / (2 * h)
+        got = rates[name + " (before black)"].d_cost + rates[name + " (after black)"].d_cost
+        assert got == pytest.approx(fd, rel=1e-5, abs=1e-9)
+    assert len(onto_black) >= 3
