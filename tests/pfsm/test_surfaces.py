@@ -218,7 +218,26 @@ def test_the_correction_round_trips_and_refuses_bad_counts(corrected, tmp_path):
         surfaces_from_dict(block, where="here")
 
 
-@pytest.mark.parametrize("which", ["model", "leveled", "split", "corrected", "corrected split"])
+def _with_centre_lag(rm):
+    """``rm`` with a "centre behind" copy of every state: copies move as their states, the
+    centre catches up at 4 per s, a share of first arrivals on black leaves it behind."""
+    from pfsm.percepts import PerceptSpace
+    from pfsm.ratemodel import RateModel
+
+    sp = rm.space
+    S, E = sp.n_states, sp.n_contexts
+    space = PerceptSpace(list(sp.obs_f) * 2, list(sp.obs_c) * 2,
+                         list(sp.state_names) + [f"{n} (centre behind)" for n in sp.state_names],
+                         sp.contexts, sp.switched, sp.start_context, [-1] * S + list(range(S)))
+    R = np.zeros((3, E, 2 * S, 2 * S))
+    R[:, :, :S, :S] = R[:, :, S:, S:] = rm.rates
+    R[:2, :, S + np.arange(S), np.arange(S)] = 4.0
+    return RateModel(space, R, rm.own_context, rm.step_cost, rm.name, None,
+                     np.array([0.3, 0.5, 0.2]))
+
+
+@pytest.mark.parametrize("which", ["model", "leveled", "split", "corrected", "corrected split",
+                                   "lag"])
 def test_derivatives_match_central_differences(which, request):
     import dataclasses
 
@@ -230,6 +249,9 @@ def test_derivatives_match_central_differences(which, request):
     if which.endswith("split"):  # rates of their own after black
         rm = params.rates
         params = params.with_(rates=dataclasses.replace(rm, seen_rates=rm.rates * 1.7))
+    if which == "lag":  # the centre behind the sensors: one table, split before black
+        params = params.with_(rates=_with_centre_lag(params.rates))
+        assert params.space.has_lag
     for v in VECTORS:
         fsm = decode(v)
         g = continuous_gradient(fsm, params, surf)
