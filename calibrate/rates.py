@@ -19,6 +19,10 @@ Estimators:
   patch is not where a random start puts it) and **phases** (a light-following contact as fast
   or stuck, :mod:`calibrate.phases`): each chosen by held-out log-likelihood over runs (two
   folds);
+- **centre behind** (``lag="centre"``, :func:`centre_lag`): a hidden copy of every state for
+  the samples whose ground sensors have read black while the centre has not been on black
+  yet, with its own rates and, per behaviour, the share of first arrivals on black that enter
+  it (:func:`entry_shares`);
 - **step cost**: eq. 1's mean step cost in each ``(b, f, c, m)`` cell (the move to the next
   sample under ``b``, proximity and ``sigma_F`` at that sample, ``sigma_F`` from the floor under
   the centre whatever the cell's floor reads), with ``MIN_CELL_STEPS`` steps or more; other

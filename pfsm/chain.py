@@ -15,7 +15,9 @@ its transitions once from slot 0 on that percept.  The chain holds only the reac
 A calibrated rate model (:mod:`pfsm.ratemodel`) replaces step 1 by its own exact step over a
 richer percept space (hidden states such as a contact that will not end, and a context: how the
 current collision stay began); when the FSM changes behaviour the percept moves to the context
-"switched".  The FSM still reads ``(f, c, m)`` only.
+"switched".  The FSM still reads ``(f, c, m)`` only; a "centre behind" state (the ground
+sensors have read black, the centre has not) shows it black seen, while the state's ``m``, its
+reward and its labels read black as not seen yet.
 
 The full product matrix, the initial distribution and the step cost come from
 :mod:`pfsm.kernels`; this module adds the FSM's next-slot table, the reduction to the reachable
@@ -99,7 +101,8 @@ class Chain:
     Attributes
     ----------
     fsm, params : what it was built from.
-    states : ``(n, 4)`` int array of ``(q, f, c, m)`` per chain state, sorted by full index.
+    states : ``(n, 4)`` int array of ``(q, f, c, m)`` per chain state, sorted by full index
+        (``m``: black seen under the centre, which a "centre behind" state has not yet).
     P : ``(n, n)`` dense row-stochastic transition matrix (see :attr:`matrix` for sparse).
     initial : ``(n,)`` initial distribution (after the FSM's first evaluation).
     reward : ``(n,)`` state reward ``r(X)`` of eq. 1.

@@ -10,7 +10,9 @@ that drove there itself), and a light-following contact either slides off within
 never ends.  A :class:`RateModel` holds, per behaviour ``b`` and context ``e``, the rate
 ``rates[b, e, s, s']`` (per second) of every move between perceptual states of its
 :class:`~pfsm.percepts.PerceptSpace` — a hidden "stuck" copy of a contact is its own state —
-and, optionally, eq. 1's mean step cost per observable cell.
+and, optionally, eq. 1's mean step cost per observable cell.  A "centre behind" copy of a state
+(the ground sensors have read black, the centre has not been on black yet) is its own state
+too, entered on a share of first arrivals on black (:attr:`RateModel.lag_entry`).
 
 One step of ``dt`` is ``expm(Q_b dt)`` of the generator over ``(state, context)``, where a move
 that changes the observable collision state sets the context to ``own`` (the behaviour now
