@@ -134,6 +134,17 @@ class Chain:
         return (f * 5 + c) * 2 + m
 
     @property
+    def fsm_states(self) -> np.ndarray:
+        """``(n, 4)`` ``(q, f, c, m)`` as the FSM reads them: ``m`` is black seen by its ground
+        sensors, so a "centre behind" state shows ``m = 1`` here (:attr:`states` reads the
+        centre)."""
+        if self.percepts is None or not self.space.has_lag:
+            return self.states
+        out = self.states.copy()
+        out[:, 3] = self.space.seen[self.percepts]
+        return out
+
+    @property
     def n_states(self) -> int:
         return int(self.states.shape[0])
 

@@ -42,7 +42,8 @@ def structural_findings(fsm: Fsm, chain: Any = None) -> list[Finding]:
         The FSM.
     chain : object, optional
         Any object with ``states`` (n, 4), ``matrix`` (n, n), ``initial`` (n,) and
-        ``labels["done"]`` (n,) bool, such as :class:`pfsm.chain.Chain`
+        ``labels["done"]`` (n,) bool, such as :class:`pfsm.chain.Chain` (whose
+        ``fsm_states``, what the FSM reads, are used when it has them)
         (see :func:`verify.chain_checks.chain_findings`).
 
     Returns
@@ -54,7 +55,9 @@ def structural_findings(fsm: Fsm, chain: Any = None) -> list[Finding]:
     found = fsm_checks.fsm_findings(fsm)
     if chain is None:
         return sort_findings(found)
-    extra = chain_checks.chain_findings(fsm, chain.states, chain.matrix, chain.initial,
+    # the checks ask what the FSM perceives: black seen by its sensors, not by the centre
+    read = getattr(chain, "fsm_states", chain.states)
+    extra = chain_checks.chain_findings(fsm, read, chain.matrix, chain.initial,
                                         chain.labels["done"])
     unreached = {f.transitions for f in extra if f.kind == "chattering"}
     refined = []

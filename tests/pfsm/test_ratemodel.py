@@ -211,3 +211,19 @@ def test_a_centre_behind_copy_must_copy_a_plain_state_once():
         PerceptSpace([0, 1, 2, 0], [0, 0, 0, 0], names, lag_of=[-1, -1, -1, 1])
     with pytest.raises(InvalidParams, match="lag_entry"):
         RateModel(synthetic(1, lag=False).space, synthetic(1).rates, 0, lag_entry=np.ones(3))
+
+
+def test_the_structural_checks_read_what_the_fsm_perceives_on_centre_behind_states():
+    # a "centre behind" state on black shows m = 0 to the cost, m = 1 to the FSM; the
+    # chain checks read the FSM's side
+    from verify.structure import structural_findings
+
+    params = PRIOR.with_(rates=synthetic(9, lag=True))
+    for fsm in FSMS + [decode(complete("[1 3 1 1 5 0 0 0]"))]:
+        chain = build_chain(fsm, params)
+        behind = chain.space.lag[chain.space.state[chain.percepts]]
+        assert behind.any()
+        read = chain.fsm_states
+        assert (read[behind, 3] == 1).all() and (chain.states[~behind] == read[~behind]).all()
+        assert ((chain.states[:, 1] == BF) & (chain.states[:, 3] == 0)).any()
+        structural_findings(fsm, chain)  # every check runs on the FSM's percepts
