@@ -369,8 +369,6 @@ def fit_rates(df: Any, *, scenario: Any, prior: MicroParams, contexts: str = "au
     """
     for what, value, allowed in (("contexts", contexts, CONTEXT_RULES),
                                  ("phases", phases, PHASE_RULES), ("seen", seen, SEEN_RULES)):
-        if what != "seen" and value == "auto":
-            continue
         if value != "auto" and value not in allowed:
             raise InvalidLog(f"{what} = {value!r}; allowed: auto, {', '.join(allowed)}")
     if lag not in LAG_RULES:

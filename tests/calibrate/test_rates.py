@@ -215,3 +215,9 @@ def test_the_centre_lag_recovers_its_share_and_rates_and_the_cost_reads_the_cent
                      prior_s=0.0, allow_fallback=True, lag="none")
     assert not none.model.space.has_lag and none.model.lag_entry is None
     assert none.cell_steps[0, 1, NO, 0] == 0  # without copies the sensors' black is seen
+
+
+def test_an_unknown_lag_rule_is_refused_by_name():
+    df = ctmc_log(RATES, 1, runs=2, seconds=5, seed=1)
+    with pytest.raises(InvalidLog, match="lag = 'sensors'; allowed: none, centre"):
+        fit_rates(df, scenario=DEFAULT_SCENARIO, prior=PRIOR, lag="sensors", allow_fallback=True)
