@@ -45,7 +45,7 @@ from pfsm.surfaces import (
     specialise,
 )
 
-from .sensitivity import _full_states, adjoint, expand_seen
+from .sensitivity import _full_states, adjoint, expand_seen, rate_tables
 
 
 @dataclass(frozen=True)
@@ -88,15 +88,6 @@ def _generator(rm: Any, b: int, R_b: np.ndarray, m: int = 0) -> np.ndarray:
     parts."""
     return (rm.generator_of(np.maximum(R_b, 0.0), b, m)
             - rm.generator_of(np.maximum(-R_b, 0.0), b, m))
-
-
-def _tables(rm: Any) -> list:
-    """``[(m, rates)]``: one rate table for both ``m`` (``m`` None), or one before and one
-    after black was seen (rates of their own after black, or a first arrival on black that
-    can leave the centre behind, which only a step before black was seen does)."""
-    if rm.seen_rates is None and rm.lag_entry is None:
-        return [(None, rm.rates)]
-    return [(0, rm.rates), (1, rm.rates if rm.seen_rates is None else rm.seen_rates)]
 
 
 def _positions(fsm: Fsm, surfaces: ResponseSurfaces) -> dict[int, str]:
@@ -166,7 +157,7 @@ def continuous_gradient(fsm: Fsm, params: Any, surfaces: ResponseSurfaces, *,
     used = {int(b) for b in fsm.behaviors}
     d_inputs: dict[str, float] = {}
     # one rate table for both m, or one before and one after black was seen
-    tables = _tables(rm0)
+    tables = rate_tables(rm0)
     # d rate / d s per move, the same for every input
     weights = {}
     for m_seen, R0 in tables:

@@ -68,6 +68,7 @@ __all__ = [
     "Adjoint",
     "adjoint",
     "expand_seen",
+    "rate_tables",
 ]
 
 
@@ -270,9 +271,7 @@ def _rate_entries(params: MicroParams, H: np.ndarray, Hd: np.ndarray, T: int
     sp = rm.space
     S = sp.n_states
     out: list[ParameterSensitivity] = []
-    # one table for both m, or one before and one after black was seen
-    tables = [(None, rm.rates)] if rm.seen_rates is None and rm.lag_entry is None else \
-        [(0, rm.rates), (1, rm.rates if rm.seen_rates is None else rm.seen_rates)]
+    tables = rate_tables(rm)
     for bi, b in enumerate(BEHAVIOR_SHORTS):
         for m, rates in tables:
             Q = rm.generator(bi + 1, m or 0) * params.dt_s
@@ -299,6 +298,15 @@ def _rate_entries(params: MicroParams, H: np.ndarray, Hd: np.ndarray, T: int
                     float(np.sum(dK * H[bi])) / T, float(np.sum(dK * Hd[bi])),
                 ))
     return out
+
+
+def rate_tables(rm: Any) -> list:
+    """``[(m, rates)]``: one rate table for both ``m`` (``m`` None), or one before and one
+    after black was seen (rates of their own after black, or a first arrival on black that
+    can leave the centre behind, which only a step before black was seen does)."""
+    if rm.seen_rates is None and rm.lag_entry is None:
+        return [(None, rm.rates)]
+    return [(0, rm.rates), (1, rm.rates if rm.seen_rates is None else rm.seen_rates)]
 
 
 def expand_seen(Kz: np.ndarray, space: Any, only_m: int | None = None) -> np.ndarray:
