@@ -135,8 +135,10 @@ def count_moves(t: np.ndarray, run: np.ndarray, behavior: np.ndarray, s: np.ndar
     return MoveCounts(expo, moves)
 
 
-def shrunk_rates(counts: MoveCounts, prior_s: float) -> np.ndarray:
-    """``(3, E, S, S)`` rates per second shrunk towards the rate pooled over contexts."""
+def shrunk_rates(counts: MoveCounts, prior_s: float, *, self_moves: bool = False) -> np.ndarray:
+    """``(3, E, S, S)`` rates per second shrunk towards the rate pooled over contexts (the
+    diagonal is 0 unless ``self_moves``: counts between two state sets, where ``s -> s`` is a
+    move)."""
     expo, moves = counts.exposure, counts.moves
     pe = expo.sum(axis=1)[..., None]
     pooled = np.where(pe > 0, moves.sum(axis=1) / np.maximum(pe, 1e-300), 0.0)
@@ -144,8 +146,9 @@ def shrunk_rates(counts: MoveCounts, prior_s: float) -> np.ndarray:
     with np.errstate(invalid="ignore", divide="ignore"):
         lam = np.where(denom > 0, (moves + prior_s * pooled[:, None]) / np.where(denom > 0, denom, 1),
                        np.broadcast_to(pooled[:, None], moves.shape))  # never seen: the pooled rate
-    n = lam.shape[-1]
-    lam[..., np.arange(n), np.arange(n)] = 0.0
+    if not self_moves:
+        n = lam.shape[-1]
+        lam[..., np.arange(n), np.arange(n)] = 0.0
     return lam
 
 
@@ -561,18 +564,10 @@ def centre_lag(lam: np.ndarray, behind: MoveCounts, prior_s: float) -> np.ndarra
     out[:, :, S:, S:] = lam
     own = MoveCounts(behind.exposure[:, :, _S:], behind.moves[:, :, _S:, _S:])
     out[:, :, S:S + _S, S:S + _S] = shrunk_towards(own, lam[:, :, :_S, :_S], prior_s)
+    # the centre reaching black while the sensors' state stays is a move from a copy to its
+    # own plain state, the diagonal of this block
     leave = shrunk_rates(MoveCounts(behind.exposure[:, :, _S:], behind.moves[:, :, _S:, :_S]),
-                         prior_s)
-    # the centre reaching black without a change of the sensors' state is a move to the plain
-    # state itself, which shrunk_rates leaves out as a diagonal: put it back
-    expo = behind.exposure[:, :, _S:]
-    pe = expo.sum(axis=1, keepdims=True)
-    diag = behind.moves[:, :, _S + np.arange(_S), np.arange(_S)]
-    pooled = np.where(pe > 0, diag.sum(axis=1, keepdims=True) / np.maximum(pe, 1e-300), 0.0)
-    denom = expo + prior_s
-    leave[..., np.arange(_S), np.arange(_S)] = np.where(
-        denom > 0, (diag + prior_s * pooled) / np.where(denom > 0, denom, 1.0),
-        np.broadcast_to(pooled, diag.shape))  # never behind in a context: the pooled rate
+                         prior_s, self_moves=True)
     out[:, :, S:S + _S, :_S] = leave
     for k in range(_S, S):  # hidden phases: leave as the observable state's copy does
         plain = int(np.flatnonzero(np.arange(_S) % 5 == OC)[k - _S])

@@ -112,6 +112,14 @@ class RateModel:
             c.setflags(write=False)
             object.__setattr__(self, "step_cost", c)
 
+    def seen_tables(self) -> list[tuple[int | None, np.ndarray]]:
+        """``[(m, rates)]``: one rate table for both ``m`` (``m`` None), or one before and one
+        after black was seen (rates of their own after black, or a first arrival on black that
+        can leave the centre behind, which only a step before black was seen does)."""
+        if self.seen_rates is None and self.lag_entry is None:
+            return [(None, self.rates)]
+        return [(0, self.rates), (1, self.rates_at(1))]
+
     def rates_at(self, m: int) -> np.ndarray:
         """``(3, E, S, S)``: the rates before (``m = 0``) or after (``m = 1``) black was seen."""
         return self.seen_rates if m and self.seen_rates is not None else self.rates
@@ -169,8 +177,7 @@ class RateModel:
         """``(3, n, n)`` over the space's percepts: :meth:`step_kernels` and ``m``'s update."""
         sp = self.space
         Kzm = [self.step_kernels(dt_s, 0)]
-        same = self.seen_rates is None and self.lag_entry is None  # one step for both m
-        Kzm.append(Kzm[0] if same else self.step_kernels(dt_s, 1))
+        Kzm.append(Kzm[0] if len(self.seen_tables()) == 1 else self.step_kernels(dt_s, 1))
         Z = sp.n_states * sp.n_contexts
         black = sp.sets_seen[np.arange(Z) % sp.n_states]  # (Z,) lands on black
         K = np.zeros((3, sp.n, sp.n))

@@ -45,7 +45,7 @@ from pfsm.surfaces import (
     specialise,
 )
 
-from .sensitivity import _full_states, adjoint, expand_seen, rate_tables
+from .sensitivity import _full_states, adjoint, expand_seen
 
 
 @dataclass(frozen=True)
@@ -157,7 +157,7 @@ def continuous_gradient(fsm: Fsm, params: Any, surfaces: ResponseSurfaces, *,
     used = {int(b) for b in fsm.behaviors}
     d_inputs: dict[str, float] = {}
     # one rate table for both m, or one before and one after black was seen
-    tables = rate_tables(rm0)
+    tables = rm0.seen_tables()
     # d rate / d s per move, the same for every input
     weights = {}
     for m_seen, R0 in tables:
@@ -174,7 +174,7 @@ def continuous_gradient(fsm: Fsm, params: Any, surfaces: ResponseSurfaces, *,
                 if name in key[0]:
                     col = key[0].index(name)
                     dR[idx] += weights[m_seen, key] * (C @ dphi[key][1][:, col])
-            now = rm.rates if m_seen in (None, 0) or rm.seen_rates is None else rm.seen_rates
+            now = rm.rates_at(m_seen or 0)
             for bi, (g, dg) in factors.items():
                 block = (bi, slice(None), slice(None, g.shape[1]), slice(None, g.shape[2]))
                 dR[block] *= g

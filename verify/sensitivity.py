@@ -68,7 +68,6 @@ __all__ = [
     "Adjoint",
     "adjoint",
     "expand_seen",
-    "rate_tables",
 ]
 
 
@@ -269,23 +268,16 @@ def _rate_entries(params: MicroParams, H: np.ndarray, Hd: np.ndarray, T: int
 
     rm = params.rates
     sp = rm.space
-    S = sp.n_states
     out: list[ParameterSensitivity] = []
-    tables = rate_tables(rm)
+    tables = rm.seen_tables()
     for bi, b in enumerate(BEHAVIOR_SHORTS):
         for m, rates in tables:
             Q = rm.generator(bi + 1, m or 0) * params.dt_s
             for e, s, s2 in zip(*np.nonzero(rates[bi])):
-                z = e * S + s
-                e2 = rm.own_context if sp.obs_c[s2] != sp.obs_c[s] else e
-                if rm.lag_entry is None:
-                    dQ = np.zeros_like(Q)
-                    dQ[z, e2 * S + s2] += params.dt_s
-                    dQ[z, z] -= params.dt_s
-                else:  # a move onto black may be split into its "centre behind" copy
-                    unit = np.zeros(rates.shape[1:])
-                    unit[e, s, s2] = 1.0
-                    dQ = rm.generator_of(unit, bi + 1, m or 0) * params.dt_s
+                # the model's own construction (contexts, the split of a move onto black)
+                unit = np.zeros(rates.shape[1:])
+                unit[e, s, s2] = 1.0
+                dQ = rm.generator_of(unit, bi + 1, m or 0) * params.dt_s
                 _, dKz = expm_frechet(Q, dQ)
                 dK = expand_seen(dKz, sp, only_m=m)
                 name = f"{b} {sp.state_names[s]} -> {sp.state_names[s2]}"
@@ -298,15 +290,6 @@ def _rate_entries(params: MicroParams, H: np.ndarray, Hd: np.ndarray, T: int
                     float(np.sum(dK * H[bi])) / T, float(np.sum(dK * Hd[bi])),
                 ))
     return out
-
-
-def rate_tables(rm: Any) -> list:
-    """``[(m, rates)]``: one rate table for both ``m`` (``m`` None), or one before and one
-    after black was seen (rates of their own after black, or a first arrival on black that
-    can leave the centre behind, which only a step before black was seen does)."""
-    if rm.seen_rates is None and rm.lag_entry is None:
-        return [(None, rm.rates)]
-    return [(0, rm.rates), (1, rm.rates if rm.seen_rates is None else rm.seen_rates)]
 
 
 def expand_seen(Kz: np.ndarray, space: Any, only_m: int | None = None) -> np.ndarray:
