@@ -65,6 +65,11 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="rate model: give every perceptual state a hidden copy 'centre behind' "
                         "(the ground sensors have read black, the centre has not: the FSM "
                         "reads black seen, the cost does not; centre, the default) or not (none)")
+    p.add_argument("--pair", choices=("none", "bb-lf"), default="none",
+                   help="--from-sim: also simulate Braitenberg and light following alternating "
+                        "every control step, and fit that pair's rates, which the chain reads "
+                        "where an FSM's two slots hand over to each other on one percept "
+                        "(bb-lf), or not (none, the default)")
     p.add_argument("--bootstrap", type=int, default=1000, metavar="B",
                    help="bootstrap replicates for the intervals (default 1000)")
     _add_design_options(p)
@@ -173,7 +178,7 @@ def run(args: argparse.Namespace) -> int:
                                         design_method=args.design, design_dir=args.design_dir,
                                         design_progress=design_bar,
                                         design_corners=not args.no_design_corners,
-                                        lag=args.lag)
+                                        lag=args.lag, pair=args.pair)
         finally:
             bar.close()
             design_bar.close()

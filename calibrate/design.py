@@ -51,7 +51,7 @@ from pfsm.grammar import MANUAL_VECTOR
 from pfsm.guards import threshold_distance
 from pfsm.scenario import Scenario
 from pfsm.seeding import child_seed
-from pfsm.surfaces import INPUTS, SurfaceInput
+from pfsm.surfaces import DEFAULT_INPUTS, INPUTS, SurfaceInput
 
 #: The default design of ``--from-sim``'s response surfaces: points, episodes per controller.
 DESIGN_POINTS = 12
@@ -111,8 +111,9 @@ def design_points(n: int, *, method: str = "lhs", seed: int = 0,
     return _in_box(u, inputs)
 
 
-def point_controllers(x: Mapping[str, float]) -> dict[str, str]:
-    """The calibration controllers at design point ``x``, as full vectors (text)."""
+def point_controllers(x: Mapping[str, float], pair: bool = False) -> dict[str, str]:
+    """The calibration controllers at design point ``x``, as full vectors (text); with
+    ``pair``, the Braitenberg / light-following pair's too."""
     a_bb, d_bb, a_lf, p = x["a_BB"], x["d_BB"], x["a_LF"], x["p_range"]
     manual = list(MANUAL_VECTOR)
     manual[8:12] = [a_bb, d_bb, a_lf, 0.0]
@@ -121,13 +122,16 @@ def point_controllers(x: Mapping[str, float]) -> dict[str, str]:
     def v(d: str, ab: Sequence[float], ac: Sequence[float]) -> str:
         return f"[{d} {' '.join(f'{t:.6g}' for t in (*ab, *ac))}]"
 
-    return {
+    out = {
         "BB": v("1 1 1 0 3 4 3 4", (a_bb, d_bb, a_bb, d_bb), (p, p, p, p)),
         "LF": v("2 2 1 0 3 4 3 4", (a_lf, 0, a_lf, 0), (p, p, p, p)),
         "SP": v("3 3 1 0 3 4 3 4", (0.5, 0, 0.5, 0), (p, p, p, p)),
         "LF->BB": v("2 1 1 0 3 0 4 0", (a_lf, 0, a_bb, d_bb), (p, 0.25, p, 0.25)),
         "manual": "[" + " ".join(f"{t:.6g}" for t in manual) + "]",
     }
+    if pair:
+        out["pair"] = v("1 2 1 0 0 0 0 0", (a_bb, d_bb, a_lf, 0), (p, p, p, p))
+    return out
 
 
 @dataclass(frozen=True)
@@ -144,6 +148,9 @@ class PointStats:
     exposure : ndarray, shape (3, E, 15)
         Seconds under behaviour ``b`` in context ``e`` and joint state ``s``.
     moves : ndarray, shape (3, E, 15, 15)
+    pair_exposure, pair_moves : ndarray, shape (15,) and (15, 15), or None
+        The same for the runs of the Braitenberg / light-following pair (one context); None
+        for a point simulated without it.
     cost_sum, cost_steps : ndarray, shape (3, 3, 5, 2)
         Eq. 1's step cost summed, and the steps counted, per ``(b, f, c, m)`` cell.
     table_iv : dict
@@ -167,22 +174,31 @@ class PointStats:
     episodes: int = 0
     seed: int = 0
     wall_seconds: float = 0.0
+    pair_exposure: np.ndarray | None = field(default=None, repr=False)
+    pair_moves: np.ndarray | None = field(default=None, repr=False)
 
     def to_dict(self) -> dict[str, Any]:
-        return {"index": self.index, "x": self.x, "sensing_m": self.sensing_m,
-                "exposure": self.exposure.tolist(), "moves": self.moves.tolist(),
-                "cost_sum": self.cost_sum.tolist(), "cost_steps": self.cost_steps.tolist(),
-                "table_iv": self.table_iv, "speeds": self.speeds, "episodes": self.episodes,
-                "seed": self.seed, "wall_seconds": self.wall_seconds}
+        out = {"index": self.index, "x": self.x, "sensing_m": self.sensing_m,
+               "exposure": self.exposure.tolist(), "moves": self.moves.tolist(),
+               "cost_sum": self.cost_sum.tolist(), "cost_steps": self.cost_steps.tolist(),
+               "table_iv": self.table_iv, "speeds": self.speeds, "episodes": self.episodes,
+               "seed": self.seed, "wall_seconds": self.wall_seconds}
+        if self.pair_exposure is not None:
+            out["pair_exposure"] = self.pair_exposure.tolist()
+            out["pair_moves"] = self.pair_moves.tolist()
+        return out
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any]) -> PointStats:
+        pair = d.get("pair_exposure")
         return cls(int(d["index"]), dict(d["x"]), float(d["sensing_m"]),
                    np.asarray(d["exposure"], dtype=float), np.asarray(d["moves"], dtype=float),
                    np.asarray(d["cost_sum"], dtype=float),
                    np.asarray(d["cost_steps"], dtype=float), dict(d["table_iv"]),
                    dict(d["speeds"]), int(d["episodes"]), int(d["seed"]),
-                   float(d["wall_seconds"]))
+                   float(d["wall_seconds"]),
+                   None if pair is None else np.asarray(pair, dtype=float),
+                   None if pair is None else np.asarray(d["pair_moves"], dtype=float))
 
 
 def point_statistics(logset: Any, x: Mapping[str, float], *, scenario: Scenario,
@@ -230,18 +246,23 @@ def point_statistics(logset: Any, x: Mapping[str, float], *, scenario: Scenario,
             for k, v in table.items():
                 s = res["samples"]["probabilities"][b][k]
                 tiv[f"probabilities.{b}.{k}"] = [float(v), float(s["samples"])]
+    pc = fit.pair_counts
     return PointStats(index, {k: float(v) for k, v in x.items()}, sensing,
                       fit.counts.exposure, fit.counts.moves, cost_sum, cost_steps, tiv, speeds,
-                      episodes, seed, time.perf_counter() - t0)
+                      episodes, seed, time.perf_counter() - t0,
+                      None if pc is None else pc.exposure[0, 0],
+                      None if pc is None else pc.moves[0, 0])
 
 
 def _fingerprint(x: Mapping[str, float], episodes: int, seed: int, contexts: str,
-                 scenario: Scenario) -> str:
+                 scenario: Scenario, pair: bool = False) -> str:
     from pfsm.jsonable import to_jsonable
 
-    text = json.dumps(to_jsonable({"x": dict(x), "episodes": episodes, "seed": seed,
-                                   "contexts": contexts, "scenario": scenario.base()}),
-                      sort_keys=True)
+    settings = {"x": dict(x), "episodes": episodes, "seed": seed, "contexts": contexts,
+                "scenario": scenario.base()}
+    if pair:  # a point simulated without the pair has none of its counts
+        settings["pair"] = True
+    text = json.dumps(to_jsonable(settings), sort_keys=True)
     import hashlib
 
     return hashlib.sha256(text.encode()).hexdigest()[:20]
@@ -250,7 +271,7 @@ def _fingerprint(x: Mapping[str, float], episodes: int, seed: int, contexts: str
 def run_design(points: np.ndarray, *, episodes: int, seed: int, scenario: Scenario,
                contexts: str, folder: str | Path | None = None, workers: int = 1,
                executor: Any = None, inputs: Sequence[SurfaceInput] = INPUTS,
-               table_iv: bool = True,
+               table_iv: bool = True, pair: bool = False,
                progress: Callable[[int, int], None] | None = None) -> list[PointStats]:
     """Simulate and count every design point (resuming from ``folder``'s finished points).
 
@@ -269,6 +290,8 @@ def run_design(points: np.ndarray, *, episodes: int, seed: int, scenario: Scenar
         settings is read instead of simulated.  None: nothing is kept.
     workers, executor :
         Local processes, or an executor with ``map`` (a Dask client's), for the episodes.
+    pair : bool
+        Simulate the Braitenberg / light-following pair at every point too.
     progress : callable, optional
         ``progress(done_episodes, total_episodes)``.
     """
@@ -278,7 +301,8 @@ def run_design(points: np.ndarray, *, episodes: int, seed: int, scenario: Scenar
     if isinstance(episodes, bool) or not isinstance(episodes, int) or episodes < 1:
         raise InvalidLog(f"design episodes = {episodes!r}; allowed: an integer >= 1")
     names = [i.name for i in inputs]
-    per_point = sum(episodes_per_controller(episodes).values())
+    per_point = sum(episodes_per_controller(
+        episodes, point_controllers(DEFAULT_INPUTS, pair)).values())
     total = per_point * len(points)
     keep = Path(folder) if folder is not None else None
     if keep is not None:
@@ -288,7 +312,7 @@ def run_design(points: np.ndarray, *, episodes: int, seed: int, scenario: Scenar
     for j, row in enumerate(np.asarray(points, dtype=float)):
         x = dict(zip(names, (float(v) for v in row)))
         seed_j = child_seed(seed, _POINT_STREAM, j)
-        fp = _fingerprint(x, episodes, seed_j, contexts, scenario)
+        fp = _fingerprint(x, episodes, seed_j, contexts, scenario, pair)
         cached = None if keep is None else keep / f"point-{j}.json"
         if cached is not None and cached.exists():
             try:
@@ -311,7 +335,7 @@ def run_design(points: np.ndarray, *, episodes: int, seed: int, scenario: Scenar
         with tempfile.TemporaryDirectory(prefix="pfsm-design-") as tmp:
             log, _ = simulated_log(tmp, episodes=episodes, seed=seed_j, scenario=scenario,
                                    workers=workers, executor=executor,
-                                   controllers=point_controllers(x), progress=tick)
+                                   controllers=point_controllers(x, pair), progress=tick)
             logset = read_logs(log, None, min_duration_s=scenario.dt_micro_s)
             stats = point_statistics(logset, x, scenario=scenario, contexts=contexts, index=j,
                                      seed=seed_j, episodes=episodes, table_iv=table_iv)

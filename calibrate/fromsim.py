@@ -22,6 +22,7 @@ from typing import Any
 
 import numpy as np
 
+from pfsm.errors import InvalidLog
 from pfsm.percepts import FLOORS
 from pfsm.scenario import Scenario
 from pfsm.seeding import child_seed, resolve_seed
@@ -30,7 +31,7 @@ from .design import DESIGN_EPISODES, DESIGN_POINTS, contexts_rule
 from .logs import read_logs
 from .pipeline import calibrate_logset
 from .result import CalibrationResult
-from .simlog import CONTROLLERS, controller_vector, simulated_log
+from .simlog import CONTROLLERS, PAIR_CONTROLLER, PAIR_RULES, controller_vector, simulated_log
 from .stats import clopper_pearson
 
 __all__ = ["CONTROLLERS", "DESIGN_POINTS", "DESIGN_EPISODES", "controller_vector",
@@ -72,7 +73,8 @@ def calibrate_from_sim(*, episodes: int = 20, seed: int = 0,
                        design_episodes: int = DESIGN_EPISODES, design_method: str = "lhs",
                        design_dir: str | Path | None = None, executor: Any = None,
                        design_progress: Callable[[int, int], None] | None = None,
-                       design_corners: bool = True, lag: str = "centre") -> CalibrationResult:
+                       design_corners: bool = True, lag: str = "centre",
+                       pair: str = "none") -> CalibrationResult:
     """Simulate, log and calibrate (``pfsm calibrate --from-sim``).
 
     Parameters
@@ -85,6 +87,11 @@ def calibrate_from_sim(*, episodes: int = 20, seed: int = 0,
         Keep the log and arena files there (default: a temporary folder, removed after).
     model, allow_fallback, lag : str, bool, str
         As :func:`calibrate.pipeline.calibrate_logs`.
+    pair : str
+        A rule of :data:`calibrate.simlog.PAIR_RULES`: ``bb-lf`` also simulates the controller
+        that alternates Braitenberg and light following every control step
+        (:data:`calibrate.simlog.PAIR_CONTROLLER`), at the defaults and at every design point,
+        so the file has the pair's rates and their surfaces; ``none`` leaves it out.
     start_samples : int
         Worlds drawn from the simulator's start rule for the start distribution ``initial``
         (0: the logged runs' own first samples, a few hundred at most).
@@ -98,8 +105,11 @@ def calibrate_from_sim(*, episodes: int = 20, seed: int = 0,
         Anything with a ``concurrent.futures``-style ``map`` (a Dask client's) for the episodes,
         instead of ``workers`` local processes.
     """
+    if pair not in PAIR_RULES:
+        raise InvalidLog(f"pair = {pair!r}; allowed: {', '.join(PAIR_RULES)}")
     start = time.perf_counter()
     seed = resolve_seed(seed)
+    controllers = {**CONTROLLERS, **(PAIR_CONTROLLER if pair == "bb-lf" else {})}
     initial = start_distribution(scenario, start_samples, seed) if start_samples else None
     tmp = None
     if log_dir is None:
@@ -109,7 +119,8 @@ def calibrate_from_sim(*, episodes: int = 20, seed: int = 0,
         folder = Path(log_dir)
     try:
         log, provenance = simulated_log(folder, episodes=episodes, seed=seed, scenario=scenario,
-                                        workers=workers, progress=progress, executor=executor)
+                                        workers=workers, progress=progress, executor=executor,
+                                        controllers=controllers)
         logset = read_logs(log, None, min_duration_s=scenario.dt_micro_s)
         result = calibrate_logset(logset, scenario=scenario, rng=seed, replicates=replicates,
                                   first_black=first_black, model=model,
@@ -122,7 +133,9 @@ def calibrate_from_sim(*, episodes: int = 20, seed: int = 0,
         surf = surfaces_of(result.rate_fit, scenario=scenario, points=design_points,
                            episodes=design_episodes, method=design_method, seed=seed,
                            workers=workers, executor=executor, folder=design_dir,
-                           progress=design_progress, corners=design_corners)
+                           progress=design_progress, corners=design_corners,
+                           pair=result.rate_fit is not None
+                           and result.rate_fit.model.pair_rates is not None)
         provenance["design"] = {"points": design_points, "episodes": design_episodes,
                                 "method": design_method,
                                 "corners": surf.design.get("corners", 0),
@@ -136,12 +149,13 @@ def surfaces_of(rate_model: Any, *, scenario: Scenario, points: int = 12, episod
                 method: str = "lhs", seed: int = 0, workers: int = 1, executor: Any = None,
                 folder: str | Path | None = None,
                 progress: Callable[[int, int], None] | None = None,
-                corners: bool = True) -> Any:
+                corners: bool = True, pair: bool = False) -> Any:
     """The response surfaces of a calibration whose rate model is ``rate_model`` (its context
-    rule is the design's), from a space-filling design in pymunk."""
+    rule is the design's), from a space-filling design in pymunk (with ``pair``, the
+    Braitenberg / light-following pair's too)."""
     from .surfaces import calibrate_surfaces
 
     return calibrate_surfaces(scenario=scenario, contexts=contexts_rule(rate_model),
                               points=points, episodes=episodes, method=method, seed=seed,
                               workers=workers, executor=executor, folder=folder,
-                              progress=progress, corners=corners).surfaces
+                              progress=progress, corners=corners, pair=pair).surfaces

@@ -48,7 +48,7 @@ from pfsm.errors import InvalidLog
 from pfsm.grammar import BEHAVIORS
 from pfsm.params import MicroParams
 from pfsm.percepts import BF, COLLISIONS, FLOORS, OC, WF, PerceptSpace
-from pfsm.ratemodel import RateModel
+from pfsm.ratemodel import PAIR_BEHAVIORS, RateModel
 
 from .phases import H2Fit, compare_phases, fit_h2, sojourns
 from .stats import poisson_rate_interval
@@ -67,6 +67,10 @@ __all__ = [
     "heldout_loglik",
     "loglik",
     "fit_rates",
+    "PAIR_RUN_SHARE",
+    "alternating",
+    "pair_runs",
+    "pair_rates_of",
 ]
 
 CONTEXT_RULES = ("none", "origin")
@@ -74,6 +78,10 @@ LAG_RULES = ("none", "centre")
 #: Pseudo-arrivals that shrink a behaviour's share of arrivals with the centre behind towards
 #: the share pooled over behaviours.
 LAG_PRIOR_ENTRIES = 5.0
+#: Share of a run's samples that alternate Braitenberg and light following for the run to be
+#: one of the pair (:func:`pair_runs`): the pair's controller alternates on all of them; FSMs
+#: that hand over at the edge of range alternate on a fifth to a quarter of theirs.
+PAIR_RUN_SHARE = 0.9
 PHASE_RULES = ("none", "lf-contact")
 SEEN_RULES = ("none", "split")
 #: Steps a cell of the step-cost table needs before its mean replaces the analytic cost.
@@ -81,7 +89,7 @@ MIN_CELL_STEPS = 50
 _S = 15
 _ORIGIN = ("own", "switched", "start")
 _SHORT = tuple(BEHAVIORS[i].short for i in BEHAVIORS.ids)
-_LF = 2
+_BB, _LF = 1, 2
 
 
 def _names15() -> list[str]:
@@ -203,6 +211,9 @@ class RateFit:
         fell (the loader fills those with the analytic cost).
     cell_steps : ndarray, shape (3, 3, 5, 2)
         Steps behind every step-cost cell.
+    pair_counts : MoveCounts or None
+        Exposure and moves of the Braitenberg / light-following pair's runs, over the 15 joint
+        states in one context (``[0, 0]``); None: the logs hold no such run.
     """
 
     model: RateModel
@@ -217,6 +228,7 @@ class RateFit:
     prior_s: float = 5.0
     seen_intervals: np.ndarray | None = field(default=None, repr=False)
     seen_counts: MoveCounts | None = field(default=None, repr=False)
+    pair_counts: MoveCounts | None = field(default=None, repr=False)
 
     def to_dict(self) -> dict[str, Any]:
         """The parameter file's ``rate_model`` block: the model, each rate's interval and counts."""
@@ -304,11 +316,12 @@ def _seen_so_far(run: np.ndarray, f: np.ndarray) -> np.ndarray:
     return (black - before > 0).astype(np.int64)
 
 
-def _step_costs(df: Any, scenario: Any, max_gap_s: float, lag: bool = False
-                ) -> tuple[np.ndarray, np.ndarray]:
+def _step_costs(df: Any, scenario: Any, max_gap_s: float, lag: bool = False,
+                keep: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Eq. 1's mean step cost and step count per ``(b - 1, f, c, m)`` cell (with ``lag``,
     ``m`` is black seen by the sensors and the centre both: a sample whose centre is still
-    behind falls in the cell of black not seen, as its "centre behind" state reads)."""
+    behind falls in the cell of black not seen, as its "centre behind" state reads); only
+    steps from samples ``keep`` (all by default)."""
     t = df["t"].to_numpy(float)
     run = df["run"].to_numpy()
     x, y = df["x"].to_numpy(float), df["y"].to_numpy(float)
@@ -322,7 +335,7 @@ def _step_costs(df: Any, scenario: Any, max_gap_s: float, lag: bool = False
         seen = seen & seen_true
     dt = np.r_[np.diff(t), 0.0]
     ok = np.r_[run[1:] == run[:-1], False] & (dt > 0) & (dt <= max_gap_s)
-    i = np.flatnonzero(ok)
+    i = np.flatnonzero(ok if keep is None else ok & keep)
     mv = np.clip(np.hypot(x[i + 1] - x[i], y[i + 1] - y[i]) / (scenario.V_max_m_s * dt[i]), 0, 1)
     sF = np.where(seen_true[i + 1] == 1, np.where(truth[i + 1] == WF, 0.0, 0.5), 1.0)
     cost = (1.0 - mv * (1.0 - oa[i + 1])) * sF
@@ -386,6 +399,14 @@ def fit_rates(df: Any, *, scenario: Any, prior: MicroParams, contexts: str = "au
     run_code, run_names = pd.factorize(run)
     fold_of_run = gen.integers(0, 2, len(run_names))
     fold = fold_of_run[run_code]  # (n,) the fold of every sample's run
+    in_pair_run = pair_runs(run_code, behavior)
+    pair = in_pair_run & alternating(run_code, behavior)
+    solo = ~in_pair_run  # a behaviour's own rates: not from the runs of the pair
+
+    def moves_of(s_: np.ndarray, e_: np.ndarray, E_: int, S_: int,
+                 keep: np.ndarray | None = None) -> MoveCounts:
+        return count_moves(t, run_code, behavior, s_, e_, E_, S_, max_gap_s=max_gap_s,
+                           keep_runs=solo if keep is None else keep & solo)
 
     # 1. contexts, by held-out log-likelihood over runs
     selection, chosen = [], contexts
@@ -396,10 +417,8 @@ def fit_rates(df: Any, *, scenario: Any, prior: MicroParams, contexts: str = "au
         E = 1 if rule == "none" else len(_ORIGIN)
         ll = 0.0
         for k in range(2):
-            tr = count_moves(t, run_code, behavior, s, e, E, _S, max_gap_s=max_gap_s,
-                             keep_runs=fold != k)
-            te = count_moves(t, run_code, behavior, s, e, E, _S, max_gap_s=max_gap_s,
-                             keep_runs=fold == k)
+            tr = moves_of(s, e, E, _S, fold != k)
+            te = moves_of(s, e, E, _S, fold == k)
             ll += heldout_loglik(tr, te, prior_s)
         scores[rule] = ll
     if contexts == "auto":
@@ -416,15 +435,12 @@ def fit_rates(df: Any, *, scenario: Any, prior: MicroParams, contexts: str = "au
     for rule in (SEEN_RULES if seen == "auto" else (seen,)):
         ll = 0.0
         for k in range(2):
-            tr = count_moves(t, run_code, behavior, s, e, E, _S, max_gap_s=max_gap_s,
-                             keep_runs=fold != k)
+            tr = moves_of(s, e, E, _S, fold != k)
             lam_tr = shrunk_rates(tr, prior_s)
             for mm in (0, 1):
-                te = count_moves(t, run_code, behavior, s, e, E, _S, max_gap_s=max_gap_s,
-                                 keep_runs=(fold == k) & (m == mm))
+                te = moves_of(s, e, E, _S, (fold == k) & (m == mm))
                 if rule == "split":
-                    tr_m = count_moves(t, run_code, behavior, s, e, E, _S, max_gap_s=max_gap_s,
-                                       keep_runs=(fold != k) & (m == mm))
+                    tr_m = moves_of(s, e, E, _S, (fold != k) & (m == mm))
                     ll += loglik(shrunk_towards(tr_m, lam_tr, prior_s), te)
                 else:
                     ll += loglik(lam_tr, te)
@@ -437,14 +453,12 @@ def fit_rates(df: Any, *, scenario: Any, prior: MicroParams, contexts: str = "au
         selection.append({"what": "after black", "rule": rule, "heldout_loglik": ll,
                           "chosen": rule == seen_chosen})
 
-    counts = count_moves(t, run_code, behavior, s, e, E, _S, max_gap_s=max_gap_s)
+    counts = moves_of(s, e, E, _S)
     lam = shrunk_rates(counts, prior_s)
     lam_seen, seen_counts = None, None
     if seen_chosen == "split":
-        seen_counts = count_moves(t, run_code, behavior, s, e, E, _S, max_gap_s=max_gap_s,
-                                  keep_runs=m == 1)
-        pooled, counts = lam, count_moves(t, run_code, behavior, s, e, E, _S,
-                                          max_gap_s=max_gap_s, keep_runs=m == 0)
+        seen_counts = moves_of(s, e, E, _S, m == 1)
+        pooled, counts = lam, moves_of(s, e, E, _S, m == 0)
         lam = shrunk_towards(counts, pooled, prior_s)
         lam_seen = shrunk_towards(seen_counts, pooled, prior_s)
     intervals = _intervals(counts)
@@ -503,9 +517,8 @@ def fit_rates(df: Any, *, scenario: Any, prior: MicroParams, contexts: str = "au
     lag_of, share = None, None
     if lag == "centre" and "f_truth" in df.columns:
         u = _centre_behind(run_code, f, df["f_truth"].to_numpy(np.int64))
-        share = entry_shares(t, run_code, behavior, m, u, max_gap_s=max_gap_s)
-        ux = count_moves(t, run_code, behavior, s + _S * u, e, E, 2 * _S, max_gap_s=max_gap_s,
-                         keep_runs=u)
+        share = entry_shares(t, run_code, behavior, m, u, max_gap_s=max_gap_s, keep=solo)
+        ux = moves_of(s + _S * u, e, E, 2 * _S, u)
         lam = centre_lag(lam, ux, prior_s)
         if lam_seen is not None:
             lam_seen = centre_lag(lam_seen, ux, prior_s)
@@ -519,10 +532,65 @@ def fit_rates(df: Any, *, scenario: Any, prior: MicroParams, contexts: str = "au
     ctx = _ORIGIN if E > 1 else ("",)
     space = PerceptSpace(obs_f, obs_c, names, ctx, 1 if E > 1 else None, 2 if E > 1 else 0,
                          lag_of)
-    cost, steps = _step_costs(df, scenario, max_gap_s, lag=lag_of is not None)
-    model = RateModel(space, lam, 0, None, name, lam_seen, share)
+    cost, steps = _step_costs(df, scenario, max_gap_s, lag=lag_of is not None, keep=solo)
+    pair_rates, pair_share, counted = None, 0.0, None
+    if pair.any():
+        one = np.zeros_like(e)  # the pair's stays have one context: its own
+        counted = count_moves(t, run_code, np.ones_like(behavior), s, one, 1, _S,
+                              max_gap_s=max_gap_s, keep_runs=pair)
+        pair_rates = pair_rates_of(lam, counted, prior_s)
+        pair_share = float(share[[_BB - 1, _LF - 1]].mean()) if share is not None else 0.0
+        selection.append({"what": "pair", "rule": "BB|LF",
+                          "exposure_s": float(counted.exposure[0].sum()),
+                          "moves": int(counted.moves[0].sum()), "chosen": True})
+    model = RateModel(space, lam, 0, None, name, lam_seen, share, pair_rates, pair_share)
     return RateFit(model, intervals, counts, tuple(selection), fit, test, tuple(fallbacks), cost,
-                   steps, prior_s, seen_intervals, seen_counts)
+                   steps, prior_s, seen_intervals, seen_counts, counted)
+
+
+def alternating(run: np.ndarray, behavior: np.ndarray) -> np.ndarray:
+    """Per sample: Braitenberg and light following alternate every sample around it (the
+    pair of :data:`pfsm.ratemodel.PAIR`): the behaviours before and after it are the same one
+    of the two and it is the other, within one run; the stretch's first and last samples
+    count too."""
+    b = np.asarray(behavior)
+    n = b.size
+    mid = np.zeros(n, dtype=bool)
+    if n >= 3:
+        same_run = (run[:-2] == run[1:-1]) & (run[1:-1] == run[2:])
+        both = np.isin(b, sorted(PAIR_BEHAVIORS))
+        mid[1:-1] = same_run & both[:-2] & both[1:-1] & (b[:-2] == b[2:]) & (b[1:-1] != b[:-2])
+    out = mid.copy()
+    out[:-1] |= mid[1:] & (run[:-1] == run[1:])
+    out[1:] |= mid[:-1] & (run[1:] == run[:-1])
+    return out
+
+
+def pair_runs(run: np.ndarray, behavior: np.ndarray, share: float = PAIR_RUN_SHARE
+               ) -> np.ndarray:
+    """Per sample: its run alternates Braitenberg and light following (:func:`alternating`)
+    at ``share`` of its samples or more, a run of the pair.  An FSM that alternates on a
+    stretch only stays in its behaviours' rates: there the percept it hands over on usually
+    changes with the handover (an obstacle at the edge of range), which the chain follows
+    through the percept."""
+    a = alternating(run, behavior).astype(float)
+    n = np.bincount(run)
+    k = np.bincount(run, weights=a)
+    return (k / np.maximum(n, 1) >= share)[run]
+
+
+def pair_rates_of(lam: np.ndarray, counted: MoveCounts, prior_s: float) -> np.ndarray:
+    """``(E, S, S)`` rates of the Braitenberg / light-following pair: the pair's logged moves
+    between the 15 joint states (``counted``, one context) shrunk by ``prior_s`` seconds of
+    pseudo-exposure towards the mean of the two behaviours' rates ``lam`` ``(3, E, S, S)``
+    (stepping by each in turn, the model without pair rates), in every context; hidden phases
+    and "centre behind" copies keep that mean."""
+    mean = 0.5 * (lam[_BB - 1] + lam[_LF - 1])
+    out = mean.copy()
+    own = MoveCounts(counted.exposure[:1], counted.moves[:1])
+    for e in range(mean.shape[0]):
+        out[e, :_S, :_S] = shrunk_towards(own, mean[None, e:e + 1, :_S, :_S], prior_s)[0, 0]
+    return out
 
 
 def _centre_behind(run: np.ndarray, f: np.ndarray, f_truth: np.ndarray) -> np.ndarray:
@@ -532,13 +600,15 @@ def _centre_behind(run: np.ndarray, f: np.ndarray, f_truth: np.ndarray) -> np.nd
 
 def entry_shares(t: np.ndarray, run: np.ndarray, behavior: np.ndarray, m: np.ndarray,
                  u: np.ndarray, *, max_gap_s: float = 1.0,
-                 prior: float = LAG_PRIOR_ENTRIES) -> np.ndarray:
+                 prior: float = LAG_PRIOR_ENTRIES, keep: np.ndarray | None = None) -> np.ndarray:
     """``(3,)``: per behaviour, the share of first arrivals on black (``m`` 0 to 1 between two
     samples of a run) after which the centre is behind (``u``), shrunk towards the share
-    pooled over behaviours by ``prior`` pseudo-arrivals."""
+    pooled over behaviours by ``prior`` pseudo-arrivals; only arrivals from samples ``keep``
+    (all by default)."""
     same = np.r_[run[1:] == run[:-1], False]
     dt = np.r_[np.diff(t), 0.0]
-    i = np.flatnonzero(same & (dt <= max_gap_s) & (m == 0))
+    ok = same & (dt <= max_gap_s) & (m == 0)
+    i = np.flatnonzero(ok if keep is None else ok & keep)
     i = i[m[i + 1] == 1]
     n = np.bincount(behavior[i] - 1, minlength=3).astype(float)
     k = np.bincount(behavior[i] - 1, weights=u[i + 1].astype(float), minlength=3)

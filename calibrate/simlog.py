@@ -20,7 +20,8 @@ from pfsm.grammar import BEHAVIORS, MANUAL_VECTOR, complete, decode
 from pfsm.scenario import Scenario
 from pfsm.seeding import child_seed, resolve_seed
 
-__all__ = ["CONTROLLERS", "controller_vector", "episodes_per_controller", "simulated_log"]
+__all__ = ["CONTROLLERS", "PAIR_CONTROLLER", "PAIR_RULES", "controller_vector",
+           "episodes_per_controller", "simulated_log"]
 
 
 #: Controllers of ``--from-sim``: name -> discrete part (default shape).  The continuous part is
@@ -34,6 +35,11 @@ CONTROLLERS: Mapping[str, str] = {
     "LF->BB": "[2 1 1 0 3 0 4 0]",
     "manual": " ".join(f"{v:g}" for v in MANUAL_VECTOR),
 }
+#: The controller of ``--pair bb-lf``: it hands over both ways on every percept, so Braitenberg
+#: and light following alternate every control step (the pair rates of :mod:`pfsm.ratemodel`).
+PAIR_CONTROLLER: Mapping[str, str] = {"pair": "[1 2 1 0 0 0 0 0]"}
+#: ``--pair`` rules: ``none`` leaves the pair out, ``bb-lf`` simulates and fits it.
+PAIR_RULES = ("none", "bb-lf")
 
 
 def controller_vector(text: str) -> np.ndarray:

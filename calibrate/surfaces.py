@@ -3,10 +3,11 @@
 The surfaces (:mod:`pfsm.surfaces`) say how every calibrated quantity moves with the
 behaviours' parameters.  Their fits:
 
-- **rates**, one surface per behaviour and move ``s -> s'`` between joint floor-and-collision
-  states: a Poisson regression of the moves over their exposure at every design point and
-  context, ``log mu = log tau + alpha_e + beta . phi(z)`` (one level ``alpha_e`` per context,
-  slopes shared), with a ridge penalty ``lam |beta|^2 / 2`` on the slopes, so a move seen a few
+- **rates**, one surface per behaviour (and the Braitenberg / light-following pair, in both
+  behaviours' inputs) and move ``s -> s'`` between joint floor-and-collision states: a
+  Poisson regression of the moves over their exposure at every design point and context,
+  ``log mu = log tau + alpha_e + beta . phi(z)`` (one level ``alpha_e`` per context, slopes
+  shared), with a ridge penalty ``lam |beta|^2 / 2`` on the slopes, so a move seen a few
   times keeps a flat surface while one seen thousands of times follows its data;
 - **step costs** per ``(b, f, c, m)`` cell and **speeds** per behaviour: weighted least squares
   of the cell means (weights: steps) and of the log speeds, with the same ridge;
@@ -62,6 +63,8 @@ from pfsm.scenario import Scenario
 from pfsm.surfaces import (
     BEHAVIOR_INPUTS,
     INPUTS,
+    PAIR_INPUTS,
+    PAIR_NAME,
     UNSEEN_LEVEL,
     ResponseSurfaces,
     Surface,
@@ -243,6 +246,18 @@ def _rate_families(points: Sequence[PointStats], min_events: int) -> dict[str, _
                     fam.keys.append((b, _NAMES15[s], _NAMES15[s2]))
                     fam.data.append((moves[:, :, s, s2], expo[:, :, s]))
         out[b] = fam
+    # the Braitenberg / light-following pair, where every point ran it
+    if points and all(p.pair_exposure is not None for p in points):
+        fam = _Family(f"rates {PAIR_NAME}", PAIR_INPUTS)
+        moves = np.stack([p.pair_moves for p in points])[:, None]  # (n, 1, 15, 15)
+        expo = np.stack([p.pair_exposure for p in points])[:, None]  # (n, 1, 15)
+        tot = moves.sum(axis=(0, 1))
+        for s in range(15):
+            for s2 in range(15):
+                if s != s2 and tot[s, s2] >= min_events:
+                    fam.keys.append((PAIR_NAME, _NAMES15[s], _NAMES15[s2]))
+                    fam.data.append((moves[:, :, s, s2], expo[:, :, s]))
+        out[PAIR_NAME] = fam
     return out
 
 
@@ -468,6 +483,7 @@ def calibrate_surfaces(*, scenario: Scenario, contexts: str = "origin", points: 
                        corners: bool = True,
                        inputs: Sequence[SurfaceInput] = INPUTS, workers: int = 1,
                        executor: Any = None, folder: Any = None, table_iv: bool = True,
+                       pair: bool = False,
                        progress: Callable[[int, int], None] | None = None) -> SurfaceFit:
     """Design, simulate, count and fit (``pfsm calibrate --from-sim``'s surfaces).
 
@@ -481,7 +497,7 @@ def calibrate_surfaces(*, scenario: Scenario, contexts: str = "origin", points: 
     corners : bool
         Add :func:`calibrate.design.corner_points` after the ``points`` (recorded as the
         design's ``corners``, their count).
-    workers, executor, folder, progress :
+    workers, executor, folder, pair, progress :
         As :func:`calibrate.design.run_design`.
     """
     from .design import corner_points, design_points, run_design
@@ -495,10 +511,10 @@ def calibrate_surfaces(*, scenario: Scenario, contexts: str = "origin", points: 
         X, n_corners = np.vstack([X, C]), len(C)
     stats = run_design(X, episodes=episodes, seed=seed, scenario=scenario, contexts=contexts,
                        folder=folder, workers=workers, executor=executor, inputs=inputs,
-                       table_iv=table_iv, progress=progress)
+                       table_iv=table_iv, pair=pair, progress=progress)
     design = {"method": method, "points": X.tolist(), "corners": n_corners,
               "inputs": [i.name for i in inputs],
-              "episodes": episodes, "seed": seed, "contexts": contexts,
+              "episodes": episodes, "seed": seed, "contexts": contexts, "pair": pair,
               "sensing_m": [p.sensing_m for p in stats],
               "simulation_seconds": sum(p.wall_seconds for p in stats)}
     surf = fit_surfaces(stats, scenario=scenario, inputs=inputs, design=design,

@@ -38,6 +38,8 @@ from pfsm.errors import NotStochastic
 from pfsm.grammar import Fsm
 from pfsm.kernels import (
     initial_distribution,
+    pair_percept_kernel,
+    paired,
     percept_kernels,
     product_matrix,
     require_params,
@@ -198,7 +200,9 @@ def build_chain(fsm: Fsm, params: MicroParams) -> Chain:
     n = space.n
     nq = next_state_table(fsm, space, params.guards)
     B = np.array(fsm.behaviors)
-    M = product_matrix(nq, B, percept_kernels(params), switched=switched_percept_kernels(params))
+    M = product_matrix(nq, B, percept_kernels(params), space.on_switch,
+                       switched=switched_percept_kernels(params),
+                       pair=pair_percept_kernel(params) if paired(nq, B).any() else None)
     init = initial_distribution(nq, params.P_i, fsm.initial_state, space.start_percepts())
     # Reachable states: breadth-first over the support of M, from the initial support.
     reach = init > 0

@@ -43,6 +43,8 @@ __all__ = [
     "switch_kernels",
     "switched_percept_kernels",
     "switches",
+    "paired",
+    "pair_percept_kernel",
     "product_matrix",
     "initial_distribution",
     "step_cost_terms",
@@ -176,9 +178,43 @@ def switches(next_state: np.ndarray, behaviors: np.ndarray) -> np.ndarray:
     return (other != B[..., :, None]) & ~back
 
 
+def paired(next_state: np.ndarray, behaviors: np.ndarray) -> np.ndarray:
+    """Whether product state ``(q, p)`` is half of a Braitenberg / light-following pair.
+
+    It is when slot ``q`` hands over on its own percept ``p`` to a slot ``q'`` of the other
+    behaviour of :data:`pfsm.ratemodel.PAIR_BEHAVIORS`, which hands straight back on ``p``:
+    the robot then alternates the two every control step, and a rate model with pair rates
+    steps the state by them (:func:`product_matrix`).  Shapes as :func:`switches`.
+    """
+    from pfsm.ratemodel import PAIR_BEHAVIORS
+
+    nq = np.asarray(next_state)
+    B = np.asarray(behaviors)
+    *lead, n_s, n = nq.shape
+    idx = np.indices(nq.shape, sparse=True)
+    back = nq[(*idx[:-2], nq, idx[-1])] == idx[-2]
+    other = np.take_along_axis(B, nq.reshape(*lead, n_s * n), axis=-1).reshape(nq.shape)
+    mine = np.broadcast_to(B[..., :, None], nq.shape)
+    lo, hi = min(PAIR_BEHAVIORS), max(PAIR_BEHAVIORS)
+    both = ((mine == lo) & (other == hi)) | ((mine == hi) & (other == lo))
+    return both & back & (nq != idx[-2])
+
+
+def pair_percept_kernel(params: MicroParams) -> np.ndarray | None:
+    """``(n, n)`` read-only: one step of a Braitenberg / light-following pair over the model's
+    percepts (:meth:`pfsm.ratemodel.RateModel.pair_percept_kernel`), computed once per
+    parameter set; None when the parameters have no pair rates."""
+    rm = params.rates
+    if rm is None or rm.pair_rates is None:
+        return None
+    return _cached(params, "_pair_percept_kernel",
+                   lambda p: np.ascontiguousarray(p.rates.pair_percept_kernel(p.dt_s)))
+
+
 def product_matrix(next_state: np.ndarray, behaviors: Sequence[int], kernels: np.ndarray,
                    on_switch: np.ndarray | None = None, *,
-                   switched: np.ndarray | None = None) -> np.ndarray:
+                   switched: np.ndarray | None = None,
+                   pair: np.ndarray | None = None) -> np.ndarray:
     """The product matrix of an FSM over every state ``(q, p)``, reachable or not.
 
     From ``q * n + p`` the behaviour of ``q`` moves the percept to ``p'`` and the FSM then
@@ -198,7 +234,11 @@ def product_matrix(next_state: np.ndarray, behaviors: Sequence[int], kernels: np
         The space's :attr:`~pfsm.percepts.PerceptSpace.on_switch` (identity by default).
     switched : ndarray, shape (3, n, n), optional
         ``switch_kernels(kernels, on_switch)`` when the caller has it already
-        (:func:`switched_percept_kernels`); ``on_switch`` is then not read.
+        (:func:`switched_percept_kernels`); ``on_switch`` then serves ``pair`` only.
+    pair : ndarray, shape (n, n), optional
+        The step of a Braitenberg / light-following pair (:func:`pair_percept_kernel`, or a
+        derivative of it): the rows of :func:`paired` states step by it instead of by their
+        slot's behaviour.  None: every state steps by its slot's behaviour.
 
     Returns
     -------
@@ -214,12 +254,19 @@ def product_matrix(next_state: np.ndarray, behaviors: Sequence[int], kernels: np
     rows = np.arange(n)[:, None]
     cols_p = np.arange(n)
     switch = switches(next_state, B)
+    pairs = None
+    if pair is not None:
+        pairs = paired(next_state, B)
+        pair_sw = pair if on_switch is None else switch_kernels(pair[None], on_switch)[0]
     for q in range(n_s):
         # the FSM's choice depends on what a percept shows, which a switch does not change, so
         # each column is reached from one slot only: plain assignment is exact
         cols = next_state[q] * n + cols_p
-        M[q * n + rows, cols[None, :]] = np.where(switch[q][None, :], sw[B[q] - 1],
-                                                  kernels[B[q] - 1])
+        K, Ksw = kernels[B[q] - 1], sw[B[q] - 1]
+        if pairs is not None and pairs[q].any():
+            K = np.where(pairs[q][:, None], pair, K)
+            Ksw = np.where(pairs[q][:, None], pair_sw, Ksw)
+        M[q * n + rows, cols[None, :]] = np.where(switch[q][None, :], Ksw, K)
     return M
 
 

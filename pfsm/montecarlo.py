@@ -20,7 +20,7 @@ from pfsm.errors import InvalidParams
 from pfsm.evaluate import CostResult, storm_cost_property
 from pfsm.grammar import Fsm
 from pfsm.horizon import resolve_horizon
-from pfsm.kernels import require_params, step_cost_table, switches
+from pfsm.kernels import paired, require_params, step_cost_table, switches
 from pfsm.params import MicroParams
 from pfsm.percepts import BF, CONDITION_TABLE, NO, OC, OS, WC, WF, WS
 from pfsm.seeding import make_generator
@@ -124,12 +124,18 @@ def _simulate_rates(fsm: Fsm, params: MicroParams, R: int, T: int, gen: np.rando
     perceptual state and context from the model's step over ``(e, s)`` (the one for its ``m``),
     updates ``m``, lets the
     FSM decide, and moves to the context "switched" when the FSM changed behaviour (unless the
-    new slot hands straight back on the same percept, :func:`pfsm.kernels.switches`).  Only the
-    one-step kernel over ``(e, s)`` is shared with the chain, not its product matrix."""
+    new slot hands straight back on the same percept, :func:`pfsm.kernels.switches`).  A run
+    whose slot hands over to the other half of a Braitenberg / light-following pair that
+    hands straight back (:func:`pfsm.kernels.paired`) draws from the pair's step when the
+    model has one.  Only the one-step kernels over ``(e, s)`` are shared with the chain, not
+    its product matrix."""
     rm = params.rates
     sp = rm.space
     S = sp.n_states
     Kz = np.stack([rm.step_kernels(params.dt_s, m) for m in (0, 1)])  # (2, 3, Z, Z) by m
+    if rm.pair_rates is not None:  # index 3: the pair's step
+        Kp = np.stack([rm.pair_step_kernel(params.dt_s, m) for m in (0, 1)])
+        Kz = np.concatenate([Kz, Kp[:, None]], axis=1)
     cum = np.cumsum(Kz, axis=3)
     cum[..., -1] = 2.0  # the last outcome catches rounding
     cost = step_cost_table(params)
@@ -143,6 +149,8 @@ def _simulate_rates(fsm: Fsm, params: MicroParams, R: int, T: int, gen: np.rando
                     decide[q, f, c, m] = _fsm_step(fsm, q, f, c, m, params.guards)
     # whether reading (f, c, m) in slot q starts a new stay (a handover not undone at once)
     new_stay = switches(decide.reshape(n_s, -1), B).reshape(decide.shape)
+    half = paired(decide.reshape(n_s, -1), B).reshape(decide.shape) if rm.pair_rates is not None \
+        else np.zeros(decide.shape, dtype=bool)  # draw from the pair's step there
     starts = np.array([int(np.flatnonzero((sp.obs_f == f) & (sp.obs_c == NO))[0]) for f in range(3)])
     f0 = np.searchsorted(np.cumsum(params.P_i)[:-1], gen.random(R), side="right")
     s_ = starts[f0]
@@ -160,7 +168,8 @@ def _simulate_rates(fsm: Fsm, params: MicroParams, R: int, T: int, gen: np.rando
         if track_done:
             ever_done |= (f == WF) & (m_cost == 1)
             steps_not_done += ~ever_done
-        z2 = (cum[m_, b, e_ * S + s_] < gen.random(R)[:, None]).sum(axis=1)
+        k = np.where(half[q_, f, c, m_], 3, b)
+        z2 = (cum[m_, k, e_ * S + s_] < gen.random(R)[:, None]).sum(axis=1)
         e_, s_ = z2 // S, z2 % S
         m_ = m_ | sp.sets_seen[s_]
         f2, c2 = sp.obs_f[s_], sp.obs_c[s_]

@@ -38,7 +38,15 @@ from pfsm.grammar import (
     enumerate_discrete,
 )
 from pfsm.horizon import resolve_horizon
-from pfsm.kernels import percept_kernels, require_params, state_reward, switch_kernels, switches
+from pfsm.kernels import (
+    pair_percept_kernel,
+    paired,
+    percept_kernels,
+    require_params,
+    state_reward,
+    switch_kernels,
+    switches,
+)
 from pfsm.params import MicroParams
 from pfsm.percepts import BF, CONDITIONS_BY_PERCEPT, N_PERCEPTS, P_FLOOR, P_SEEN
 
@@ -146,14 +154,17 @@ def _slot_rows(shape: FsmShape, q: int, settings: np.ndarray) -> np.ndarray:
 
 
 def _reachable(B: np.ndarray, nq: np.ndarray, K_support: np.ndarray, Ksw_support: np.ndarray,
-               n_s: int, start: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+               n_s: int, start: np.ndarray, pairs: np.ndarray | None = None
+               ) -> tuple[np.ndarray, np.ndarray]:
     """Reachable product states of candidate chains, batched.
 
     Parameters
     ----------
     B : ``(N, n_s)`` behaviour ids; nq : ``(N, n_s, n)`` next-slot rows over percepts;
     K_support, Ksw_support : ``(3, n, n)`` supports of the step and of the step followed by a
-    behaviour switch; start : ``(3,)`` start percept of each floor.
+    behaviour switch; start : ``(3,)`` start percept of each floor; pairs : ``(N, n_s, n)``
+    the states that step by a Braitenberg / light-following pair's kernel, index 3 of the
+    supports (:func:`pfsm.kernels.paired`), or None.
 
     Returns ``(R, init_cols)``: ``(N, n_s * n)`` reachability and ``(N, 3)`` the state index
     each initial floor lands on after the first evaluation.
@@ -179,9 +190,18 @@ def _reachable(B: np.ndarray, nq: np.ndarray, K_support: np.ndarray, Ksw_support
             for b, members in enumerate(groups[q]):
                 if members.size == 0:
                     continue
-                f = frontier[members, q, :].astype(np.float32)
-                stay = (f @ K_support[b]) > 0
-                moved_sw = (f @ Ksw_support[b]) > 0
+                f = frontier[members, q, :]
+                if pairs is None:
+                    rows_by = [(f, b)]
+                else:  # half of a pair steps by the pair's kernel
+                    half = pairs[members, q, :]
+                    rows_by = [(f & ~half, b), (f & half, 3)]
+                stay = np.zeros(f.shape, dtype=bool)
+                moved_sw = np.zeros(f.shape, dtype=bool)
+                for g, k in rows_by:
+                    g = g.astype(np.float32)
+                    stay |= (g @ K_support[k]) > 0
+                    moved_sw |= (g @ Ksw_support[k]) > 0
                 moved[members] = np.where(switch[members, q], moved_sw, stay)
             for dest in range(n_s):
                 nxt[:, dest, :] |= moved & (nq[:, q, :] == dest)
@@ -224,6 +244,9 @@ def rank_all(params: MicroParams, *, shape: FsmShape = DEFAULT_SHAPE,
     space = params.space
     n = space.n
     K = percept_kernels(params)
+    pair = pair_percept_kernel(params)
+    if pair is not None:  # index 3: the step of a Braitenberg / light-following pair
+        K = np.concatenate([K, pair[None]])
     Ksw = switch_kernels(K, space.on_switch)
     start = space.start_percepts()
 
@@ -243,16 +266,24 @@ def rank_all(params: MicroParams, *, shape: FsmShape = DEFAULT_SHAPE,
     nqc = np.stack([patterns[q][combos[:, n_s + q]] for q in range(n_s)], axis=1)  # (N, n_s, 30)
     if n != N_PERCEPTS:
         nqc = nqc[:, :, space.observable]  # the FSM reads what a percept shows
+    pairs = paired(nqc, Bc) if pair is not None else None
     R, init_cols = _reachable(Bc, nqc, (K > 0).astype(np.float32), (Ksw > 0).astype(np.float32),
-                              n_s, start)
+                              n_s, start, pairs)
     N = combos.shape[0]
     Rq = R.reshape(N, n_s, n)
+    # the kernel each state steps by: its behaviour's, or the pair's (index 3)
+    kind = np.broadcast_to((Bc - 1)[:, :, None], nqc.shape)
+    if pairs is not None:
+        kind = np.where(pairs, 3, kind)
     succ = np.zeros((N, n_s, n), dtype=bool)
     for q in range(n_s):
-        for b in range(n_b):  # one product per behaviour, not one per candidate
-            members = np.flatnonzero(Bc[:, q] == b + 1)
-            succ[members, q, :] = (Rq[members, q, :].astype(np.float32)
-                                   @ (K[b] > 0).astype(np.float32)) > 0
+        for k in range(K.shape[0]):  # one product per kernel, not one per candidate
+            members = np.flatnonzero((kind[:, q, :] == k).any(axis=1))
+            if members.size == 0:
+                continue
+            rows_k = Rq[members, q, :] & (kind[members, q, :] == k)
+            succ[members, q, :] |= (rows_k.astype(np.float32)
+                                    @ (K[k] > 0).astype(np.float32)) > 0
     succ[:, 0, start] = True  # the first evaluation reads slot 0's row on the initial percepts
     active = Rq.any(axis=2)
     # with contexts, which landings start a new stay is part of the chain (a handover undone
@@ -262,6 +293,8 @@ def rank_all(params: MicroParams, *, shape: FsmShape = DEFAULT_SHAPE,
              np.where(succ, nqc, -1).reshape(N, -1).astype(np.int8)]
     if space.has_contexts:
         parts.append((succ & switch).reshape(N, -1).astype(np.int8))
+    if pairs is not None:
+        parts.append((Rq & pairs).reshape(N, -1).astype(np.int8))
     key = np.concatenate(parts, axis=1)
     rep, chain_of_combo = _unique_rows(key)
 
@@ -275,11 +308,12 @@ def rank_all(params: MicroParams, *, shape: FsmShape = DEFAULT_SHAPE,
         idx = np.stack([np.flatnonzero(R[c]) for c in cand])  # (G, size) full state indices
         q_i, p_i = idx // n, idx % n
         b_i = np.take_along_axis(Bc[cand], q_i, axis=1)  # (G, size) behaviour of each state
+        k_i = kind[cand[:, None], q_i, p_i]  # (G, size) the kernel it steps by
         # i -> j lands in j's slot from i's (``lands`` below), so it starts a new stay when
         # reading j's percept in i's slot does
         new_stay = switch[cand[:, None, None], q_i[:, :, None], p_i[:, None, :]]
-        P = np.where(new_stay, Ksw[b_i[:, :, None] - 1, p_i[:, :, None], p_i[:, None, :]],
-                     K[b_i[:, :, None] - 1, p_i[:, :, None], p_i[:, None, :]])
+        P = np.where(new_stay, Ksw[k_i[:, :, None], p_i[:, :, None], p_i[:, None, :]],
+                     K[k_i[:, :, None], p_i[:, :, None], p_i[:, None, :]])
         lands = nqc[cand[:, None, None], q_i[:, :, None], p_i[:, None, :]] == q_i[:, None, :]
         P = np.where(lands, P, 0.0)
         x0 = np.zeros(idx.shape)

@@ -14,6 +14,12 @@ and, optionally, eq. 1's mean step cost per observable cell.  A "centre behind" 
 (the ground sensors have read black, the centre has not been on black yet) is its own state
 too, entered on a share of first arrivals on black (:attr:`RateModel.lag_entry`).
 
+A Braitenberg slot and a light-following slot that hand over to each other on the same percept
+alternate every control step on the robot: the wheels then follow neither behaviour but a
+mixture of the two, which the logs show dwelling at walls the light lies behind far longer than
+either behaviour alone does.  :attr:`RateModel.pair_rates` are that mixture's own rates (the
+pseudo-behaviour :data:`PAIR`), and the product chain steps such a state by them.
+
 One step of ``dt`` is ``expm(Q_b dt)`` of the generator over ``(state, context)``, where a move
 that changes the observable collision state sets the context to ``own`` (the behaviour now
 moving entered the new stay itself); the product chain adds ``m`` and sets ``switched`` when the
@@ -23,6 +29,7 @@ FSM changes behaviour.  So the model stays an explicit DTMC, exact for ``pfsm co
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
@@ -32,11 +39,16 @@ import numpy as np
 from pfsm.errors import InvalidParams
 from pfsm.percepts import BF, COLLISIONS, FLOORS, PerceptSpace
 
-__all__ = ["RATES_KIND", "RateModel", "rate_model_from_dict"]
+__all__ = ["RATES_KIND", "PAIR", "PAIR_BEHAVIORS", "RateModel", "rate_model_from_dict"]
 
 #: The ``kind`` of the parameter file's ``rate_model`` block that :func:`rate_model_from_dict` reads.
 RATES_KIND = "joint-ctmc"
 _BEHAVIORS = ("BB", "LF", "SP")
+#: Pseudo-behaviour id of a Braitenberg and a light-following slot alternating every control
+#: step (:attr:`RateModel.pair_rates`); behaviour ids proper are 1..3.
+PAIR = 4
+#: The behaviour ids whose alternation :data:`PAIR` describes.
+PAIR_BEHAVIORS = frozenset({1, 2})
 
 
 @dataclass(frozen=True, eq=False)
@@ -67,6 +79,12 @@ class RateModel:
         centre is still off it.  Before black was seen, every move onto a black state goes to
         that state's copy with this share (the copy's own rates, read from ``rates``, carry
         the centre on).  None: no copies.
+    pair_rates : ndarray, shape (E, S, S), or None
+        Rates of the pseudo-behaviour :data:`PAIR`: Braitenberg and light following handing
+        over to each other every control step.  None: such a pair steps by its two
+        behaviours' own rates in turn.
+    pair_lag_entry : float
+        :attr:`lag_entry` of the pair (read with "centre behind" copies only).
     """
 
     space: PerceptSpace
@@ -76,9 +94,25 @@ class RateModel:
     name: str = "rates"
     seen_rates: np.ndarray | None = field(default=None, repr=False)
     lag_entry: np.ndarray | None = field(default=None, repr=False)
+    pair_rates: np.ndarray | None = field(default=None, repr=False)
+    pair_lag_entry: float = 0.0
 
     def __post_init__(self) -> None:
         S, E = self.space.n_states, self.space.n_contexts
+        if not 0.0 <= float(self.pair_lag_entry) <= 1.0:
+            raise InvalidParams(f"pair lag_entry {self.pair_lag_entry!r}; allowed: a share in "
+                                "[0, 1]")
+        object.__setattr__(self, "pair_lag_entry", float(self.pair_lag_entry))
+        if self.pair_rates is not None:
+            r = np.array(self.pair_rates, dtype=float)
+            if r.shape != (E, S, S):
+                raise InvalidParams(f"pair rates have shape {r.shape}; the space needs "
+                                    f"({E}, {S}, {S})")
+            if not np.isfinite(r).all() or (r < 0).any():
+                raise InvalidParams("pair rates must be finite numbers >= 0 per second")
+            r[:, np.arange(S), np.arange(S)] = 0.0
+            r.setflags(write=False)
+            object.__setattr__(self, "pair_rates", r)
         if self.lag_entry is not None:
             share = np.array(self.lag_entry, dtype=float)
             if share.shape != (3,) or not np.isfinite(share).all() or (share < 0).any() \
@@ -124,10 +158,20 @@ class RateModel:
         """``(3, E, S, S)``: the rates before (``m = 0``) or after (``m = 1``) black was seen."""
         return self.seen_rates if m and self.seen_rates is not None else self.rates
 
+    def rates_of(self, b: int, m: int = 0) -> np.ndarray:
+        """``(E, S, S)``: the rates of behaviour id ``b`` (or :data:`PAIR`) with black seen
+        ``m``; the pair has one table for both ``m``."""
+        if b == PAIR:
+            if self.pair_rates is None:
+                raise InvalidParams("this rate model has no rates of its own for a "
+                                    "Braitenberg / light-following pair")
+            return self.pair_rates
+        return self.rates_at(m)[b - 1]
+
     def generator(self, b: int, m: int = 0) -> np.ndarray:
-        """``(E S, E S)`` generator over ``z = e S + s`` of behaviour id ``b`` with black seen
-        ``m``."""
-        return self.generator_of(self.rates_at(m)[b - 1], b, m)
+        """``(E S, E S)`` generator over ``z = e S + s`` of behaviour id ``b`` (or
+        :data:`PAIR`) with black seen ``m``."""
+        return self.generator_of(self.rates_of(b, m), b, m)
 
     def entry_split(self, R: np.ndarray, b: int, m: int) -> np.ndarray:
         """``(E, S, S)`` rates ``R`` of behaviour id ``b`` with, before black was seen, the share
@@ -136,7 +180,7 @@ class RateModel:
         if self.lag_entry is None or m:
             return R
         sp = self.space
-        share = float(self.lag_entry[b - 1])
+        share = self.pair_lag_entry if b == PAIR else float(self.lag_entry[b - 1])
         src = np.flatnonzero(~sp.lag & (sp.obs_f != BF))
         dst = np.flatnonzero(~sp.lag & (sp.obs_f == BF) & (sp.lag_copy >= 0))
         out = np.array(R, dtype=float)
@@ -173,14 +217,33 @@ class RateModel:
         out = np.clip(out, 0.0, None)  # rounding of expm
         return out / out.sum(axis=2, keepdims=True)
 
+    def pair_step_kernel(self, dt_s: float, m: int = 0) -> np.ndarray:
+        """``(E S, E S)``: one step of :data:`PAIR`, ``expm(Q dt)``, with black seen ``m``."""
+        from scipy.linalg import expm
+
+        K = np.clip(expm(self.generator(PAIR, m) * dt_s), 0.0, None)
+        return K / K.sum(axis=1, keepdims=True)
+
     def percept_kernels(self, dt_s: float) -> np.ndarray:
         """``(3, n, n)`` over the space's percepts: :meth:`step_kernels` and ``m``'s update."""
-        sp = self.space
         Kzm = [self.step_kernels(dt_s, 0)]
         Kzm.append(Kzm[0] if len(self.seen_tables()) == 1 else self.step_kernels(dt_s, 1))
+        return self._with_seen(Kzm)
+
+    def pair_percept_kernel(self, dt_s: float) -> np.ndarray | None:
+        """``(n, n)``: :meth:`pair_step_kernel` and ``m``'s update; None without pair rates."""
+        if self.pair_rates is None:
+            return None
+        K0 = self.pair_step_kernel(dt_s, 0)
+        K1 = K0 if self.lag_entry is None else self.pair_step_kernel(dt_s, 1)
+        return self._with_seen([K0[None], K1[None]])[0]
+
+    def _with_seen(self, Kzm: list[np.ndarray]) -> np.ndarray:
+        """``(k, n, n)`` over percepts from ``(k, Z, Z)`` steps before and after black was seen."""
+        sp = self.space
         Z = sp.n_states * sp.n_contexts
         black = sp.sets_seen[np.arange(Z) % sp.n_states]  # (Z,) lands on black
-        K = np.zeros((3, sp.n, sp.n))
+        K = np.zeros((Kzm[0].shape[0], sp.n, sp.n))
         for m in (0, 1):
             rows = np.arange(Z) * 2 + m
             for m2 in (0, 1):
@@ -194,17 +257,13 @@ class RateModel:
         """The parameter file's ``rate_model`` block (every nonzero rate by name)."""
         sp = self.space
 
+        def rows_of(rates_b: np.ndarray) -> list[dict[str, Any]]:
+            return [{"context": sp.contexts[e], "from": sp.state_names[s],
+                     "to": sp.state_names[s2], "rate_per_s": float(rates_b[e, s, s2])}
+                    for e in range(sp.n_contexts) for s, s2 in zip(*np.nonzero(rates_b[e]))]
+
         def listed(rates: np.ndarray) -> dict[str, list[dict[str, Any]]]:
-            moves: dict[str, list[dict[str, Any]]] = {}
-            for bi, b in enumerate(_BEHAVIORS):
-                rows = []
-                for e in range(sp.n_contexts):
-                    for s, s2 in zip(*np.nonzero(rates[bi, e])):
-                        rows.append({"context": sp.contexts[e], "from": sp.state_names[s],
-                                     "to": sp.state_names[s2],
-                                     "rate_per_s": float(rates[bi, e, s, s2])})
-                moves[b] = rows
-            return moves
+            return {b: rows_of(rates[bi]) for bi, b in enumerate(_BEHAVIORS)}
 
         moves = listed(self.rates)
         out: dict[str, Any] = {
@@ -220,6 +279,10 @@ class RateModel:
             out["moves_after_black"] = listed(self.seen_rates)
         if self.lag_entry is not None:
             out["lag_entry"] = {b: float(v) for b, v in zip(_BEHAVIORS, self.lag_entry)}
+        if self.pair_rates is not None:
+            out["pair"] = {"behaviors": [_BEHAVIORS[b - 1] for b in sorted(PAIR_BEHAVIORS)],
+                           "moves": rows_of(self.pair_rates),
+                           "lag_entry": self.pair_lag_entry}
         if self.step_cost is not None:
             out["step_cost"] = [[[[None if np.isnan(v) else float(v) for v in cell] for cell in cc]
                                  for cc in bb] for bb in self.step_cost.tolist()]
@@ -274,6 +337,21 @@ def rate_model_from_dict(data: Any, *, where: str, name: str = "rates") -> RateM
         raise InvalidParams(f"{where}: rate_model.states: {exc}") from None
     S, E = len(names), len(contexts)
 
+    def read_rows(R: np.ndarray, rows: Any, key: str) -> None:
+        for i, row in enumerate(rows):
+            try:
+                e = contexts.index(row["context"])
+                s, s2 = names.index(row["from"]), names.index(row["to"])
+                v = float(row["rate_per_s"])
+            except (KeyError, TypeError, ValueError):
+                raise InvalidParams(
+                    f"{where}: rate_model.{key}[{i}] = {row!r}; needs context, from, to "
+                    "(names of contexts and states) and rate_per_s") from None
+            if not np.isfinite(v) or v < 0:
+                raise InvalidParams(f"{where}: rate_model.{key}[{i}].rate_per_s = {v!r}; "
+                                    "allowed: a finite number >= 0")
+            R[e, s, s2] = v
+
     def read_moves(key: str) -> np.ndarray:
         R = np.zeros((3, E, S, S))
         moves = data.get(key, {})
@@ -283,20 +361,26 @@ def rate_model_from_dict(data: Any, *, where: str, name: str = "rates") -> RateM
             if b not in _BEHAVIORS:
                 raise InvalidParams(f"{where}: rate_model.{key} behaviour {b!r}; allowed: "
                                     f"{', '.join(_BEHAVIORS)}")
-            for i, row in enumerate(rows):
-                try:
-                    e = contexts.index(row["context"])
-                    s, s2 = names.index(row["from"]), names.index(row["to"])
-                    v = float(row["rate_per_s"])
-                except (KeyError, TypeError, ValueError):
-                    raise InvalidParams(
-                        f"{where}: rate_model.{key}.{b}[{i}] = {row!r}; needs context, from, to "
-                        "(names of contexts and states) and rate_per_s") from None
-                if not np.isfinite(v) or v < 0:
-                    raise InvalidParams(f"{where}: rate_model.{key}.{b}[{i}].rate_per_s = {v!r}; "
-                                        "allowed: a finite number >= 0")
-                R[_BEHAVIORS.index(b), e, s, s2] = v
+            read_rows(R[_BEHAVIORS.index(b)], rows, f"{key}.{b}")
         return R
+
+    def read_pair(block: Any) -> tuple[np.ndarray | None, float]:
+        if block is None:
+            return None, 0.0
+        pair = [_BEHAVIORS[b - 1] for b in sorted(PAIR_BEHAVIORS)]
+        if not isinstance(block, Mapping) or list(block.get("behaviors", [])) != pair:
+            raise InvalidParams(f"{where}: rate_model.pair must name behaviors {pair} and give "
+                                "moves and lag_entry")
+        R = np.zeros((E, S, S))
+        read_rows(R, block.get("moves", []), "pair.moves")
+        try:
+            share = float(block.get("lag_entry", 0.0))
+        except (TypeError, ValueError):
+            share = math.nan
+        if not 0.0 <= share <= 1.0:
+            raise InvalidParams(f"{where}: rate_model.pair.lag_entry = {block.get('lag_entry')!r}; "
+                                "allowed: a share in [0, 1]")
+        return R, share
 
     R = read_moves("moves")
     seen = read_moves("moves_after_black") if data.get("moves_after_black") is not None else None
@@ -316,7 +400,8 @@ def rate_model_from_dict(data: Any, *, where: str, name: str = "rates") -> RateM
         except (KeyError, TypeError, ValueError):
             raise InvalidParams(f"{where}: rate_model.lag_entry must give a share in [0, 1] for "
                                 f"each of {', '.join(_BEHAVIORS)}") from None
+    pair, pair_share = read_pair(data.get("pair"))
     try:
-        return RateModel(space, R, own, cost, name, seen, lag)
+        return RateModel(space, R, own, cost, name, seen, lag, pair, pair_share)
     except (InvalidParams, ValueError) as exc:
         raise InvalidParams(f"{where}: {exc}") from None

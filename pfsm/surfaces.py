@@ -6,7 +6,8 @@ A calibrated parameter file describes the robot at one setting of the behaviours
 every calibrated quantity moves with them:
 
 - the rate model's rates (:mod:`pfsm.ratemodel`), one surface per behaviour and move between
-  joint floor-and-collision states (shared by the contexts, whose levels stay the file's);
+  joint floor-and-collision states (shared by the contexts, whose levels stay the file's),
+  and the Braitenberg / light-following pair's, in both behaviours' inputs (:data:`PAIR_INPUTS`);
 - eq. 1's calibrated step cost per ``(behaviour, f, c, m)`` cell, and the mean speeds;
 - Table IV's speeds, delays and probabilities (for ``model="paper"``).
 
@@ -41,6 +42,8 @@ __all__ = [
     "INPUTS",
     "INPUT_NAMES",
     "BEHAVIOR_INPUTS",
+    "PAIR_NAME",
+    "PAIR_INPUTS",
     "DEFAULT_INPUTS",
     "Surface",
     "ResponseSurfaces",
@@ -77,7 +80,7 @@ from pfsm.guards import (
     threshold_distance,
 )
 from pfsm.percepts import COLLISIONS, FLOORS
-from pfsm.ratemodel import RateModel
+from pfsm.ratemodel import PAIR, RateModel
 
 #: The ``kind`` of the parameter file's ``surfaces`` block.
 SURFACES_KIND = "pfsm-response-surfaces"
@@ -130,6 +133,10 @@ INPUTS = (
 INPUT_NAMES = tuple(i.name for i in INPUTS)
 #: The inputs each behaviour's quantities depend on (stop moves nothing by itself).
 BEHAVIOR_INPUTS = {"BB": ("a_BB", "d_BB", "p_range"), "LF": ("a_LF", "p_range"), "SP": ()}
+#: The rate surfaces' name of the Braitenberg / light-following pair
+#: (:data:`pfsm.ratemodel.PAIR`), and the inputs they read: both behaviours'.
+PAIR_NAME = "BB|LF"
+PAIR_INPUTS = ("a_BB", "d_BB", "a_LF", "p_range")
 DEFAULT_INPUTS = {i.name: i.default for i in INPUTS}
 _BEHAVIORS = ("BB", "LF", "SP")
 _N15 = N_JOINT_STATES  # the design counts moves between the joint states only
@@ -294,6 +301,7 @@ class ResponseSurfaces:
     rates : dict
         ``{(behavior, from, to): Surface}``, states named ``"GF NO"`` (the joint floor and
         collision state, ``f * 5 + c``); a hidden copy of a state moves as its observable state.
+        ``behavior`` :data:`PAIR_NAME` holds the pair's.
     step_cost : dict
         ``{(behavior, f, c, m): Surface}`` (identity link) for eq. 1's calibrated step cost.
     speeds : dict
@@ -393,18 +401,32 @@ class ResponseSurfaces:
         the surface has no level for that context), its clamp and ``coef . phi(x_0)``."""
         return [g[3] for g in self._compiled_rates(rm)]
 
-    def _compiled_rates(self, rm: Any) -> list:
-        ck = ("rates", id(rm))
+    def compiled_pair_rates(self, rm: Any) -> list:
+        """As :meth:`compiled_rates`, for the pair's rates ``rm.pair_rates[None]`` (index
+        ``b`` always 0); empty when the model has none."""
+        return [g[:3] for g in self._compiled_rates(rm, pair=True)]
+
+    def compiled_pair_rate_terms(self, rm: Any) -> list:
+        """Aligned with :meth:`compiled_pair_rates`, as :meth:`compiled_rate_terms`."""
+        return [g[3] for g in self._compiled_rates(rm, pair=True)]
+
+    def _compiled_rates(self, rm: Any, pair: bool = False) -> list:
+        ck = ("pair rates" if pair else "rates", id(rm))
         hit = self._cache.get(ck)
         if hit is not None and hit[0] is rm:
             return hit[1]
+        if pair and rm.pair_rates is None:
+            self._cache[ck] = (rm, [])
+            return []
         obs = [f"{FLOORS[f]} {COLLISIONS[c]}" for f, c in zip(rm.space.obs_f, rm.space.obs_c)]
         S, E = len(obs), rm.rates.shape[1]
         # a phase of a stay (``WF OC (stuck)``) is the file's structure: never opened into
         plain = [n == o for n, o in zip(rm.space.state_names, obs)]
         s0_of: dict[int, float] = {}  # coef . phi(x_0), once per surface
         groups: dict = {}
-        for bi, b in enumerate(_BEHAVIORS):
+        tables = [(PAIR_NAME, rm.pair_rates)] if pair else \
+            [(b, rm.rates[bi]) for bi, b in enumerate(_BEHAVIORS)]
+        for bi, (b, R0) in enumerate(tables):
             for e, s, s2 in itertools.product(range(E), range(S), range(S)):
                 sf = self.rates.get((b, obs[s], obs[s2])) if s != s2 else None
                 if sf is None or sf.degree == 0:
@@ -413,8 +435,7 @@ class ResponseSurfaces:
                     z0, _ = self._z(sf.inputs, DEFAULT_INPUTS)
                     s0_of[id(sf)] = float(sf.coef @ features(z0, sf.degree)[0])
                 s0 = s0_of[id(sf)]
-                base = _design_base(sf, e, E, float(rm.rates[bi, e, s, s2]),
-                                    plain[s] and plain[s2], s0)
+                base = _design_base(sf, e, E, float(R0[e, s, s2]), plain[s] and plain[s2], s0)
                 if base is None:
                     continue
                 lo, hi = sf.bounds if sf.bounds is not None else (-math.inf, math.inf)
@@ -774,6 +795,10 @@ class _FastRateModel:
         K = np.clip(np.stack(out), 0.0, None)  # rounding
         return K / K.sum(axis=2, keepdims=True)
 
+    def pair_step_kernel(self, dt_s: float, m: int = 0) -> np.ndarray:
+        K = np.clip(expm_small(self.generator(PAIR, m) * dt_s), 0.0, None)
+        return K / K.sum(axis=1, keepdims=True)
+
 
 #: The level a rate surface records for a context the design never saw its move in.
 UNSEEN_LEVEL = -30.0
@@ -852,11 +877,13 @@ def expm_small(A: np.ndarray) -> np.ndarray:
 
 
 def _moved_rates(rm: Any, surf: ResponseSurfaces, x: Mapping[str, float]
-                 ) -> tuple[np.ndarray, np.ndarray | None]:
-    """The rate model's rates (and rates after black) moved by the surfaces to ``x``: one
-    ratio per move, applied to the rates after black too when the file has them."""
+                 ) -> tuple[np.ndarray, np.ndarray | None, np.ndarray | None]:
+    """The rate model's rates (and rates after black, and the pair's) moved by the surfaces
+    to ``x``: one ratio per move, applied to the rates after black too when the file has
+    them."""
     rates_c, terms = surf.compiled_rates(rm), surf.compiled_rate_terms(rm)
-    dphi = surf.feature_deltas({k for k, _, _ in rates_c}, x)
+    pair_c, pair_terms = surf.compiled_pair_rates(rm), surf.compiled_pair_rate_terms(rm)
+    dphi = surf.feature_deltas({k for k, _, _ in rates_c + pair_c}, x)
     R = np.array(rm.rates, dtype=float)
     seen = None if rm.seen_rates is None else np.array(rm.seen_rates, dtype=float)
     for (key, idx, C), t in zip(rates_c, terms):
@@ -864,7 +891,11 @@ def _moved_rates(rm: Any, surf: ResponseSurfaces, x: Mapping[str, float]
         R[idx] = move_rates(rm.rates[idx], base, ratio)[0]
         if seen is not None:
             seen[idx] = move_rates(rm.seen_rates[idx], base, ratio)[0]
-    return R, seen
+    pair = None if rm.pair_rates is None else np.array(rm.pair_rates, dtype=float)[None]
+    for (key, idx, C), t in zip(pair_c, pair_terms):
+        base, ratio, _ = rate_ratios(C, dphi[key][0], t)
+        pair[idx] = move_rates(rm.pair_rates[None][idx], base, ratio)[0]
+    return R, seen, None if pair is None else pair[0]
 
 
 def _moved_params(params: Any, surf: ResponseSurfaces, x: Mapping[str, float]) -> Any:
@@ -876,7 +907,7 @@ def _moved_params(params: Any, surf: ResponseSurfaces, x: Mapping[str, float]) -
     if params.rates is None:
         return _moved_paper(params, surf, x)
     rm = params.rates
-    R, seen = _moved_rates(rm, surf, x)
+    R, seen, pair = _moved_rates(rm, surf, x)
     for bi, (g, _) in surf.correction_factors(rm, x).items():
         for table in (R, seen):
             if table is not None:
@@ -887,7 +918,8 @@ def _moved_params(params: Any, surf: ResponseSurfaces, x: Mapping[str, float]) -
     if cost is not None:
         for key, idx, C in costs_c:
             cost[idx] = np.clip(cost[idx] + C @ dphi[key][0], 0.0, 1.0)  # NaN stays NaN
-    moved = MovedRateModel(rm.space, R, rm.own_context, cost, rm.name, seen, rm.lag_entry)
+    moved = MovedRateModel(rm.space, R, rm.own_context, cost, rm.name, seen, rm.lag_entry,
+                           pair, rm.pair_lag_entry)
     return params.with_(rates=moved, speeds_m_s=speeds)
 
 

@@ -36,7 +36,7 @@ from pfsm.chain import next_state_table
 from pfsm.errors import InvalidParams
 from pfsm.grammar import Fsm
 from pfsm.horizon import resolve_horizon
-from pfsm.kernels import percept_kernels, state_reward, switches
+from pfsm.kernels import pair_percept_kernel, paired, percept_kernels, state_reward, switches
 from pfsm.params import MicroParams
 
 
@@ -94,6 +94,9 @@ def mc_runs_batch(fsms: Sequence[Fsm], seeds: Sequence[int] | np.ndarray,
     space = params.space
     n = space.n
     K = percept_kernels(params)  # (3, n, n)
+    pair = pair_percept_kernel(params)
+    if pair is not None:  # index 3: the step of a Braitenberg / light-following pair
+        K = np.concatenate([K, pair[None]])
     # Inverse-CDF thresholds; the last one is forced above every uniform (rows sum to 1 up
     # to rounding, and a draw must never fall off the end).
     Kcum = np.cumsum(K, axis=2)
@@ -116,11 +119,15 @@ def mc_runs_batch(fsms: Sequence[Fsm], seeds: Sequence[int] | np.ndarray,
     flatR = R.reshape(-1)
     flatNQ = NQ.reshape(-1)
     flatSW = switches(NQ, B + 1).reshape(-1)  # (row, slot, landing percept): a new stay
+    # (row, slot, percept): the kernel a state steps by, its behaviour's or the pair's
+    kind = np.where(paired(NQ, B + 1), 3, B[:, :, None]) if pair is not None else \
+        np.broadcast_to(B[:, :, None], NQ.shape)
+    flatKind = np.ascontiguousarray(kind).reshape(-1)
     base = rows * n_s
     for t in range(T):
         qi = base + q
         total += flatR[qi * n + p]
-        cum = Kcum[B[rows, q], p]  # (k, n)
+        cum = Kcum[flatKind[qi * n + p], p]  # (k, n)
         p = (U[:, t + 1, None] >= cum).sum(axis=1)
         q2 = flatNQ[qi * n + p]
         if space.has_contexts:  # a behaviour switch moves the percept to its switched context

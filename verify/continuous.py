@@ -36,6 +36,7 @@ from pfsm.errors import InvalidParams
 from pfsm.grammar import BEHAVIORS, Fsm
 from pfsm.kernels import step_cost_terms
 from pfsm.percepts import COLLIDING
+from pfsm.ratemodel import PAIR
 from pfsm.surfaces import (
     INPUTS,
     ResponseSurfaces,
@@ -144,7 +145,10 @@ def continuous_gradient(fsm: Fsm, params: Any, surfaces: ResponseSurfaces, *,
     rm0, rm = params.rates, p.rates
     rates_c, costs_c = surfaces.compiled_rates(rm0), surfaces.compiled_costs()
     terms = surfaces.compiled_rate_terms(rm0)
-    keys = {k for k, _, _ in rates_c} | {k for k, _, _ in costs_c} | \
+    # the Braitenberg / light-following pair's rates, where the FSM has states of the pair
+    pair_c = surfaces.compiled_pair_rates(rm0) if adj.H[3].any() else []
+    pair_terms = surfaces.compiled_pair_rate_terms(rm0) if pair_c else []
+    keys = {k for k, _, _ in rates_c + pair_c} | {k for k, _, _ in costs_c} | \
         {(s.inputs, s.degree) for s in surfaces.speeds.values()}
     dphi = surfaces.feature_deltas(keys, x)
     space = p.space
@@ -164,10 +168,26 @@ def continuous_gradient(fsm: Fsm, params: Any, surfaces: ResponseSurfaces, *,
         for (key, idx, C), t in zip(rates_c, terms):
             base, ratio, inside = rate_ratios(C, dphi[key][0], t)
             weights[m_seen, key] = move_rates(R0[idx], base, ratio)[1] * inside
+    pair_weights = {}
+    for (key, idx, C), t in zip(pair_c, pair_terms):
+        base, ratio, inside = rate_ratios(C, dphi[key][0], t)
+        pair_weights[key] = move_rates(rm0.pair_rates[None][idx], base, ratio)[1] * inside
     # the local correction multiplies a behaviour's rates by g(x): d(g R)/dx = g dR/dx + R dg/dx
     factors = surfaces.correction_factors(rm0, x)
     for name in names:
         total = 0.0
+        if pair_c:
+            dP = np.zeros((1,) + rm.pair_rates.shape)
+            for key, idx, C in pair_c:
+                if name in key[0]:
+                    dP[idx] += pair_weights[key] * (C @ dphi[key][1][:, key[0].index(name)])
+            for m_pair in ((None,) if rm.lag_entry is None else (0, 1)):
+                if not dP.any():
+                    break
+                Q = rm.generator(PAIR, m_pair or 0) * p.dt_s
+                dQ = _generator(rm, PAIR, dP[0], m_pair or 0) * p.dt_s
+                _, dKz = expm_frechet(Q, dQ)
+                total += float(np.sum(expand_seen(dKz, space, only_m=m_pair) * adj.H[3]))
         for m_seen, _ in tables:
             dR = np.zeros_like(rm.rates)
             for key, idx, C in rates_c:

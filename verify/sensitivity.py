@@ -47,6 +47,8 @@ from pfsm.grammar import Fsm
 from pfsm.horizon import resolve_horizon
 from pfsm.kernels import (
     initial_distribution,
+    pair_percept_kernel,
+    paired,
     percept_kernel,
     percept_kernels,
     product_matrix,
@@ -58,6 +60,7 @@ from pfsm.kernels import (
 from pfsm.params import BEHAVIOR_SHORTS, MicroParams
 from pfsm.perception import FLOOR_TRANSITIONS, collision_matrix, floor_matrix
 from pfsm.percepts import BF, COLLIDING, GF, N_PERCEPTS, P_COLL, P_FLOOR, P_SEEN, SENSING, WF
+from pfsm.ratemodel import PAIR
 
 __all__ = [
     "ParameterSensitivity",
@@ -197,7 +200,8 @@ def full_chain(fsm: Fsm, params: MicroParams) -> FullChain:
     space = params.space
     nq = next_state_table(fsm, space, params.guards)
     B = np.array(fsm.behaviors)
-    M = product_matrix(nq, B, percept_kernels(params), space.on_switch)
+    M = product_matrix(nq, B, percept_kernels(params), space.on_switch,
+                       pair=pair_percept_kernel(params))
     x0 = initial_distribution(nq, params.P_i, fsm.initial_state, space.start_percepts())
     q, f, c, m = _full_states(fsm.shape.n_states, space)
     reward = state_reward(B[q], f, c, m, params)
@@ -289,6 +293,23 @@ def _rate_entries(params: MicroParams, H: np.ndarray, Hd: np.ndarray, T: int
                     name, "rate", float(rates[bi, e, s, s2]), "per s", rm.name,
                     float(np.sum(dK * H[bi])) / T, float(np.sum(dK * Hd[bi])),
                 ))
+    if rm.pair_rates is None:
+        return out
+    for m in ((None,) if rm.lag_entry is None else (0, 1)):
+        Q = rm.generator(PAIR, m or 0) * params.dt_s
+        for e, s, s2 in zip(*np.nonzero(rm.pair_rates)):
+            unit = np.zeros(rm.pair_rates.shape)
+            unit[e, s, s2] = 1.0
+            _, dKz = expm_frechet(Q, rm.generator_of(unit, PAIR, m or 0) * params.dt_s)
+            dK = expand_seen(dKz, sp, only_m=m)
+            name = f"BB|LF {sp.state_names[s]} -> {sp.state_names[s2]}"
+            if sp.contexts[e]:
+                name += f" [{sp.contexts[e]}]"
+            if m is not None:
+                name += " (after black)" if m else " (before black)"
+            out.append(ParameterSensitivity(
+                name, "rate", float(rm.pair_rates[e, s, s2]), "per s", rm.name,
+                float(np.sum(dK * H[3])) / T, float(np.sum(dK * Hd[3]))))
     return out
 
 
@@ -362,21 +383,26 @@ def adjoint(fsm: Fsm, params: MicroParams, horizon_steps: int | None = None) -> 
     keep = (~done).astype(float)[:, None]  # done rows of M_d do not move with the parameters
 
     # per behaviour: H[b][p, p'] = sum over slots q of behaviour b of G[q p, nq(q, p') p''],
-    # p'' the landing percept (p' itself, or its switched context after a behaviour switch)
+    # p'' the landing percept (p' itself, or its switched context after a behaviour switch);
+    # H[3]: the rows that step by a Braitenberg / light-following pair's kernel
     n_s = fsm.shape.n_states
     space = params.space
     n = space.n
     Bq = np.array(fsm.behaviors)
 
     switch = switches(fc.next_state, Bq)
+    half = paired(fc.next_state, Bq) if pair_percept_kernel(params) is not None \
+        else np.zeros(fc.next_state.shape, dtype=bool)
 
     def fold(Gm: np.ndarray) -> np.ndarray:
-        H = np.zeros((3, n, n))
+        H = np.zeros((4, n, n))
         for q in range(n_s):
             nxt = fc.next_state[q]
             land = np.where(switch[q], space.on_switch, np.arange(n))
             cols = nxt * n + land
-            H[Bq[q] - 1] += Gm[q * n:(q + 1) * n][:, cols]
+            block = Gm[q * n:(q + 1) * n][:, cols]
+            H[Bq[q] - 1] += np.where(half[q][:, None], 0.0, block)
+            H[3] += np.where(half[q][:, None], block, 0.0)
         return H
 
     return Adjoint(J, p_done, T, fc, fold(G), fold(Gd * keep), visits, V, U)

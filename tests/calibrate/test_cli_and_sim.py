@@ -11,7 +11,7 @@ import pytest
 from calibrate.fromsim import CONTROLLERS, calibrate_from_sim, controller_vector
 from calibrate.validate import panel_vectors, save_scatter, validate
 from pfsm.cli.main import main
-from pfsm.grammar import canonical, decode
+from pfsm.grammar import MANUAL_FSM, canonical, decode
 from pfsm.params import load_params
 from pfsm.scenario import DEFAULT_SCENARIO
 
@@ -124,6 +124,36 @@ def test_from_sim_and_validate_on_short_episodes(tmp_path):
     assert sp.name == "SP only" and sp.sim_std == 0.0  # the stop FSM never moves
     assert -1 <= v.spearman <= 1 and v.mae >= 0
     assert save_scatter(v, tmp_path / "scatter.png").stat().st_size > 1000
+
+
+def test_from_sim_with_the_pair_fits_its_rates_and_the_chain_reads_them(tmp_path):
+    from pfsm.chain import build_chain
+    from pfsm.errors import InvalidLog
+    from pfsm.evaluate import expected_cost
+    from pfsm.grammar import complete
+
+    with pytest.raises(InvalidLog, match="pair = 'BB'; allowed: none, bb-lf"):
+        calibrate_from_sim(episodes=1, scenario=SHORT, pair="BB", surfaces=False)
+    result = calibrate_from_sim(episodes=2, seed=3, scenario=SHORT, replicates=20,
+                                allow_fallback=True, start_samples=200, surfaces=False,
+                                pair="bb-lf")
+    out = result.to_dict()
+    assert set(out["generated"]["controllers"]) == set(CONTROLLERS) | {"pair"}
+    block = out["rate_model"]["pair"]
+    assert block["behaviors"] == ["BB", "LF"] and block["moves"]
+    path = tmp_path / "P.json"
+    result.to_json(path)
+    params = load_params(path, scenario=SHORT)
+    assert params.rates.pair_rates is not None
+    out["rate_model"].pop("pair")
+    (tmp_path / "Q.json").write_text(json.dumps(out))
+    without = load_params(tmp_path / "Q.json", scenario=SHORT)
+    # alternating on grey changes the cost; Fig. 2 hands over on other percepts each way
+    flicker = decode(complete("[1 2 1 0 1 0 1 4]"))
+    assert expected_cost(build_chain(flicker, params)).expected_cost != pytest.approx(
+        expected_cost(build_chain(flicker, without)).expected_cost, abs=1e-6)
+    assert expected_cost(build_chain(MANUAL_FSM, params)).expected_cost == pytest.approx(
+        expected_cost(build_chain(MANUAL_FSM, without)).expected_cost, abs=1e-12)
 
 
 @pytest.fixture(scope="module")

@@ -221,3 +221,32 @@ def test_an_unknown_lag_rule_is_refused_by_name():
     df = ctmc_log(RATES, 1, runs=2, seconds=5, seed=1)
     with pytest.raises(InvalidLog, match="lag = 'sensors'; allowed: none, centre"):
         fit_rates(df, scenario=DEFAULT_SCENARIO, prior=PRIOR, lag="sensors", allow_fallback=True)
+
+
+def test_runs_that_alternate_bb_and_lf_give_the_pairs_rates_and_leave_the_behaviours_alone():
+    from calibrate.rates import pair_runs
+
+    solo = ctmc_log(RATES, 1, runs=30, seconds=120, seed=4)
+    pair_truth = {(GF_NO, GF_OS): 0.2, (GF_OS, GF_NO): 0.3, (GF_NO, BF_NO): 0.1,
+                  (BF_NO, GF_NO): 0.6}
+    pair = ctmc_log(pair_truth, 1, runs=30, seconds=120, seed=5)
+    pair["run"] = "p" + pair["run"]
+    pair["behavior"] = 1 + pair.groupby("run").cumcount() % 2  # BB, LF, BB, ... every sample
+    df = pd.concat([solo, pair], ignore_index=True)
+    run = pd.factorize(df["run"])[0]
+    flagged = pair_runs(run, df["behavior"].to_numpy())
+    assert flagged[len(solo):].all() and not flagged[:len(solo)].any()
+    fit = fit_rates(df, scenario=DEFAULT_SCENARIO, prior=PRIOR, contexts="none", phases="none",
+                    lag="none", prior_s=0.0, allow_fallback=True)
+    lam, lam_pair = fit.model.rates[0, 0], fit.model.pair_rates[0]
+    for (a, b), true in RATES.items():  # Braitenberg's own runs only
+        assert lam[a, b] == pytest.approx(true, rel=0.15)
+    for (a, b), true in pair_truth.items():
+        assert lam_pair[a, b] == pytest.approx(true, rel=0.2)
+    # an FSM that alternates on a stretch of a run stays in its behaviours' rates
+    part = pair.copy()
+    part["behavior"] = np.where(part.groupby("run").cumcount() < 2000, 1, part["behavior"])
+    assert not pair_runs(pd.factorize(part["run"])[0], part["behavior"].to_numpy()).any()
+    alone = fit_rates(solo, scenario=DEFAULT_SCENARIO, prior=PRIOR, contexts="none",
+                      phases="none", lag="none", prior_s=0.0, allow_fallback=True)
+    assert alone.model.pair_rates is None

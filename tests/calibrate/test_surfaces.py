@@ -132,8 +132,9 @@ def test_design_points_are_seeded_and_in_range():
         lo, hi = np.array([i.low for i in INPUTS]), np.array([i.high for i in INPUTS])
         assert ((a >= lo) & (a <= hi)).all()
     x = dict(zip([i.name for i in INPUTS], design_points(2, seed=0)[0]))
-    for v in point_controllers(x).values():
+    for v in point_controllers(x, pair=True).values():
         decode(v)  # every controller is a valid vector
+    assert set(point_controllers(x, pair=True)) - set(point_controllers(x)) == {"pair"}
 
 
 def test_corner_points_are_a_balanced_half_fraction_of_the_box():
@@ -184,3 +185,32 @@ def test_from_sim_writes_surfaces_the_model_reads(tmp_path, capsys):
     assert main(["cost", "[1 2 1 0 4 6 3 3]", "--params", str(out), "--json"]) == 0
     default = json.loads(capsys.readouterr().out)["expected_cost"]
     assert default != got["expected_cost"]
+
+
+def test_the_pairs_rates_get_surfaces_in_both_behaviours_inputs():
+    # the pair's GF WS -> GF NO rate falls as Braitenberg reacts later (d_BB) and rises with
+    # light following's speed; the family reads all of both behaviours' inputs
+    import dataclasses
+
+    from pfsm.surfaces import PAIR_INPUTS, PAIR_NAME
+
+    rng = np.random.default_rng(4)
+    pts = []
+    for p in _points(1.0, 10):
+        expo, moves = np.zeros(15), np.zeros((15, 15))
+        expo[3] = 300.0
+        rate = 2.0 * (p.x["a_LF"] / 0.5) * np.exp(-2.0 * (p.x["d_BB"] - 0.25))
+        moves[3, 0] = rng.poisson(300.0 * rate)
+        pts.append(dataclasses.replace(p, pair_exposure=expo, pair_moves=moves))
+    surf = fit_surfaces(pts, scenario=DEFAULT_SCENARIO, table_iv=False)
+    sf = surf.rates[(PAIR_NAME, "GF WS", "GF NO")]
+    assert sf.inputs == PAIR_INPUTS and sf.degree >= 1
+    up = {"a_BB": 0.5, "d_BB": 0.25, "a_LF": 0.9, "p_range": 0.25}
+    late = {"a_BB": 0.5, "d_BB": 0.6, "a_LF": 0.5, "p_range": 0.25}
+    assert np.exp(surf.delta(sf, up)) > 1.4 and np.exp(surf.delta(sf, late)) < 0.8
+    # a point without the pair's runs (simulated before it was a controller) leaves it out
+    old = [dataclasses.replace(pts[0], pair_exposure=None, pair_moves=None)] + pts[1:]
+    assert not any(k[0] == PAIR_NAME for k in fit_surfaces(
+        old, scenario=DEFAULT_SCENARIO, table_iv=False).rates)
+    back = type(pts[0]).from_dict(pts[0].to_dict())
+    assert np.array_equal(back.pair_moves, pts[0].pair_moves)

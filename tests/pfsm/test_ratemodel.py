@@ -18,10 +18,12 @@ from pfsm.scenario import DEFAULT_SCENARIO
 PRIOR = params_from_scenario(DEFAULT_SCENARIO)
 
 
-def synthetic(seed=0, contexts=True, stuck=True, density=0.3, seen=False, lag=False):
+def synthetic(seed=0, contexts=True, stuck=True, density=0.3, seen=False, lag=False,
+              pair=False):
     """A random rate model over the 15 joint states (and a stuck copy of OC per floor; with
     ``seen``, rates of their own after black was seen; with ``lag``, a "centre behind" copy of
-    every state, entered on a share of first arrivals on black)."""
+    every state, entered on a share of first arrivals on black; with ``pair``, rates of their
+    own for a Braitenberg / light-following pair)."""
     rng = np.random.default_rng(seed)
     obs_f, obs_c = [s // 5 for s in range(15)], [s % 5 for s in range(15)]
     names = [f"{FLOORS[s // 5]} {COLLISIONS[s % 5]}" for s in range(15)]
@@ -45,15 +47,18 @@ def synthetic(seed=0, contexts=True, stuck=True, density=0.3, seen=False, lag=Fa
     if lag:  # the centre catches up (a copy leaves for its plain state) fast
         half = S // 2
         R[:2, :, half + np.arange(half), np.arange(half)] = rng.uniform(2.0, 10.0, (2, E, half))
-    if not seen:
-        return RateModel(space, R, 0, lag_entry=share)
-    R1 = R * rng.uniform(0.2, 3.0, R.shape)  # the same moves, at other rates after black
-    return RateModel(space, R, 0, seen_rates=R1, lag_entry=share)
+    pair_rates = None
+    if pair:  # the pair's own moves: slower off walls than either behaviour, say
+        pair_rates = rng.exponential(0.4, (E, S, S)) * (rng.random((E, S, S)) < density)
+    R1 = R * rng.uniform(0.2, 3.0, R.shape) if seen else None  # other rates after black
+    return RateModel(space, R, 0, seen_rates=R1, lag_entry=share, pair_rates=pair_rates,
+                     pair_lag_entry=0.45 if lag else 0.0)
 
 
 FSMS = [MANUAL_FSM, decode(complete("[2 1 1 0 2 2 6 6]")), decode(complete("[1 2 1 0 0 6 4 5]")),
         decode(complete("[1 2 1 0 1 0 1 4]"))]  # the last flickers on grey with nothing in range
 FLICKER = decode(complete("[1 2 1 0 1 0 1 4]"))
+ALTERNATING = decode(complete("[1 2 1 0 0 0 0 0]"))  # hands over both ways on every percept
 
 
 @pytest.mark.parametrize("contexts, stuck", [(False, False), (True, True)])
@@ -76,12 +81,13 @@ def test_the_step_is_a_kernel_and_a_collision_change_starts_an_own_stay(contexts
     assert np.all(K[:, sp.seen == 1][:, :, sp.seen == 0] == 0) and black.size
 
 
-@pytest.mark.parametrize("seen, lag", [(False, False), (True, False), (False, True)])
-def test_chain_monte_carlo_and_storm_agree_on_a_rate_model(tmp_path, seen, lag):
+@pytest.mark.parametrize("seen, lag, pair", [(False, False, False), (True, False, False),
+                                             (False, True, False), (False, True, True)])
+def test_chain_monte_carlo_and_storm_agree_on_a_rate_model(tmp_path, seen, lag, pair):
     from verify import storm
 
-    params = PRIOR.with_(rates=synthetic(2, seen=seen, lag=lag))
-    for fsm in FSMS:
+    params = PRIOR.with_(rates=synthetic(2, seen=seen, lag=lag, pair=pair))
+    for fsm in FSMS + ([ALTERNATING] if pair else []):
         chain = build_chain(fsm, params)
         check_chain(chain)
         assert chain.percepts is not None and len(set(chain.state_names())) == chain.n_states
@@ -134,9 +140,9 @@ def test_a_handover_undone_on_the_same_percept_keeps_the_stays_context():
     assert kinds == {True, False} and kept > 0
 
 
-@pytest.mark.parametrize("lag", [False, True])
-def test_the_ranking_equals_one_chain_per_vector(lag):
-    params = PRIOR.with_(rates=synthetic(4, density=0.15, lag=lag))
+@pytest.mark.parametrize("lag, pair", [(False, False), (True, False), (False, True)])
+def test_the_ranking_equals_one_chain_per_vector(lag, pair):
+    params = PRIOR.with_(rates=synthetic(4, density=0.15, lag=lag, pair=pair))
     res = rank_all(params)
     flick = np.flatnonzero((res.vectors == encode(FLICKER)[:8]).all(axis=1))
     assert flick.size == 1
@@ -148,9 +154,22 @@ def test_the_ranking_equals_one_chain_per_vector(lag):
 
 @pytest.mark.parametrize("lag", [False, True])
 def test_the_file_block_round_trips_and_bad_blocks_name_the_entry(lag):
-    rm = synthetic(5, lag=lag)
+    rm = synthetic(5, lag=lag, pair=lag)
     back = rate_model_from_dict(rm.to_dict(), where="P.json")
     assert np.array_equal(back.rates, rm.rates)
+    assert (back.pair_rates is None) == (not lag)
+    if lag:
+        assert np.array_equal(back.pair_rates, rm.pair_rates)
+        assert back.pair_lag_entry == rm.pair_lag_entry
+        assert np.allclose(back.pair_percept_kernel(0.1), rm.pair_percept_kernel(0.1))
+        bad = rm.to_dict()
+        bad["pair"]["behaviors"] = ["BB", "SP"]
+        with pytest.raises(InvalidParams, match="rate_model.pair"):
+            rate_model_from_dict(bad, where="P.json")
+        bad = rm.to_dict()
+        bad["pair"]["lag_entry"] = 1.5
+        with pytest.raises(InvalidParams, match=r"pair.lag_entry = 1.5"):
+            rate_model_from_dict(bad, where="P.json")
     assert np.array_equal(back.space.lag_of, rm.space.lag_of)
     assert (back.lag_entry is None) == (not lag)
     assert np.allclose(back.percept_kernels(0.1), rm.percept_kernels(0.1))
@@ -227,3 +246,45 @@ def test_the_structural_checks_read_what_the_fsm_perceives_on_centre_behind_stat
         assert (read[behind, 3] == 1).all() and (chain.states[~behind] == read[~behind]).all()
         assert ((chain.states[:, 1] == BF) & (chain.states[:, 3] == 0)).any()
         structural_findings(fsm, chain)  # every check runs on the FSM's percepts
+
+
+def test_a_pair_alternating_on_every_percept_steps_by_the_pairs_kernel_alone():
+    # the FSM hands over both ways on every percept: every state is half of the pair, so the
+    # chain's step, summed over the slot, is the pair's kernel row, whatever the slot
+    from pfsm.chain import next_state_table
+    from pfsm.kernels import paired
+
+    rm = synthetic(11, pair=True)
+    params = PRIOR.with_(rates=rm)
+    sp = rm.space
+    nq = next_state_table(ALTERNATING, sp)
+    assert paired(nq, np.array(ALTERNATING.behaviors)).all()
+    chain = build_chain(ALTERNATING, params)
+    K = rm.pair_percept_kernel(params.dt_s)
+    for i in range(chain.n_states):
+        row = np.zeros(sp.n)
+        np.add.at(row, chain.percepts, chain.P[i])
+        assert np.allclose(row, K[chain.percepts[i]], atol=1e-12)
+    # with the pair's rates set to the light follower's, a pair half in slot 1 (LF) steps
+    # exactly as light following does
+    lf = RateModel(sp, rm.rates, 0, pair_rates=rm.rates[1])
+    chain = build_chain(ALTERNATING, PRIOR.with_(rates=lf))
+    K_lf = lf.percept_kernels(params.dt_s)[1]
+    for i in np.flatnonzero(chain.states[:, 0] == 1):
+        row = np.zeros(sp.n)
+        np.add.at(row, chain.percepts, chain.P[i])
+        assert np.allclose(row, K_lf[chain.percepts[i]], atol=1e-12)
+
+
+def test_pair_rates_change_only_the_fsms_that_alternate_on_a_percept():
+    with_pair = PRIOR.with_(rates=synthetic(12, pair=True))
+    without = PRIOR.with_(rates=synthetic(12, pair=False))
+    # Fig. 2 hands over on different percepts each way; Braitenberg then stop is no pair
+    for fsm in (MANUAL_FSM, decode(complete("[1 3 1 1 5 0 0 0]"))):
+        a, b = build_chain(fsm, with_pair), build_chain(fsm, without)
+        assert np.array_equal(a.P, b.P)
+    # grey with nothing in range; white once black was seen; every percept
+    for fsm in (FLICKER, decode(complete("[2 1 1 0 2 2 6 6]")), ALTERNATING):
+        a = expected_cost(build_chain(fsm, with_pair)).expected_cost
+        b = expected_cost(build_chain(fsm, without)).expected_cost
+        assert abs(a - b) > 1e-3

@@ -236,8 +236,34 @@ def _with_centre_lag(rm):
                      np.array([0.3, 0.5, 0.2]))
 
 
+def _with_pair(params, surf):
+    """``params`` with rates of their own for a Braitenberg / light-following pair, and
+    ``surf`` with leveled surfaces for them in both behaviours' inputs."""
+    import dataclasses
+
+    from pfsm.surfaces import PAIR_INPUTS, PAIR_NAME, Surface, features
+
+    rm = params.rates
+    rng = np.random.default_rng(21)
+    pair = 0.5 * (rm.rates[0] + rm.rates[1]) * rng.uniform(0.2, 2.0, rm.rates.shape[1:])
+    m = features(np.zeros(len(PAIR_INPUTS)), 2)[0].size
+    rates = dict(surf.rates)
+    for (b, a, t) in list(surf.rates):
+        if b == "BB":
+            coef = rng.normal(0, 0.3, m)
+            lv = np.log(rng.exponential(0.3, 1))
+            rates[(PAIR_NAME, a, t)] = Surface(PAIR_INPUTS, 2, coef, None, "log", levels=lv,
+                                               bounds=(coef[0] - 0.3, coef[0] + 0.3))
+    return (params.with_(rates=dataclasses.replace(rm, pair_rates=pair)),
+            dataclasses.replace(surf, rates=rates, _cache={}))
+
+
+#: Braitenberg hands over on grey, light following hands back on grey with nothing in range
+PAIRED = "[1 2 1 0 1 0 1 4 0.6 0.3 0.7 0 0.3 0.25 0.3 0.3]"
+
+
 @pytest.mark.parametrize("which", ["model", "leveled", "split", "corrected", "corrected split",
-                                   "lag"])
+                                   "lag", "pair", "pair lag"])
 def test_derivatives_match_central_differences(which, request):
     import dataclasses
 
@@ -246,13 +272,26 @@ def test_derivatives_match_central_differences(which, request):
     params, surf = request.getfixturevalue(
         {"model": "model", "corrected": "corrected", "corrected split": "corrected"}
         .get(which, "leveled"))
+    vectors = VECTORS
+    if which.startswith("pair"):
+        params, surf = _with_pair(params, surf)
+        vectors = [PAIRED]
+        moved = specialise(params, surf, decode(PAIRED)).params.rates.pair_rates
+        assert not np.allclose(moved, params.rates.pair_rates)
     if which.endswith("split"):  # rates of their own after black
         rm = params.rates
         params = params.with_(rates=dataclasses.replace(rm, seen_rates=rm.rates * 1.7))
-    if which == "lag":  # the centre behind the sensors: one table, split before black
-        params = params.with_(rates=_with_centre_lag(params.rates))
+    if which.endswith("lag"):  # the centre behind the sensors: one table, split before black
+        pair = params.rates.pair_rates
+        lagged = _with_centre_lag(params.rates)
+        if pair is not None:
+            S = pair.shape[1]
+            big = np.zeros((pair.shape[0], 2 * S, 2 * S))
+            big[:, :S, :S] = big[:, S:, S:] = pair
+            lagged = dataclasses.replace(lagged, pair_rates=big, pair_lag_entry=0.4)
+        params = params.with_(rates=lagged)
         assert params.space.has_lag
-    for v in VECTORS:
+    for v in vectors:
         fsm = decode(v)
         g = continuous_gradient(fsm, params, surf)
         assert g.cost == pytest.approx(_cost(fsm, params, surf), abs=1e-12)

@@ -265,3 +265,20 @@ def test_a3x_screen_compares_structures_on_common_episodes(tmp_path):
     longest = max(per, key=len)
     assert all(p == longest[: len(p)] for p in per)
     assert min(len(p) for p in per) >= 2
+
+
+def test_batched_micro_runs_step_a_braitenberg_light_following_pair_by_its_own_rates():
+    # on a rate model with pair rates, the states where the two slots alternate step by the
+    # pair's kernel in the batch as in the chain and the other Monte-Carlo path
+    from tests.pfsm.test_ratemodel import FLICKER, synthetic
+
+    params = PRIOR.with_(rates=synthetic(13, pair=True))
+    n = 3000
+    exact = expected_cost(build_chain(FLICKER, params), 300).expected_cost
+    without = expected_cost(build_chain(FLICKER, PRIOR.with_(rates=synthetic(13))), 300)
+    batch = mc_runs_batch([FLICKER] * n, np.arange(n), params, horizon_steps=300).costs
+    ref = mc_simulate(FLICKER, params, runs=n, horizon_steps=300, rng=1).costs
+    se = np.hypot(batch.std(), ref.std()) / np.sqrt(n)
+    assert abs(batch.mean() - exact) < 4 * batch.std() / np.sqrt(n)
+    assert abs(batch.mean() - ref.mean()) < 4 * se
+    assert abs(without.expected_cost - exact) > 8 * batch.std() / np.sqrt(n)

@@ -236,3 +236,41 @@ def test_a_centre_lag_models_rate_derivatives_match_central_differences():
         got = rates[name + " (before black)"].d_cost + rates[name + " (after black)"].d_cost
         assert got == pytest.approx(fd, rel=1e-5, abs=1e-9)
     assert len(onto_black) >= 3
+
+
+def test_a_pairs_rates_and_its_halves_behaviours_rates_match_central_differences():
+    # Braitenberg hands over to light following on grey, which hands back on grey with
+    # nothing in range: those states step by the pair's rates, the others by the behaviours'
+    from pfsm.ratemodel import RateModel
+    from tests.pfsm.test_ratemodel import FLICKER, synthetic
+
+    rm = synthetic(9, contexts=False, stuck=False, density=0.2, pair=True)
+    params = PRIOR.with_(rates=rm)
+    res = sensitivities(FLICKER, params, horizon_steps=300)
+    rates = {e.name: e for e in res.entries if e.kind == "rate"}
+    sp = rm.space
+    assert sum(n.startswith("BB|LF ") for n in rates) == int(np.count_nonzero(rm.pair_rates))
+
+    def cost(R, P):
+        p2 = PRIOR.with_(rates=RateModel(sp, R, rm.own_context, pair_rates=P))
+        return expected_cost(build_chain(FLICKER, p2), 300).expected_cost
+
+    moved = 0
+    for e, s, s2 in list(zip(*np.nonzero(rm.pair_rates)))[::29][:4]:
+        h = 1e-5 * max(rm.pair_rates[e, s, s2], 1e-2)
+        up, down = np.array(rm.pair_rates), np.array(rm.pair_rates)
+        up[e, s, s2] += h
+        down[e, s, s2] -= h
+        fd = (cost(rm.rates, up) - cost(rm.rates, down)) / (2 * h)
+        got = rates[f"BB|LF {sp.state_names[s]} -> {sp.state_names[s2]}"].d_cost
+        assert got == pytest.approx(fd, rel=1e-5, abs=1e-9)
+        moved += abs(fd) > 1e-6
+    for b, e, s, s2 in list(zip(*np.nonzero(rm.rates[:2])))[::31][:4]:
+        h = 1e-5 * max(rm.rates[b, e, s, s2], 1e-2)
+        up, down = np.array(rm.rates), np.array(rm.rates)
+        up[b, e, s, s2] += h
+        down[b, e, s, s2] -= h
+        fd = (cost(up, rm.pair_rates) - cost(down, rm.pair_rates)) / (2 * h)
+        got = rates[f"{('BB', 'LF')[b]} {sp.state_names[s]} -> {sp.state_names[s2]}"].d_cost
+        assert got == pytest.approx(fd, rel=1e-5, abs=1e-9)
+    assert moved >= 1
