@@ -273,43 +273,31 @@ def _rate_entries(params: MicroParams, H: np.ndarray, Hd: np.ndarray, T: int
     rm = params.rates
     sp = rm.space
     out: list[ParameterSensitivity] = []
-    tables = rm.seen_tables()
-    for bi, b in enumerate(BEHAVIOR_SHORTS):
-        for m, rates in tables:
-            Q = rm.generator(bi + 1, m or 0) * params.dt_s
-            for e, s, s2 in zip(*np.nonzero(rates[bi])):
-                # the model's own construction (contexts, the split of a move onto black)
-                unit = np.zeros(rates.shape[1:])
-                unit[e, s, s2] = 1.0
-                dQ = rm.generator_of(unit, bi + 1, m or 0) * params.dt_s
-                _, dKz = expm_frechet(Q, dQ)
-                dK = expand_seen(dKz, sp, only_m=m)
-                name = f"{b} {sp.state_names[s]} -> {sp.state_names[s2]}"
-                if sp.contexts[e]:
-                    name += f" [{sp.contexts[e]}]"
-                if m is not None:
-                    name += " (after black)" if m else " (before black)"
-                out.append(ParameterSensitivity(
-                    name, "rate", float(rates[bi, e, s, s2]), "per s", rm.name,
-                    float(np.sum(dK * H[bi])) / T, float(np.sum(dK * Hd[bi])),
-                ))
-    if rm.pair_rates is None:
-        return out
-    for m in ((None,) if rm.lag_entry is None else (0, 1)):
-        Q = rm.generator(PAIR, m or 0) * params.dt_s
-        for e, s, s2 in zip(*np.nonzero(rm.pair_rates)):
-            unit = np.zeros(rm.pair_rates.shape)
+    # (name, behaviour id, index of its adjoint H, m, rates): per behaviour one table for both
+    # m or one each; the Braitenberg / light-following pair's one table, split by m with copies
+    groups = [(b, bi + 1, bi, m, rates[bi]) for bi, b in enumerate(BEHAVIOR_SHORTS)
+              for m, rates in rm.seen_tables()]
+    if rm.pair_rates is not None:
+        groups += [("BB|LF", PAIR, 3, m, rm.pair_rates)
+                   for m in ((None,) if rm.lag_entry is None else (0, 1))]
+    for label, b, h, m, R in groups:
+        Q = rm.generator(b, m or 0) * params.dt_s
+        for e, s, s2 in zip(*np.nonzero(R)):
+            # the model's own construction (contexts, the split of a move onto black)
+            unit = np.zeros(R.shape)
             unit[e, s, s2] = 1.0
-            _, dKz = expm_frechet(Q, rm.generator_of(unit, PAIR, m or 0) * params.dt_s)
+            dQ = rm.generator_of(unit, b, m or 0) * params.dt_s
+            _, dKz = expm_frechet(Q, dQ)
             dK = expand_seen(dKz, sp, only_m=m)
-            name = f"BB|LF {sp.state_names[s]} -> {sp.state_names[s2]}"
+            name = f"{label} {sp.state_names[s]} -> {sp.state_names[s2]}"
             if sp.contexts[e]:
                 name += f" [{sp.contexts[e]}]"
             if m is not None:
                 name += " (after black)" if m else " (before black)"
             out.append(ParameterSensitivity(
-                name, "rate", float(rm.pair_rates[e, s, s2]), "per s", rm.name,
-                float(np.sum(dK * H[3])) / T, float(np.sum(dK * Hd[3]))))
+                name, "rate", float(R[e, s, s2]), "per s", rm.name,
+                float(np.sum(dK * H[h])) / T, float(np.sum(dK * Hd[h])),
+            ))
     return out
 
 
