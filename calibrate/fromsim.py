@@ -46,21 +46,54 @@ def start_distribution(scenario: Scenario, samples: int, seed: int) -> dict:
     that share only to within several points, while the rule itself can be sampled without
     simulating.  Returns the ``initial`` block of the parameter file.
     """
+    from pfsm.sim.robot import KHEPERA4
     from pfsm.sim.world import random_world
 
     floors = np.zeros(3, dtype=np.int64)
+    start_f, hit_m, hit_wall = [], [], []
+    angles = np.asarray(KHEPERA4.ir_angles_rad)
     for i in range(samples):
         world = random_world(scenario, child_seed(seed, 9, i))
-        floors[int(world.arena.floor_at(world.start.x_m, world.start.y_m))] += 1
+        p = world.start
+        f = int(world.arena.floor_at(p.x_m, p.y_m))
+        floors[f] += 1
+        d, wall = world.arena.ray_hits(p.x_m, p.y_m, p.theta_rad, ray_angles_rad=angles,
+                                       robot_radius_m=scenario.robot_radius_m,
+                                       max_range_m=KHEPERA4.ir_max_range_m)
+        start_f.append(f)
+        hit_m.append(float(d[0]))
+        hit_wall.append(bool(wall[0]))
     share = {FLOORS[f]: float(floors[f] / samples) for f in range(3)}
     return {
         "P_i": share,
         "collision": {"NO": 1.0},
+        "in_range": _in_range(np.array(start_f), np.array(hit_m), np.array(hit_wall), samples),
         "intervals": {"P_i": {FLOORS[f]: list(clopper_pearson(int(floors[f]), samples))
                               for f in range(3)}},
         "runs": int(samples),
         "source": f"pymunk start rule, {samples} worlds",
     }
+
+
+#: The sensing distances at which ``initial.in_range`` records what a start has in range (m).
+IN_RANGE_GRID_M = np.round(np.arange(0.0, 0.2001, 0.002), 3)
+
+
+def _in_range(f: np.ndarray, hit_m: np.ndarray, wall: np.ndarray, samples: int) -> dict:
+    """``initial.in_range`` (:class:`pfsm.start.StartRange`): per start floor, the share of
+    starts whose nearest hit along a ray lies within each grid distance, by obstacle or wall
+    (as the calibration classifies "in range": a ray's hit within the sensing distance)."""
+    from pfsm.start import StartRange
+
+    shares = np.zeros((2, 3, IN_RANGE_GRID_M.size))
+    for fl in range(3):
+        on = f == fl
+        if not on.any():
+            continue
+        within = hit_m[on][:, None] <= IN_RANGE_GRID_M[None, :]
+        shares[0, fl] = (within & ~wall[on][:, None]).mean(axis=0)
+        shares[1, fl] = (within & wall[on][:, None]).mean(axis=0)
+    return StartRange(IN_RANGE_GRID_M, shares, f"pymunk start rule, {samples} worlds").to_dict()
 
 
 def calibrate_from_sim(*, episodes: int = 20, seed: int = 0,

@@ -43,6 +43,7 @@ from pfsm.kernels import (
     percept_kernels,
     product_matrix,
     require_params,
+    start_states,
     state_reward,
     switched_percept_kernels,
 )
@@ -203,7 +204,8 @@ def build_chain(fsm: Fsm, params: MicroParams) -> Chain:
     M = product_matrix(nq, B, percept_kernels(params), space.on_switch,
                        switched=switched_percept_kernels(params),
                        pair=pair_percept_kernel(params) if paired(nq, B).any() else None)
-    init = initial_distribution(nq, params.P_i, fsm.initial_state, space.start_percepts())
+    starts, probs = start_states(params)
+    init = initial_distribution(nq, probs, fsm.initial_state, starts)
     # Reachable states: breadth-first over the support of M, from the initial support.
     reach = init > 0
     A = M > 0

@@ -47,6 +47,7 @@ __all__ = [
     "pair_percept_kernel",
     "product_matrix",
     "initial_distribution",
+    "start_states",
     "step_cost_terms",
     "step_cost_table",
     "state_reward",
@@ -274,20 +275,23 @@ def initial_distribution(next_state: np.ndarray, P_i: Sequence[float], start: in
                          start_percepts: np.ndarray = START_PERCEPTS) -> np.ndarray:
     """The distribution over every ``(q, p)`` before the first step.
 
-    The floor is drawn from ``P_i``, the percept is ``start_percepts`` of that floor (nothing in
-    range, the start context), and the FSM in slot ``start`` evaluates its transitions once on
-    it; a start keeps its context whatever behaviour that first evaluation picks.
+    The start percept is ``start_percepts[i]`` with probability ``P_i[i]`` (by default one per
+    floor, nothing in range, the start context), and the FSM in slot ``start`` evaluates its
+    transitions once on it; a start keeps its context whatever behaviour that first
+    evaluation picks.
 
     Parameters
     ----------
     next_state : ndarray, shape (N_S, n), int
         The FSM's next-slot table.
-    P_i : sequence of 3 float
-        Initial floor probabilities (GF, BF, WF).
+    P_i : sequence of float
+        Initial floor probabilities (GF, BF, WF), or the probabilities of
+        :func:`start_states`.
     start : int
         The FSM's initial slot.
-    start_percepts : ndarray, shape (3,), int
-        The start percept of each floor (:meth:`~pfsm.percepts.PerceptSpace.start_percepts`).
+    start_percepts : ndarray, int
+        The start percept of each floor (:meth:`~pfsm.percepts.PerceptSpace.start_percepts`),
+        or the percepts of :func:`start_states`.
 
     Returns
     -------
@@ -299,6 +303,27 @@ def initial_distribution(next_state: np.ndarray, P_i: Sequence[float], start: in
         p = int(start_percepts[f])
         x0[next_state[start, p] * n + p] += prob
     return x0
+
+
+def start_states(params: MicroParams, P_i: Sequence[float] | None = None
+                 ) -> tuple[np.ndarray, np.ndarray]:
+    """``(percepts (k,), probabilities (k,))`` of a run's start: the floor from ``P_i`` (the
+    parameters' by default; any vector, as a derivative direction), nothing in range, except
+    under a rate model whose parameters say what a start already has in range
+    (:attr:`~pfsm.params.MicroParams.start_range`) at the guards' sensing distance.  Pass them
+    to :func:`initial_distribution` as ``P_i`` and ``start_percepts``."""
+    P_i = np.asarray(params.P_i if P_i is None else P_i, dtype=float)
+    space = params.space
+    sr = params.start_range
+    if params.rates is None or sr is None or params.guards is None:
+        return space.start_percepts(), P_i
+    share = sr.collision_shares(params.guards.sensing_m)  # (3, 5) P(c | f)
+    percepts, probs = [], []
+    for f in range(len(FLOORS)):
+        for c in np.flatnonzero(share[f] > 0):
+            percepts.append(space.start_percept(f, int(c)))
+            probs.append(P_i[f] * share[f, c])
+    return np.array(percepts), np.array(probs)
 
 
 def step_cost_terms(params: MicroParams) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -151,9 +151,16 @@ def _simulate_rates(fsm: Fsm, params: MicroParams, R: int, T: int, gen: np.rando
     new_stay = switches(decide.reshape(n_s, -1), B).reshape(decide.shape)
     half = paired(decide.reshape(n_s, -1), B).reshape(decide.shape) if rm.pair_rates is not None \
         else np.zeros(decide.shape, dtype=bool)  # draw from the pair's step there
-    starts = np.array([int(np.flatnonzero((sp.obs_f == f) & (sp.obs_c == NO))[0]) for f in range(3)])
+    # the start: floor from P_i, then what is already in range at the guards' sensing distance
+    # (nothing, without the parameters' start range)
     f0 = np.searchsorted(np.cumsum(params.P_i)[:-1], gen.random(R), side="right")
-    s_ = starts[f0]
+    c0 = np.full(R, NO)
+    if params.start_range is not None and params.guards is not None:
+        in_range = params.start_range.collision_shares(params.guards.sensing_m)
+        c0 = (np.cumsum(in_range, axis=1)[f0, :-1] < gen.random(R)[:, None]).sum(axis=1)
+    first = {(f, c): int(np.flatnonzero((sp.obs_f == f) & (sp.obs_c == c))[0])
+             for f in range(3) for c in range(5) if ((sp.obs_f == f) & (sp.obs_c == c)).any()}
+    s_ = np.array([first[f, c] for f, c in zip(f0.tolist(), c0.tolist())], dtype=np.intp)
     e_ = np.full(R, sp.start_context, dtype=np.intp)
     m_ = (f0 == BF).astype(np.intp)
     q_ = decide[fsm.initial_state, sp.obs_f[s_], sp.obs_c[s_], m_]  # the first evaluation

@@ -129,6 +129,9 @@ class MicroParams:
     guards : what the FSM's conditions read at their own thresholds
         (:class:`pfsm.guards.GuardSemantics`, set for one FSM's continuous part by
         :mod:`pfsm.surfaces`), or None for Table II at its default thresholds.
+    start_range : what a start already has in range, per floor and sensing distance
+        (:class:`pfsm.start.StartRange`, the file's ``initial.in_range``), read by the rate
+        model at the guards' sensing distance; None: every start has nothing in range.
     """
 
     probabilities: tuple[Probability, ...]
@@ -142,6 +145,7 @@ class MicroParams:
     name: str = "geometry"
     rates: RateModel | None = None
     guards: Any = None
+    start_range: Any = None
 
     def __post_init__(self) -> None:
         seen = set()
@@ -478,6 +482,11 @@ def params_from_dict(data: Any, *, scenario: Scenario, source: str = "calibratio
             raise InvalidParams(f"{where}: initial.P_i sums to 0; allowed: shares of runs per floor")
         params = params.with_(P_i=tuple(x / total for x in p_i),
                               sources={**params.sources, "P_i": str(initial.get("source", tag))})
+        if initial.get("in_range") is not None:
+            from pfsm.start import start_range_from_dict
+
+            params = params.with_(start_range=start_range_from_dict(initial["in_range"],
+                                                                    where=where))
     rates = data.get(pf.RATE_MODEL)
     if model == "rates" and rates is None:
         raise InvalidParams(f"{where}: has no calibrated rate model (key {pf.RATE_MODEL!r}); "

@@ -204,14 +204,16 @@ class PerceptSpace:
         context); computed once, every chain build asks for it."""
         hit = self.__dict__.get("_start_percepts")
         if hit is None:
-            out = []
-            for f in range(len(FLOORS)):
-                s = int(np.flatnonzero((self.obs_f == f) & (self.obs_c == NO))[0])
-                out.append(self.index(s, int(f == BF), self.start_context))
-            hit = np.array(out)
+            hit = np.array([self.start_percept(f, NO) for f in range(len(FLOORS))])
             hit.setflags(write=False)
             self.__dict__["_start_percepts"] = hit
         return hit
+
+    def start_percept(self, f: int, c: int) -> int:
+        """The percept of a start on floor ``f`` in collision state ``c`` (the plain state,
+        start context, black seen when it starts on black)."""
+        s = int(np.flatnonzero((self.obs_f == f) & (self.obs_c == c))[0])
+        return self.index(s, int(f == BF), self.start_context)
 
     def name(self, p: int) -> str:
         """``"GF NO m0"``, with the hidden state and context when the space has them."""

@@ -43,6 +43,7 @@ from pfsm.kernels import (
     paired,
     percept_kernels,
     require_params,
+    start_states,
     state_reward,
     switch_kernels,
     switches,
@@ -248,7 +249,7 @@ def rank_all(params: MicroParams, *, shape: FsmShape = DEFAULT_SHAPE,
     if pair is not None:  # index 3: the step of a Braitenberg / light-following pair
         K = np.concatenate([K, pair[None]])
     Ksw = switch_kernels(K, space.on_switch)
-    start = space.start_percepts()
+    start, start_probs = start_states(params)
 
     # 1. slot patterns: the distinct next-slot rows (on possible percepts) of each slot
     settings = _slot_settings(shape)
@@ -317,7 +318,7 @@ def rank_all(params: MicroParams, *, shape: FsmShape = DEFAULT_SHAPE,
         lands = nqc[cand[:, None, None], q_i[:, :, None], p_i[:, None, :]] == q_i[:, None, :]
         P = np.where(lands, P, 0.0)
         x0 = np.zeros(idx.shape)
-        for f, prob in enumerate(params.P_i):
+        for f, prob in enumerate(start_probs):
             hit = idx == init_cols[cand, f][:, None]
             x0 += np.where(hit, prob, 0.0)
         r = state_reward(b_i, space.floor[p_i], space.collision[p_i], space.cost_seen[p_i],

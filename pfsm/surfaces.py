@@ -772,8 +772,8 @@ def specialise(params: Any, surfaces: ResponseSurfaces | None, fsm: Any, *,
     standard = all(guards.standard(g.id, float(g.params[0]) if g.params else 0.5)
                    for t in fsm.transitions for g in t.conditions)
     p = _moved_params(params, surfaces, x) if moved else params
-    if not standard:
-        p = p.with_(guards=guards)
+    if not standard or (sensing != s0 and params.start_range is not None):
+        p = p.with_(guards=guards)  # the sensing distance is also what a start sees in range
     return Specialised(p, {n: x[n] for n in names}, sensing, tuple(approx),
                        tuple(extrapolated))
 

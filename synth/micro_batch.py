@@ -36,7 +36,14 @@ from pfsm.chain import next_state_table
 from pfsm.errors import InvalidParams
 from pfsm.grammar import Fsm
 from pfsm.horizon import resolve_horizon
-from pfsm.kernels import pair_percept_kernel, paired, percept_kernels, state_reward, switches
+from pfsm.kernels import (
+    pair_percept_kernel,
+    paired,
+    percept_kernels,
+    start_states,
+    state_reward,
+    switches,
+)
 from pfsm.params import MicroParams
 
 
@@ -112,8 +119,8 @@ def mc_runs_batch(fsms: Sequence[Fsm], seeds: Sequence[int] | np.ndarray,
         U[i] = np.random.default_rng(s).random(T + 1)
     rows = np.arange(k)
     # Initial percept: floor from P_i, no obstacle, m = [f == BF]; the FSM reads it once.
-    f0 = np.searchsorted(np.cumsum(params.P_i)[:-1], U[:, 0], side="right")
-    p = space.start_percepts()[f0]
+    starts, probs = start_states(params)
+    p = starts[np.searchsorted(np.cumsum(probs)[:-1], U[:, 0], side="right")]
     q = NQ[rows, 0, p]
     total = np.zeros(k)
     flatR = R.reshape(-1)

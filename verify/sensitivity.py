@@ -53,6 +53,7 @@ from pfsm.kernels import (
     percept_kernels,
     product_matrix,
     require_params,
+    start_states,
     state_reward,
     step_cost_terms,
     switches,
@@ -202,7 +203,8 @@ def full_chain(fsm: Fsm, params: MicroParams) -> FullChain:
     B = np.array(fsm.behaviors)
     M = product_matrix(nq, B, percept_kernels(params), space.on_switch,
                        pair=pair_percept_kernel(params))
-    x0 = initial_distribution(nq, params.P_i, fsm.initial_state, space.start_percepts())
+    starts, probs = start_states(params)
+    x0 = initial_distribution(nq, probs, fsm.initial_state, starts)
     q, f, c, m = _full_states(fsm.shape.n_states, space)
     reward = state_reward(B[q], f, c, m, params)
     done = (f == WF) & (m == 1)
@@ -466,8 +468,8 @@ def sensitivities(fsm_or_chain: Fsm | Chain, params: MicroParams,
         # x_0 is linear in P_i: its derivative is the initial distribution of the direction
         dP_i = np.zeros(3)
         dP_i[floor], dP_i[GF] = 1.0, -1.0
-        dx0 = initial_distribution(fc.next_state, dP_i, fsm.initial_state,
-                                   space.start_percepts())
+        starts, d_probs = start_states(params, dP_i)
+        dx0 = initial_distribution(fc.next_state, d_probs, fsm.initial_state, starts)
         entries.append(ParameterSensitivity(
             f"P_i {short}", "initial", float(params.P_i[floor]), "",
             params.sources.get("P_i", ""), float(dx0 @ V[T]) / T, float(dx0 @ U[T]),
