@@ -9,8 +9,10 @@ One step of ``T_muM`` from ``X_k``:
 3. the FSM tries the transitions of ``q_k`` in vector order on ``(f_{k+1}, c_{k+1}, m_{k+1})``;
    the first whose conditions all hold (:data:`pfsm.percepts.CONDITION_TABLE`) fires.
 
-Initial distribution: floor from ``P_i``, ``c = NO``, ``m = [f == BF]``, then the FSM evaluates
-its transitions once from slot 0 on that percept.  The chain holds only the reachable states.
+Initial distribution: floor from ``P_i``, ``c = NO`` (or, under a rate model with a start range,
+what a start sees in range at the FSM's sensing distance: :func:`pfsm.kernels.start_states`),
+``m = [f == BF]``, then the FSM evaluates its transitions once from slot 0 on that percept.  The
+chain holds only the reachable states.
 
 A calibrated rate model (:mod:`pfsm.ratemodel`) replaces step 1 by its own exact step over a
 richer percept space (hidden states such as a contact that will not end, and a context: how the

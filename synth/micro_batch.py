@@ -7,7 +7,8 @@ is vectorised over the runs of *one* FSM; this module is vectorised over the row
 
 How a run goes (the product chain of ``docs/microscopic-model.md``, on the percept kernels of
 :func:`pfsm.kernels.percept_kernels`): the state is ``(q, p)`` with ``p`` the percept index of
-``(f, c, m)``; the initial floor is drawn from ``P_i`` with ``c = NO``, ``m = [f == BF]``, and the
+``(f, c, m)``; the start percept is drawn from :func:`pfsm.kernels.start_states` (the floor from
+``P_i``, ``c = NO`` unless the parameters' start range says otherwise, ``m = [f == BF]``), and the
 FSM reads that first percept (``q_0 = nq[0, p_0]``); each step adds the state reward
 (:func:`pfsm.kernels.state_reward`), draws the next percept from ``K[b(q), p, :]`` by inverse CDF,
 and lets the FSM decide ``q' = nq[q, p']`` (:func:`pfsm.chain.next_state_table`). The run's cost is
