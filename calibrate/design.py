@@ -209,7 +209,7 @@ def point_statistics(logset: Any, x: Mapping[str, float], *, scenario: Scenario,
 
     from .classify import classify
     from .estimate import estimate
-    from .rates import fit_rates
+    from .rates import fit_rates, without_pair_runs
     from .resample import resample
     from .result import CalibrationResult
 
@@ -228,8 +228,8 @@ def point_statistics(logset: Any, x: Mapping[str, float], *, scenario: Scenario,
     speeds: dict[str, list[float]] = {}
     if table_iv:
         dt = scenario.dt_micro_s
-        grid = classify(resample(logset.samples, dt, max_gap_s=max_gap_s), logset.arenas,
-                        scenario, sensing="rays", sensing_m=sensing)
+        grid = classify(resample(without_pair_runs(logset.samples), dt, max_gap_s=max_gap_s),
+                        logset.arenas, scenario, sensing="rays", sensing_m=sensing)
         est = estimate(grid, dt, rng=seed, replicates=10)
         res = CalibrationResult(estimates=est, logs=("design",), dropped={},
                                 samples_read=len(logset.samples), dt_s=dt, seed=seed,

@@ -17,7 +17,7 @@ from pfsm.scenario import Scenario
 from .classify import classify
 from .estimate import estimate
 from .logs import LogSet, read_logs
-from .rates import fit_rates
+from .rates import fit_rates, without_pair_runs
 from .resample import resample
 from .result import CalibrationResult
 
@@ -38,7 +38,10 @@ def calibrate_logset(logset: LogSet, *, scenario: Scenario,
     if model not in MODELS:
         raise InvalidLog(f"model {model!r}; allowed: {', '.join(MODELS)}")
     dt = scenario.dt_micro_s if dt_s is None else float(dt_s)
-    grid = classify(resample(logset.samples, dt, max_gap_s=max_gap_s), logset.arenas, scenario,
+    # Table IV's quantities describe each behaviour alone: the runs of a Braitenberg /
+    # light-following pair give only the rate model's pair rates
+    alone = without_pair_runs(logset.samples)
+    grid = classify(resample(alone, dt, max_gap_s=max_gap_s), logset.arenas, scenario,
                     sensing=sensing)
     est = estimate(grid, dt, rng=rng, replicates=replicates, first_black=first_black)
     v_bb = est.speeds["BB"].value if "BB" in est.speeds else scenario.v_BB_m_s

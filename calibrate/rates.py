@@ -70,6 +70,7 @@ __all__ = [
     "PAIR_RUN_SHARE",
     "alternating",
     "pair_runs",
+    "without_pair_runs",
     "pair_rates_of",
 ]
 
@@ -577,6 +578,14 @@ def pair_runs(run: np.ndarray, behavior: np.ndarray, share: float = PAIR_RUN_SHA
     n = np.bincount(run)
     k = np.bincount(run, weights=a)
     return (k / np.maximum(n, 1) >= share)[run]
+
+
+def without_pair_runs(samples: Any) -> Any:
+    """A log's samples (``run``, ``behavior`` columns) without the runs of the pair
+    (:func:`pair_runs`): Table IV's quantities and speeds describe each behaviour alone."""
+    run = pd.factorize(samples["run"])[0]
+    pair = pair_runs(run, samples["behavior"].to_numpy(np.int64))
+    return samples if not pair.any() else samples[~pair].reset_index(drop=True)
 
 
 def pair_rates_of(lam: np.ndarray, counted: MoveCounts, prior_s: float) -> np.ndarray:

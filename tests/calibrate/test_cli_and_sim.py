@@ -139,6 +139,11 @@ def test_from_sim_with_the_pair_fits_its_rates_and_the_chain_reads_them(tmp_path
                                 pair="bb-lf")
     out = result.to_dict()
     assert set(out["generated"]["controllers"]) == set(CONTROLLERS) | {"pair"}
+    # the pair's runs give Table IV's quantities nothing: the same as without them
+    alone = calibrate_from_sim(episodes=2, seed=3, scenario=SHORT, replicates=20,
+                               allow_fallback=True, start_samples=200, surfaces=False).to_dict()
+    for key in ("speeds", "delays", "sigma_oa_sensing"):
+        assert out[key] == alone[key]
     block = out["rate_model"]["pair"]
     assert block["behaviors"] == ["BB", "LF"] and block["moves"]
     path = tmp_path / "P.json"
