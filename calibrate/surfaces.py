@@ -230,34 +230,32 @@ class _Family:
     data: list = field(default_factory=list)  # per key: (y, w) or (counts, exposure)
 
 
+def _rate_family(name: str, names: tuple[str, ...], moves: np.ndarray, expo: np.ndarray,
+                 min_events: int) -> _Family:
+    """The rate surfaces' family of ``name`` from the points' ``moves`` ``(n, E, 15, 15)`` and
+    ``expo`` ``(n, E, 15)``: one key per move seen ``min_events`` times or more."""
+    fam = _Family(f"rates {name}", names)
+    tot = moves.sum(axis=(0, 1))
+    for s in range(15):
+        for s2 in range(15):
+            if s != s2 and tot[s, s2] >= min_events:
+                fam.keys.append((name, _NAMES15[s], _NAMES15[s2]))
+                fam.data.append((moves[:, :, s, s2], expo[:, :, s]))
+    return fam
+
+
 def _rate_families(points: Sequence[PointStats], min_events: int) -> dict[str, _Family]:
     out = {}
     for bi, b in enumerate(_BEHAVIORS):
-        names = BEHAVIOR_INPUTS[b]
-        if not names:
-            continue
-        fam = _Family(f"rates {b}", names)
-        moves = np.stack([p.moves[bi] for p in points])  # (n, E, 15, 15)
-        expo = np.stack([p.exposure[bi] for p in points])  # (n, E, 15)
-        tot = moves.sum(axis=(0, 1))
-        for s in range(15):
-            for s2 in range(15):
-                if s != s2 and tot[s, s2] >= min_events:
-                    fam.keys.append((b, _NAMES15[s], _NAMES15[s2]))
-                    fam.data.append((moves[:, :, s, s2], expo[:, :, s]))
-        out[b] = fam
-    # the Braitenberg / light-following pair, where every point ran it
+        if BEHAVIOR_INPUTS[b]:
+            out[b] = _rate_family(b, BEHAVIOR_INPUTS[b], np.stack([p.moves[bi] for p in points]),
+                                  np.stack([p.exposure[bi] for p in points]), min_events)
+    # the Braitenberg / light-following pair, where every point ran it (one context)
     if points and all(p.pair_exposure is not None for p in points):
-        fam = _Family(f"rates {PAIR_NAME}", PAIR_INPUTS)
-        moves = np.stack([p.pair_moves for p in points])[:, None]  # (n, 1, 15, 15)
-        expo = np.stack([p.pair_exposure for p in points])[:, None]  # (n, 1, 15)
-        tot = moves.sum(axis=(0, 1))
-        for s in range(15):
-            for s2 in range(15):
-                if s != s2 and tot[s, s2] >= min_events:
-                    fam.keys.append((PAIR_NAME, _NAMES15[s], _NAMES15[s2]))
-                    fam.data.append((moves[:, :, s, s2], expo[:, :, s]))
-        out[PAIR_NAME] = fam
+        out[PAIR_NAME] = _rate_family(PAIR_NAME, PAIR_INPUTS,
+                                      np.stack([p.pair_moves for p in points])[:, None],
+                                      np.stack([p.pair_exposure for p in points])[:, None],
+                                      min_events)
     return out
 
 
