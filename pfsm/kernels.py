@@ -170,13 +170,20 @@ def switches(next_state: np.ndarray, behaviors: np.ndarray) -> np.ndarray:
     -------
     ndarray of bool, the shape of ``next_state``
     """
-    nq = np.asarray(next_state)
     B = np.asarray(behaviors)
+    back, other = _handover(next_state, B)
+    return (other != B[..., :, None]) & ~back
+
+
+def _handover(next_state: np.ndarray, B: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(back, other)``, shaped as ``next_state``: whether the slot ``q' = nq[q, p']`` hands
+    straight back to ``q`` on ``p'``, and the behaviour of ``q'``."""
+    nq = np.asarray(next_state)
     *lead, n_s, n = nq.shape
     idx = np.indices(nq.shape, sparse=True)
-    back = nq[(*idx[:-2], nq, idx[-1])] == idx[-2]  # q' = nq[q, p'] hands back on p'
+    back = nq[(*idx[:-2], nq, idx[-1])] == idx[-2]
     other = np.take_along_axis(B, nq.reshape(*lead, n_s * n), axis=-1).reshape(nq.shape)
-    return (other != B[..., :, None]) & ~back
+    return back, other
 
 
 def paired(next_state: np.ndarray, behaviors: np.ndarray) -> np.ndarray:
@@ -191,14 +198,12 @@ def paired(next_state: np.ndarray, behaviors: np.ndarray) -> np.ndarray:
 
     nq = np.asarray(next_state)
     B = np.asarray(behaviors)
-    *lead, n_s, n = nq.shape
-    idx = np.indices(nq.shape, sparse=True)
-    back = nq[(*idx[:-2], nq, idx[-1])] == idx[-2]
-    other = np.take_along_axis(B, nq.reshape(*lead, n_s * n), axis=-1).reshape(nq.shape)
+    back, other = _handover(nq, B)
     mine = np.broadcast_to(B[..., :, None], nq.shape)
     lo, hi = min(PAIR_BEHAVIORS), max(PAIR_BEHAVIORS)
     both = ((mine == lo) & (other == hi)) | ((mine == hi) & (other == lo))
-    return both & back & (nq != idx[-2])
+    moves = nq != np.indices(nq.shape, sparse=True)[-2]  # q hands over at all
+    return both & back & moves
 
 
 def pair_percept_kernel(params: MicroParams) -> np.ndarray | None:

@@ -158,9 +158,10 @@ def _simulate_rates(fsm: Fsm, params: MicroParams, R: int, T: int, gen: np.rando
     if params.start_range is not None and params.guards is not None:
         in_range = params.start_range.collision_shares(params.guards.sensing_m)
         c0 = (np.cumsum(in_range, axis=1)[f0, :-1] < gen.random(R)[:, None]).sum(axis=1)
-    first = {(f, c): int(np.flatnonzero((sp.obs_f == f) & (sp.obs_c == c))[0])
-             for f in range(3) for c in range(5) if ((sp.obs_f == f) & (sp.obs_c == c)).any()}
-    s_ = np.array([first[f, c] for f, c in zip(f0.tolist(), c0.tolist())], dtype=np.intp)
+        c0 = np.minimum(c0, WS)  # a uniform past the rounded total is the last outcome
+    start_of = np.array([[sp.plain_state(f, c) if c in (NO, OS, WS) else -1 for c in range(5)]
+                         for f in range(3)], dtype=np.intp)  # a start is never in contact
+    s_ = start_of[f0, c0]
     e_ = np.full(R, sp.start_context, dtype=np.intp)
     m_ = (f0 == BF).astype(np.intp)
     q_ = decide[fsm.initial_state, sp.obs_f[s_], sp.obs_c[s_], m_]  # the first evaluation

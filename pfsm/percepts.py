@@ -212,8 +212,12 @@ class PerceptSpace:
     def start_percept(self, f: int, c: int) -> int:
         """The percept of a start on floor ``f`` in collision state ``c`` (the plain state,
         start context, black seen when it starts on black)."""
-        s = int(np.flatnonzero((self.obs_f == f) & (self.obs_c == c))[0])
-        return self.index(s, int(f == BF), self.start_context)
+        return self.index(self.plain_state(f, c), int(f == BF), self.start_context)
+
+    def plain_state(self, f: int, c: int) -> int:
+        """The perceptual state showing floor ``f`` and collision ``c`` (the first such: not
+        a hidden phase or a "centre behind" copy)."""
+        return int(np.flatnonzero((self.obs_f == f) & (self.obs_c == c))[0])
 
     def name(self, p: int) -> str:
         """``"GF NO m0"``, with the hidden state and context when the space has them."""

@@ -103,16 +103,6 @@ class RateModel:
             raise InvalidParams(f"pair lag_entry {self.pair_lag_entry!r}; allowed: a share in "
                                 "[0, 1]")
         object.__setattr__(self, "pair_lag_entry", float(self.pair_lag_entry))
-        if self.pair_rates is not None:
-            r = np.array(self.pair_rates, dtype=float)
-            if r.shape != (E, S, S):
-                raise InvalidParams(f"pair rates have shape {r.shape}; the space needs "
-                                    f"({E}, {S}, {S})")
-            if not np.isfinite(r).all() or (r < 0).any():
-                raise InvalidParams("pair rates must be finite numbers >= 0 per second")
-            r[:, np.arange(S), np.arange(S)] = 0.0
-            r.setflags(write=False)
-            object.__setattr__(self, "pair_rates", r)
         if self.lag_entry is not None:
             share = np.array(self.lag_entry, dtype=float)
             if share.shape != (3,) or not np.isfinite(share).all() or (share < 0).any() \
@@ -122,16 +112,16 @@ class RateModel:
                 raise InvalidParams("lag_entry needs 'centre behind' states in the space")
             share.setflags(write=False)
             object.__setattr__(self, "lag_entry", share)
-        for key in ("rates", "seen_rates"):
+        for key, shape in (("rates", (3, E, S, S)), ("seen_rates", (3, E, S, S)),
+                           ("pair_rates", (E, S, S))):
             if getattr(self, key) is None:
                 continue
             r = np.array(getattr(self, key), dtype=float)
-            if r.shape != (3, E, S, S):
-                raise InvalidParams(f"{key} have shape {r.shape}; the space needs "
-                                    f"(3, {E}, {S}, {S})")
+            if r.shape != shape:
+                raise InvalidParams(f"{key} have shape {r.shape}; the space needs {shape}")
             if not np.isfinite(r).all() or (r < 0).any():
                 raise InvalidParams(f"{key} must be finite numbers >= 0 per second")
-            r[:, :, np.arange(S), np.arange(S)] = 0.0
+            r[..., np.arange(S), np.arange(S)] = 0.0
             r.setflags(write=False)
             object.__setattr__(self, key, r)
         if not 0 <= self.own_context < E:

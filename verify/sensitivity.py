@@ -381,8 +381,8 @@ def adjoint(fsm: Fsm, params: MicroParams, horizon_steps: int | None = None) -> 
     Bq = np.array(fsm.behaviors)
 
     switch = switches(fc.next_state, Bq)
-    half = paired(fc.next_state, Bq) if pair_percept_kernel(params) is not None \
-        else np.zeros(fc.next_state.shape, dtype=bool)
+    has_pair = params.rates is not None and params.rates.pair_rates is not None
+    half = paired(fc.next_state, Bq) if has_pair else np.zeros(fc.next_state.shape, dtype=bool)
 
     def fold(Gm: np.ndarray) -> np.ndarray:
         H = np.zeros((4, n, n))
