@@ -50,13 +50,15 @@ def first_handover(vector) -> str:
     return "; ".join(out) or "(never)"
 
 
-def _reevaluate(vector, workers: int, episodes: int) -> tuple[float, float]:
+def _reevaluate(vector, workers: int, episodes: int) -> tuple[float, float, list[float]]:
+    """Mean, standard error and costs of ``episodes`` fresh episodes (the same for any FSM)."""
     from pfsm.grammar import decode
     from pfsm.sim.simulate import simulate
 
     sim = simulate(decode(np.asarray(vector, dtype=float)), episodes, REEVAL_SEED,
                    scenario=DEFAULT_SCENARIO, workers=workers)
-    return float(sim.mean), float(np.std(sim.costs, ddof=1) / np.sqrt(episodes))
+    costs = np.asarray(sim.costs, dtype=float)
+    return float(sim.mean), float(np.std(costs, ddof=1) / np.sqrt(episodes)), costs.tolist()
 
 
 def run(approach: str, params: Path, seed: int, workers: int, screened: int = 0) -> dict:
@@ -70,16 +72,20 @@ def run(approach: str, params: Path, seed: int, workers: int, screened: int = 0)
         wall = time.perf_counter() - t0
         done = (json.loads((out / "checkpoint.json").read_text())["state"]["done"]
                 if out is not None else [])
-    mean, se = _reevaluate(res.vector, workers, REEVAL)
+    mean, se, _ = _reevaluate(res.vector, workers, REEVAL)
     row = {"approach": approach, "seed": seed, "vector": res.vector.tolist(),
            "optimiser_cost": res.cost, "reeval_mean": mean, "reeval_se": se,
            "evaluations": res.evaluations, "wall_seconds": wall,
            "stages": [dict(s) for s in res.stages]}
     full = [d for d in done if d["name"] == "full"]
+    screen = [d for d in done if d["name"] == "screen"]
+    if screen:  # what the screen saw: its means and episode counts per candidate
+        row["screen"] = {k: screen[0][k] for k in ("candidates", "means", "samples")}
     if full:
         row["screened"] = [
             {"vector": v, "micro": c, "handover": first_handover(v),
-             **dict(zip(("pymunk", "pymunk_se"), _reevaluate(v, workers, screened)))}
+             **dict(zip(("pymunk", "pymunk_se", "pymunk_costs"),
+                        _reevaluate(v, workers, screened)))}
             for v, c in zip(full[0]["top_full"], full[0]["top_costs"])]
     return row
 

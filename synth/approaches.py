@@ -355,9 +355,12 @@ class _Run:
 
     def _run_screen(self, spec: StageSpec, index: int, t0: float, bar) -> dict:
         prev = self.done[-1]
+        model_costs = None
         if "top_full" in prev:  # A4: whole designs, each with its own continuous part
             cands = np.asarray(prev["top_full"][: spec.top_k], dtype=float)
             vmap = VectorMap("full", self.shape)
+            if spec.model_prior:
+                model_costs = prev["top_costs"][: spec.top_k]
         else:
             cands = np.asarray(prev["top"][: spec.top_k], dtype=float)
             vmap = VectorMap("discrete", self.shape)
@@ -365,7 +368,7 @@ class _Run:
         viol = (None if self.reqs is None
                 else [self.reqs.violation(vmap.full(c)) for c in cands])
         scr = Screen(cands, fun, spec.budget, _stage_seed(self.seed, self.approach, index), viol,
-                     std_prior_weight=STD_PRIOR_WEIGHT)
+                     std_prior_weight=STD_PRIOR_WEIGHT, model_costs=model_costs)
         if self.current is not None:
             scr.load_state(self.current)
         bar.update(scr.nfev, scr.iteration, math.nan)
@@ -373,15 +376,22 @@ class _Run:
             fun.iteration = scr.iteration + 1
             scr.step()
             b = scr.best
-            self._iteration_done(spec, scr.iteration, scr.nfev, scr.means()[b],
+            self._iteration_done(spec, scr.iteration, scr.nfev, scr.estimates()[b],
                                  vmap.full(cands[b]), bar, t0)
             self.current = scr.state_dict()
             self.save(force_tables=False)
         b = scr.best
         full = vmap.full(cands[b])
-        return {"vector": full.tolist(), "discrete": full[: self.shape.n_discrete].tolist(),
-                "cost": float(scr.means()[b]), "samples": [len(s) for s in scr.samples],
-                "means": scr.means().tolist(), "candidates": cands.tolist()}
+        out = {"vector": full.tolist(), "discrete": full[: self.shape.n_discrete].tolist(),
+               "cost": float(scr.estimates()[b]), "samples": [len(s) for s in scr.samples],
+               "means": scr.means().tolist(), "candidates": cands.tolist()}
+        prior = scr.model_prior()
+        if prior is not None:  # the cost above is then the model-aided estimate
+            out["model_prior"] = {"model_costs": [float(c) for c in model_costs],
+                                  "estimates": prior.means.tolist(), "offset": prior.offset,
+                                  "tau": prior.tau, "episode_std": prior.episode_std,
+                                  "model_weight": prior.model_weight.tolist()}
+        return out
 
     # ------------------------------------------------------------------ driver
 

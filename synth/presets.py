@@ -88,6 +88,9 @@ class StageSpec:
     design : tuple of int or None
         ``calibrate``: ``(points, episodes)`` of the space-filling design when the parameters
         have no surfaces (episodes per controller and point).
+    model_prior : bool
+        ``screen``: allocate and choose by estimates that lean on each design's exact model
+        cost (:mod:`synth.model_prior`) instead of the sample means.
     """
 
     name: str
@@ -98,6 +101,7 @@ class StageSpec:
     particles: int | None = None
     top_k: int | None = None
     design: tuple[int, int] | None = None
+    model_prior: bool = False
 
     def __post_init__(self) -> None:
         if self.kind not in STAGE_KINDS:
@@ -109,6 +113,8 @@ class StageSpec:
             del out["design"]
         else:
             out["design"] = list(out["design"])
+        if not out["model_prior"]:
+            del out["model_prior"]
         return out
 
 
@@ -130,7 +136,7 @@ PRESETS: dict[str, dict[str, tuple[StageSpec, ...]]] = {
         "A4": (StageSpec("calibrate", "calibration", "calibrate", "full", design=(16, 10)),
                StageSpec("discrete", "micro-exact", "rank", "discrete", 40000, None, 16),
                StageSpec("full", "micro-exact", "mdpso-full", "full", 20000, None, 8),
-               StageSpec("screen", "submicro", "screen", "full", 160, None, 8),
+               StageSpec("screen", "submicro", "screen", "full", 160, None, 8, model_prior=True),
                _pso("continuous", "submicro", "continuous", 240, 8)),
     },
     "quick": {
@@ -145,7 +151,8 @@ PRESETS: dict[str, dict[str, tuple[StageSpec, ...]]] = {
         "A4": (StageSpec("calibrate", "calibration", "calibrate", "full", design=(8, 6)),
                StageSpec("discrete", "micro-exact", "rank", "discrete", 2000, None, 16),
                StageSpec("full", "micro-exact", "mdpso-full", "full", 3000, None, 6),
-               StageSpec("screen", "submicro", "screen", "full", 100, None, 6)),
+               StageSpec("screen", "submicro", "screen", "full", 100, None, 6,
+                         model_prior=True)),
     },
 }
 

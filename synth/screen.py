@@ -6,6 +6,9 @@ has the same seed, so candidates are compared on the same episodes (arena, start
 Without that, a candidate whose first two episodes happen to start on a black patch (a
 near-zero cost; about 2 % of pairs in the paper's arena) looks unbeatable, and OCBA, seeing its
 small spread, never samples it again.
+
+Given each candidate's exact model cost (A4), the screen allocates and chooses by estimates that
+lean on the model as far as its agreement with the episodes allows (:mod:`synth.model_prior`).
 """
 
 from __future__ import annotations
@@ -16,6 +19,7 @@ import numpy as np
 
 from pfsm.errors import InvalidCheckpoint
 from synth.evaluation import evaluation_seeds
+from synth.model_prior import ModelPrior, model_prior_means
 from synth.ocba import OcbaSettings, ocba_increment, pooled_stds
 
 
@@ -38,11 +42,19 @@ class Screen:
     std_prior_weight : float
         OCBA's standard deviations are shrunk towards the pooled one with this weight
         (:func:`synth.ocba.pooled_stds`; 0: the sample ones, the paper's scheme).
+    model_costs : array_like, shape (m,), optional
+        Each candidate's exact model cost: OCBA and the choice then use
+        :func:`synth.model_prior.model_prior_means` instead of the sample means.
     """
 
     def __init__(self, candidates: np.ndarray, fun, budget: int, seed: int,
-                 violations=None, std_prior_weight: float = 0.0) -> None:
+                 violations=None, std_prior_weight: float = 0.0, model_costs=None) -> None:
         self.candidates = np.asarray(candidates, dtype=float)
+        self.model_costs = (None if model_costs is None
+                            else np.asarray(model_costs, dtype=float).reshape(-1))
+        if self.model_costs is not None and self.model_costs.shape != (len(self.candidates),):
+            raise ValueError(f"model_costs has {self.model_costs.size} entries for "
+                             f"{len(self.candidates)} candidates")
         self.violations = None if violations is None else np.asarray(violations, dtype=float)
         self.fun, self.budget, self.seed = fun, int(budget), int(seed)
         self.std_prior_weight = float(std_prior_weight)
@@ -53,7 +65,20 @@ class Screen:
         self.finished = False
 
     def means(self) -> np.ndarray:
+        """The candidates' sample means (inf before their first sample)."""
         return np.array([np.mean(s) if s else np.inf for s in self.samples])
+
+    def model_prior(self) -> ModelPrior | None:
+        """The model-aided estimates, once every candidate has two samples (else None)."""
+        if self.model_costs is None or any(len(s) < 2 for s in self.samples):
+            return None
+        return model_prior_means(self.samples, self.model_costs)
+
+    def estimates(self) -> np.ndarray:
+        """What OCBA allocates by and the choice takes: the model-aided estimates when the
+        screen has model costs, else the sample means."""
+        prior = self.model_prior()
+        return self.means() if prior is None else prior.means
 
     def step(self) -> None:
         m = len(self.candidates)
@@ -62,7 +87,7 @@ class Screen:
             add = np.full(m, self.ocba.n0, dtype=np.int64)
         else:
             stds = pooled_stds(self.samples, self.std_prior_weight)
-            add = ocba_increment(self.means(), stds, counts,
+            add = ocba_increment(self.estimates(), stds, counts,
                                  min(self.ocba.delta, self.budget - self.nfev))
         idx = np.repeat(np.arange(m), add)
         # Common random numbers: sample j of every structure is the same episode (arena,
@@ -81,22 +106,28 @@ class Screen:
 
     @property
     def best(self) -> int:
-        means = self.means()
+        means = self.estimates()
         if self.violations is None:
             return int(np.argmin(means))
         v = self.violations
         return int(np.lexsort((means, np.where(v > 0, v, 0.0), v > 0))[0])
 
     def state_dict(self) -> dict:
-        return {"kind": "screen", "candidates": self.candidates.tolist(), "budget": self.budget,
-                "seed": self.seed, "samples": self.samples, "nfev": self.nfev,
-                "iteration": self.iteration, "finished": self.finished}
+        out = {"kind": "screen", "candidates": self.candidates.tolist(), "budget": self.budget,
+               "seed": self.seed, "samples": self.samples, "nfev": self.nfev,
+               "iteration": self.iteration, "finished": self.finished}
+        if self.model_costs is not None:
+            out["model_costs"] = self.model_costs.tolist()
+        return out
 
     def load_state(self, state) -> None:
         try:
             if np.asarray(state["candidates"], dtype=float).shape != self.candidates.shape or \
                     int(state["budget"]) != self.budget or int(state["seed"]) != self.seed:
                 raise InvalidCheckpoint("screen state belongs to other candidates or settings")
+            mine = None if self.model_costs is None else self.model_costs.tolist()
+            if state.get("model_costs") != mine:
+                raise InvalidCheckpoint("screen state was taken with other model costs")
             self.samples = [[float(v) for v in s] for s in state["samples"]]
             self.nfev, self.iteration = int(state["nfev"]), int(state["iteration"])
             self.finished = bool(state["finished"])

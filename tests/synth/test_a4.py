@@ -33,6 +33,8 @@ def test_presets():
     # quick's 100 pymunk evaluations all go to the screen
     quick = resolve_stages("A4", "quick")
     assert [s.kind for s in quick] == ["calibrate", "rank", "mdpso-full", "screen"]
+    assert [s.model_prior for s in quick] == [False, False, False, True]
+    assert "model_prior" not in resolve_stages("A3x", "quick")[1].to_dict()
     assert sum(s.budget for s in quick if s.level == "submicro") == 100
     with pytest.raises(SynthesisError, match="calibrate"):
         resolve_stages("A4", budget={"calibrate": 3})
@@ -50,6 +52,12 @@ def test_stages_hand_on_whole_designs(pfile, tmp_path):
     assert done[0]["reused"] and done[0]["episodes"] == 0
     full, screen = done[2], done[3]
     assert screen["candidates"] == full["top_full"][: len(screen["candidates"])]
+    # the screen chooses by the model-aided estimates, each candidate's exact cost included
+    k = len(screen["candidates"])
+    prior = screen["model_prior"]
+    assert prior["model_costs"] == full["top_costs"][:k]
+    assert screen["cost"] == min(prior["estimates"]) == res.cost
+    assert screen["vector"] == screen["candidates"][int(np.argmin(prior["estimates"]))]
     # the swarm's designs read one parameter set per behaviour, within the design box
     v = np.asarray(full["vector"])
     assert 0.1 <= v[8] <= 1.0

@@ -1,0 +1,136 @@
+"""The screen's model-aided estimates: closed forms, invariants and the choice they make."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from pfsm.errors import InvalidCheckpoint
+from synth.model_prior import S_FLOOR, TAU_FLOOR, model_prior_means
+from synth.screen import Screen
+
+
+def test_closed_form_of_two_designs():
+    # two designs, 2 samples each: means 0.2 and 0.4, both sample variances 0.005
+    samples = [[0.15, 0.25], [0.35, 0.45]]
+    model = [0.15, 0.15]
+    r = model_prior_means(samples, model)
+    prec = 2 / 0.005
+    offset = 0.15  # equal precisions: the mean of (0.05, 0.25)
+    resid = np.array([-0.1, 0.1])
+    tau2 = np.mean(resid ** 2 - 1 / prec) * 2 / 1  # 0.015: one degree of freedom went to b
+    w = (1 / tau2) / (1 / tau2 + prec)
+    assert r.offset == pytest.approx(offset)
+    assert r.episode_std == pytest.approx(np.sqrt(0.005))
+    assert r.tau == pytest.approx(np.sqrt(0.015))
+    assert r.model_weight == pytest.approx([w, w])
+    assert r.means == pytest.approx(w * (np.array(model) + offset) + (1 - w) * np.array([0.2, 0.4]))
+
+
+def test_the_floors():
+    # equal episodes would claim certainty; residuals within the sampling noise claim a
+    # perfect model: both are held at their floors
+    r = model_prior_means([[0.2, 0.2], [0.4, 0.4]], [0.1, 0.29])
+    assert r.episode_std == S_FLOOR and r.tau == TAU_FLOOR
+
+
+def test_a_model_that_agrees_leaves_the_means_and_is_trusted_most():
+    rng = np.random.default_rng(0)
+    samples = [list(rng.normal(mu, 0.2, 10)) for mu in (0.1, 0.2, 0.3)]
+    means = np.array([np.mean(s) for s in samples])
+    r = model_prior_means(samples, means - 0.04)  # the model's order and gaps, 0.04 too low
+    assert r.offset == pytest.approx(0.04)
+    assert r.tau == TAU_FLOOR
+    assert r.means == pytest.approx(means)
+
+
+def test_a_model_that_disagrees_is_given_little_weight():
+    rng = np.random.default_rng(1)
+    samples = [list(rng.normal(mu, 0.05, 40)) for mu in (0.1, 0.4, 0.7)]
+    r = model_prior_means(samples, [0.7, 0.4, 0.1])  # the order reversed
+    assert r.tau > 0.3
+    assert np.all(r.model_weight < 0.01)
+    assert np.argmin(r.means) == 0
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.lists(st.lists(st.floats(0.0, 1.0), min_size=2, max_size=12), min_size=2,
+                max_size=6),
+       st.floats(-0.5, 0.5), st.integers(0, 2 ** 31))
+def test_invariants(samples, shift, seed):
+    model = np.random.default_rng(seed).uniform(0, 1, len(samples))
+    r = model_prior_means(samples, model)
+    means = np.array([np.mean(s) for s in samples])
+    # each estimate lies between the model's (offset included) and the sample mean
+    lo = np.minimum(model + r.offset, means) - 1e-12
+    hi = np.maximum(model + r.offset, means) + 1e-12
+    assert np.all((lo <= r.means) & (r.means <= hi))
+    assert np.all((0 < r.model_weight) & (r.model_weight < 1))
+    assert r.tau >= TAU_FLOOR and r.episode_std >= S_FLOOR
+    # a constant added to every model cost goes into the offset alone
+    moved = model_prior_means(samples, model + shift)
+    assert moved.means == pytest.approx(r.means, abs=1e-9)
+    assert moved.offset == pytest.approx(r.offset - shift, abs=1e-9)
+
+
+def test_bad_input_is_named():
+    with pytest.raises(ValueError, match=r"two samples or more.*counts \[2, 1\]"):
+        model_prior_means([[0.1, 0.2], [0.3]], [0.1, 0.2])
+    with pytest.raises(ValueError, match="model costs"):
+        model_prior_means([[0.1, 0.2], [0.3, 0.4]], [0.1, float("nan")])
+
+
+# ---------------------------------------------------------------------------- the screen
+
+TRUE = np.array([0.30, 0.26, 0.34, 0.40, 0.28, 0.36])
+
+
+def _fun(X, seeds):
+    """Design i costs TRUE[i] plus a shock shared by equal seeds and one of its own."""
+    out = []
+    for i, s in zip(X[:, 0].astype(int), seeds):
+        rng = np.random.default_rng(int(s))
+        shared, own = rng.normal(0, 0.15), rng.normal(0, 0.15, len(TRUE))[i]
+        out.append(TRUE[i] + shared + own)
+    return np.array(out)
+
+
+def _run(seed, model_costs=None, budget=40):
+    scr = Screen(np.arange(len(TRUE), dtype=float)[:, None], _fun, budget, seed,
+                 std_prior_weight=2.0, model_costs=model_costs)
+    while not scr.finished:
+        scr.step()
+    return scr
+
+
+def test_a_faithful_model_picks_the_best_more_often_than_the_means():
+    # the model reads every design 0.05 low, with errors of 0.01: it knows the order
+    model = TRUE - 0.05 + np.random.default_rng(3).normal(0, 0.01, len(TRUE))
+    plain = [TRUE[_run(s).best] for s in range(30)]
+    aided = [TRUE[_run(s, model).best] for s in range(30)]
+    assert np.mean(aided) < np.mean(plain)
+    assert np.mean(np.array(aided) == TRUE.min()) > 0.8
+
+
+def test_a_misleading_model_does_little_harm():
+    model = TRUE[::-1] - 0.05  # the order scrambled: tau is estimated large
+    plain = [TRUE[_run(s, budget=100).best] for s in range(20)]
+    aided = [TRUE[_run(s, model, budget=100).best] for s in range(20)]
+    assert np.mean(aided) <= np.mean(plain) + 0.02
+
+
+def test_the_model_costs_belong_to_the_screens_state():
+    model = TRUE - 0.05
+    a = Screen(np.arange(len(TRUE), dtype=float)[:, None], _fun, 40, 0, model_costs=model)
+    a.step(), a.step()
+    b = Screen(np.arange(len(TRUE), dtype=float)[:, None], _fun, 40, 0, model_costs=model)
+    b.load_state(a.state_dict())
+    assert b.samples == a.samples and b.estimates() == pytest.approx(a.estimates())
+    for other in (None, model + 0.01):
+        c = Screen(np.arange(len(TRUE), dtype=float)[:, None], _fun, 40, 0, model_costs=other)
+        with pytest.raises(InvalidCheckpoint, match="other model costs"):
+            c.load_state(a.state_dict())
+    with pytest.raises(ValueError, match="5 entries for 6 candidates"):
+        Screen(np.arange(len(TRUE), dtype=float)[:, None], _fun, 40, 0, model_costs=model[:5])
