@@ -89,8 +89,8 @@ class StageSpec:
         ``calibrate``: ``(points, episodes)`` of the space-filling design when the parameters
         have no surfaces (episodes per controller and point).
     model_prior : bool
-        ``screen``: allocate and choose by estimates that lean on each design's exact model
-        cost (:mod:`synth.model_prior`) instead of the sample means.
+        ``screen``: choose by estimates that lean on each design's exact model cost
+        (:mod:`synth.model_prior`) instead of the sample means.
     """
 
     name: str

@@ -7,8 +7,11 @@ Without that, a candidate whose first two episodes happen to start on a black pa
 near-zero cost; about 2 % of pairs in the paper's arena) looks unbeatable, and OCBA, seeing its
 small spread, never samples it again.
 
-Given each candidate's exact model cost (A4), the screen allocates and chooses by estimates that
-lean on the model as far as its agreement with the episodes allows (:mod:`synth.model_prior`).
+Given each candidate's exact model cost (A4), the screen chooses by estimates that lean on the
+model as far as its agreement with the episodes allows (:mod:`synth.model_prior`). It still
+allocates by the sample means: allocating by the estimates starves the designs the model
+ranks low, so where the model is wrong (its best two designs 0.17 and 0.11 too cheap, the one it
+ranked fifth the best in pymunk) the episodes never show it.
 """
 
 from __future__ import annotations
@@ -43,8 +46,9 @@ class Screen:
         OCBA's standard deviations are shrunk towards the pooled one with this weight
         (:func:`synth.ocba.pooled_stds`; 0: the sample ones, the paper's scheme).
     model_costs : array_like, shape (m,), optional
-        Each candidate's exact model cost: OCBA and the choice then use
-        :func:`synth.model_prior.model_prior_means` instead of the sample means.
+        Each candidate's exact model cost: the choice then takes
+        :func:`synth.model_prior.model_prior_means` instead of the sample means (OCBA's
+        allocation keeps the sample means).
     """
 
     def __init__(self, candidates: np.ndarray, fun, budget: int, seed: int,
@@ -75,8 +79,8 @@ class Screen:
         return model_prior_means(self.samples, self.model_costs)
 
     def estimates(self) -> np.ndarray:
-        """What OCBA allocates by and the choice takes: the model-aided estimates when the
-        screen has model costs, else the sample means."""
+        """What the choice takes: the model-aided estimates when the screen has model costs,
+        else the sample means."""
         prior = self.model_prior()
         return self.means() if prior is None else prior.means
 
@@ -87,7 +91,7 @@ class Screen:
             add = np.full(m, self.ocba.n0, dtype=np.int64)
         else:
             stds = pooled_stds(self.samples, self.std_prior_weight)
-            add = ocba_increment(self.estimates(), stds, counts,
+            add = ocba_increment(self.means(), stds, counts,
                                  min(self.ocba.delta, self.budget - self.nfev))
         idx = np.repeat(np.arange(m), add)
         # Common random numbers: sample j of every structure is the same episode (arena,
