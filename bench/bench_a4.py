@@ -12,7 +12,15 @@ and the wall time of the run::
 With ``--screened N`` every A4 run's screened designs are re-evaluated over ``N`` episodes too
 (the same seed), and the model's error at them is printed per first handover (the conditions
 on which a design leaves its initial behaviour), with the best screened design of each run
-beside the screen's pick.
+beside the screen's pick.  ``--replay R`` then replays every run's screen ``R`` times on those
+recorded episodes (a random half, common to the designs, for the screen; the other half scores
+its pick), with the sample means and with the model-aided choice (:mod:`synth.model_prior`),
+beside the best design and the model's own first; ``--rows F`` reads the rows of earlier
+``--out`` files instead of running::
+
+    python bench/bench_a4.py --params P.json --seeds 40 41 --approaches A4 --screened 100 \
+        --replay 60 --out rows.jsonl
+    python bench/bench_a4.py --params P.json --rows rows.jsonl --replay 60
 """
 
 from __future__ import annotations
@@ -108,11 +116,61 @@ def report_screened(rows: list[dict]) -> None:
           f"(the screen's picks: {statistics.median(r['reeval_mean'] for r in rows):.3f})")
 
 
+def _replay_once(costs, model, pool, seed: int, with_model: bool) -> int:
+    """One screen of the recorded designs on episodes drawn from ``pool``: its pick."""
+    from synth.evaluation import evaluation_seeds
+    from synth.screen import Screen
+
+    m = costs.shape[0]
+    draws = np.random.default_rng(seed).choice(pool, size=4 * BUDGET)
+    index = {int(s): j for j, s in enumerate(evaluation_seeds(seed, 0, 4 * BUDGET))}
+
+    def fun(X, seeds):  # row i of X is design X[i, 0]; sample j of every design is one episode
+        return np.array([costs[int(x[0]), draws[index[int(s)]]] for x, s in zip(X, seeds)])
+
+    scr = Screen(np.arange(m, dtype=float)[:, None], fun, BUDGET, seed, std_prior_weight=2.0,
+                 model_costs=model if with_model else None)
+    while not scr.finished:
+        scr.step()
+    return scr.best
+
+
+def report_replay(rows: list[dict], replicates: int) -> None:
+    """Every recorded screen replayed: the re-evaluated cost of its pick, per choice rule."""
+    rows = [r for r in rows if r.get("screened")]
+    if not rows or replicates <= 0:
+        return
+    picks = defaultdict(list)
+    print(f"\n[bench_a4] screens replayed {replicates} times per run on the recorded episodes "
+          f"(half for the screen, half to score)")
+    for r in rows:
+        costs = np.array([d["pymunk_costs"] for d in r["screened"]])
+        model = np.array([d["micro"] for d in r["screened"]])
+        rng = np.random.default_rng(r["seed"])
+        mine = defaultdict(list)
+        for b in range(replicates):
+            perm = rng.permutation(costs.shape[1])
+            half = costs.shape[1] // 2
+            pool, score = perm[:half], perm[half:]
+            truth = costs[:, score].mean(axis=1)
+            for name, with_model in (("sample means", False), ("model-aided", True)):
+                mine[name].append(truth[_replay_once(costs, model, pool, 1000 * r["seed"] + b,
+                                                     with_model)])
+            mine["best design"].append(truth.min())
+            mine["model's first"].append(truth[int(np.argmin(model))])
+        print(f"    seed {r['seed']}: " + ", ".join(f"{k} {np.mean(v):.3f}" for k, v in mine.items()))
+        for k, v in mine.items():
+            picks[k].extend(v)
+    for k, v in picks.items():
+        v = np.asarray(v)
+        print(f"    {k:13s} mean {v.mean():.4f}, above {TARGET_MEAN}: {np.mean(v > TARGET_MEAN):.0%}")
+
+
 def report(rows: list[dict]) -> None:
     print(f"\n[bench_a4] quick preset, pymunk budget {BUDGET}, re-evaluated over {REEVAL} "
           f"episodes (seed {REEVAL_SEED})")
     for a in BUDGETS:
-        mine = [r for r in rows if r["approach"] == a]
+        mine = [r for r in rows if r.get("approach") == a]
         if not mine:
             continue
         for r in mine:
@@ -136,14 +194,25 @@ def test_bench_a4(tmp_path) -> None:
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--params", type=Path, required=True)
+    ap.add_argument("--params", type=Path, help="the parameter file (with surfaces) to run on")
     ap.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2, 3, 4])
     ap.add_argument("--approaches", nargs="+", default=list(BUDGETS))
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--out", type=Path, help="append every row as a JSON line here")
     ap.add_argument("--screened", type=int, default=0, metavar="N",
                     help="also re-evaluate every A4 run's screened designs over N episodes")
+    ap.add_argument("--replay", type=int, default=0, metavar="R",
+                    help="replay every recorded screen R times (needs --screened or --rows)")
+    ap.add_argument("--rows", type=Path, nargs="+", help="rows of earlier --out files to report")
     a = ap.parse_args(argv)
+    if not a.rows and a.params is None:
+        ap.error("--params is needed unless --rows gives the rows")
+    if a.rows:
+        rows = [json.loads(line) for f in a.rows for line in f.read_text().splitlines() if line]
+        report(rows)
+        report_screened(rows)
+        report_replay(rows, a.replay)
+        return 0
     rows = []
     for approach in a.approaches:
         for s in a.seeds:
@@ -156,6 +225,7 @@ def main(argv: list[str] | None = None) -> int:
                   file=sys.stderr, flush=True)
     report(rows)
     report_screened(rows)
+    report_replay(rows, a.replay)
     return 0
 
 
