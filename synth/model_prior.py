@@ -24,8 +24,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-#: The model is never trusted to better than this (cost units): the noise floor of a panel's
-#: mean absolute error is about 0.02 (docs/calibration.md).
+from pfsm.errors import SynthesisError
+
+#: The model is never trusted to better than this (cost units): with few episodes per design the
+#: estimated spread is often nil, and a nil spread would make the model's order final.
 TAU_FLOOR = 0.01
 #: Floor of the pooled episode deviation: a few equal episode costs must not stand for certainty.
 S_FLOOR = 0.05
@@ -65,11 +67,17 @@ def model_prior_means(samples, model_costs) -> ModelPrior:
         Each design's pymunk episode costs, at least two each.
     model_costs : array_like, shape (m,)
         Each design's exact microscopic cost.
+
+    Raises
+    ------
+    SynthesisError
+        A design with fewer than two samples, a model cost that is not finite, or counts and
+        costs of different lengths.
     """
     model = np.asarray(model_costs, dtype=float)
     n = np.array([len(s) for s in samples], dtype=float)
     if model.shape != n.shape or np.any(n < 2) or not np.all(np.isfinite(model)):
-        raise ValueError(f"model_prior_means needs finite model costs and two samples or more "
+        raise SynthesisError(f"model_prior_means needs finite model costs and two samples or more "
                          f"for each of the {len(n)} designs; got counts {n.astype(int).tolist()}, "
                          f"model costs {model.tolist()}")
     mean = np.array([np.mean(s) for s in samples])

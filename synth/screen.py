@@ -20,7 +20,7 @@ __all__ = ["Screen"]
 
 import numpy as np
 
-from pfsm.errors import InvalidCheckpoint
+from pfsm.errors import InvalidCheckpoint, SynthesisError
 from synth.evaluation import evaluation_seeds
 from synth.model_prior import ModelPrior, model_prior_means
 from synth.ocba import OcbaSettings, ocba_increment, pooled_stds
@@ -57,7 +57,7 @@ class Screen:
         self.model_costs = (None if model_costs is None
                             else np.asarray(model_costs, dtype=float).reshape(-1))
         if self.model_costs is not None and self.model_costs.shape != (len(self.candidates),):
-            raise ValueError(f"model_costs has {self.model_costs.size} entries for "
+            raise SynthesisError(f"model_costs has {self.model_costs.size} entries for "
                              f"{len(self.candidates)} candidates")
         self.violations = None if violations is None else np.asarray(violations, dtype=float)
         self.fun, self.budget, self.seed = fun, int(budget), int(seed)

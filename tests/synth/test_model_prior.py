@@ -7,7 +7,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from pfsm.errors import InvalidCheckpoint
+from pfsm.errors import InvalidCheckpoint, SynthesisError
 from synth.model_prior import S_FLOOR, TAU_FLOOR, model_prior_means
 from synth.screen import Screen
 
@@ -76,9 +76,9 @@ def test_invariants(samples, shift, seed):
 
 
 def test_bad_input_is_named():
-    with pytest.raises(ValueError, match=r"two samples or more.*counts \[2, 1\]"):
+    with pytest.raises(SynthesisError, match=r"two samples or more.*counts \[2, 1\]"):
         model_prior_means([[0.1, 0.2], [0.3]], [0.1, 0.2])
-    with pytest.raises(ValueError, match="model costs"):
+    with pytest.raises(SynthesisError, match="model costs"):
         model_prior_means([[0.1, 0.2], [0.3, 0.4]], [0.1, float("nan")])
 
 
@@ -132,5 +132,5 @@ def test_the_model_costs_belong_to_the_screens_state():
         c = Screen(np.arange(len(TRUE), dtype=float)[:, None], _fun, 40, 0, model_costs=other)
         with pytest.raises(InvalidCheckpoint, match="other model costs"):
             c.load_state(a.state_dict())
-    with pytest.raises(ValueError, match="5 entries for 6 candidates"):
+    with pytest.raises(SynthesisError, match="5 entries for 6 candidates"):
         Screen(np.arange(len(TRUE), dtype=float)[:, None], _fun, 40, 0, model_costs=model[:5])
