@@ -20,7 +20,7 @@ beside the best design and the model's own first; ``--rows F`` reads the rows of
 
     python bench/bench_a4.py --params P.json --seeds 40 41 --approaches A4 --screened 100 \
         --replay 60 --out rows.jsonl
-    python bench/bench_a4.py --params P.json --rows rows.jsonl --replay 60
+    python bench/bench_a4.py --rows rows.jsonl --replay 60
 """
 
 from __future__ import annotations
@@ -86,9 +86,6 @@ def run(approach: str, params: Path, seed: int, workers: int, screened: int = 0)
            "evaluations": res.evaluations, "wall_seconds": wall,
            "stages": [dict(s) for s in res.stages]}
     full = [d for d in done if d["name"] == "full"]
-    screen = [d for d in done if d["name"] == "screen"]
-    if screen:  # what the screen saw: its means and episode counts per candidate
-        row["screen"] = {k: screen[0][k] for k in ("candidates", "means", "samples")}
     if full:
         row["screened"] = [
             {"vector": v, "micro": c, "handover": first_handover(v),
@@ -118,6 +115,7 @@ def report_screened(rows: list[dict]) -> None:
 
 def _replay_once(costs, model, pool, seed: int, with_model: bool) -> int:
     """One screen of the recorded designs on episodes drawn from ``pool``: its pick."""
+    from synth.approaches import STD_PRIOR_WEIGHT
     from synth.evaluation import evaluation_seeds
     from synth.screen import Screen
 
@@ -128,8 +126,8 @@ def _replay_once(costs, model, pool, seed: int, with_model: bool) -> int:
     def fun(X, seeds):  # row i of X is design X[i, 0]; sample j of every design is one episode
         return np.array([costs[int(x[0]), draws[index[int(s)]]] for x, s in zip(X, seeds)])
 
-    scr = Screen(np.arange(m, dtype=float)[:, None], fun, BUDGET, seed, std_prior_weight=2.0,
-                 model_costs=model if with_model else None)
+    scr = Screen(np.arange(m, dtype=float)[:, None], fun, BUDGET, seed,
+                 std_prior_weight=STD_PRIOR_WEIGHT, model_costs=model if with_model else None)
     while not scr.finished:
         scr.step()
     return scr.best
@@ -207,14 +205,9 @@ def main(argv: list[str] | None = None) -> int:
     a = ap.parse_args(argv)
     if not a.rows and a.params is None:
         ap.error("--params is needed unless --rows gives the rows")
-    if a.rows:
-        rows = [json.loads(line) for f in a.rows for line in f.read_text().splitlines() if line]
-        report(rows)
-        report_screened(rows)
-        report_replay(rows, a.replay)
-        return 0
-    rows = []
-    for approach in a.approaches:
+    rows = [json.loads(line) for f in a.rows or () for line in f.read_text().splitlines()
+            if line]
+    for approach in () if a.rows else a.approaches:
         for s in a.seeds:
             r = run(approach, a.params, s, a.workers, a.screened)
             rows.append(r)
