@@ -226,9 +226,13 @@ class _Run:
             from synth.fullmodel import BoxedVectorMap, SurfaceExactObjective
 
             vmap = BoxedVectorMap(self.surfaces, self.shape)
+            # a whole vector's exact cost takes milliseconds: the swarm's rows are worth
+            # spreading over the workers (the costs do not depend on where they run)
+            h = self.executor()
             fun = AccountedObjective(SurfaceExactObjective(vmap, self.params, self.surfaces,
                                                            self.micro_T),
-                                     self.ledger, spec.name, noise_free=True)
+                                     self.ledger, spec.name, executor=h.executor,
+                                     n_workers=h.n_workers, noise_free=True)
         else:
             vmap = self._vmap(spec)
             fun = self._objective(spec, vmap)
@@ -237,7 +241,8 @@ class _Run:
             opt = PsoOcba.from_state(self.current, fun, violation=violation)
         else:
             settings = PsoOcbaSettings(
-                max_evaluations=spec.budget, n_particles=spec.particles,
+                max_evaluations=spec.budget - self._polish_reserve(spec)[1],
+                n_particles=spec.particles,
                 resampling="ocba" if spec.kind == "pso" else "none",
                 std_prior_weight=STD_PRIOR_WEIGHT if spec.kind == "pso" else 0.0)
             x0 = (default_continuous(vmap.fixed, self.shape) if spec.part == "continuous"
@@ -269,8 +274,14 @@ class _Run:
             memo = self.current["state"]["memo"] if self.current else []
             rows = _best_distinct_rows([m[0] for m in memo], [m[1] for m in memo], spec.top_k,
                                        self.shape)
-            out["top_full"] = [vmap.full(np.asarray(memo[i][0])).tolist() for i in rows]
-            out["top_costs"] = [float(memo[i][1]) for i in rows]
+            tops = [np.asarray(memo[i][0], dtype=float) for i in rows]
+            costs = [float(memo[i][1]) for i in rows]
+            if self._polish_reserve(spec)[0]:
+                tops, costs, out["polish"] = self._polish(spec, fun, tops, costs, bar, opt)
+                out["vector"], out["cost"] = vmap.full(tops[0]).tolist(), costs[0]
+                out["discrete"] = out["vector"][: self.shape.n_discrete]
+            out["top_full"] = [vmap.full(x).tolist() for x in tops]
+            out["top_costs"] = costs
         if spec.kind == "mdpso-exact":
             memo = self.current["state"]["memo"] if self.current else []
             vectors = [m[0] for m in memo]
@@ -308,6 +319,36 @@ class _Run:
                 "top": [[float(v) for v in t["vector"][: self.shape.n_discrete]]
                         for t in top[:k]],
                 "top_costs": [t["cost"] for t in top[:k]]}
+
+    def _polish_reserve(self, spec: StageSpec) -> tuple[int, int]:
+        """``(cap, reserve)``: evaluations per design of A4's polish after the swarm, and what
+        the swarm leaves for it: at most half the stage's budget, never its first iteration."""
+        if spec.kind != "mdpso-full" or not spec.polish:
+            return 0, 0
+        k = spec.top_k
+        cap = max(0, min(spec.polish, spec.budget // (2 * k), (spec.budget - spec.particles) // k))
+        return cap, cap * k
+
+    def _polish(self, spec: StageSpec, fun, tops: list, costs: list, bar, opt):
+        """Polish the swarm's best distinct designs on the model (:mod:`synth.polish`), best
+        first again; every evaluation is recorded here, in the designs' order, whatever the
+        executor."""
+        from synth.polish import polish_rows
+
+        cap, _ = self._polish_reserve(spec)
+        results = polish_rows(fun.objective, np.asarray(tops), max_evaluations=cap,
+                              executor=self.executor().executor)
+        vmap = fun.objective.vmap
+        for res in results:
+            self.ledger.record(spec.name, spec.level, opt.iteration + 1,
+                               [vmap.full(x) for x in res.rows], None, res.costs, res.seconds)
+        order = sorted(range(len(results)), key=lambda i: (results[i].cost, i))
+        n = sum(res.evaluations for res in results)
+        bar.update(opt.nfev + n, opt.iteration, results[order[0]].cost)
+        summary = {"designs": len(results), "cap": cap, "evaluations": n,
+                   "start_costs": [float(c) for c in costs],
+                   "costs": [results[i].cost for i in range(len(results))]}
+        return ([results[i].row for i in order], [results[i].cost for i in order], summary)
 
     def _full_x0(self, vmap, spec: StageSpec) -> np.ndarray:
         """A4's swarm starts on the ranking's best structures, each with its defaults."""

@@ -95,13 +95,8 @@ class BoxedVectorMap:
         pr = self.surfaces.input("p_range")
         ac = np.empty(C.size * ncp)
         p_range = None
-        n_d = sh.n_states - 1
-        D = d[sl["D"]].astype(int)
-        # the FSM's one in-range threshold: the first outside a self-loop sets it
-        effective = [j for j, c in enumerate(C) if int(c) in (3, 4)
-                     and D[j // sh.n_conditions] != (j // sh.n_conditions) // max(n_d, 1)]
-        if effective:
-            j0 = effective[0]
+        j0 = self._range_lead(d)
+        if j0 is not None:
             p_range = pr.low + u[off + j0 * ncp] * (pr.high - pr.low)
         for j, c in enumerate(C):
             for k in range(ncp):
@@ -116,6 +111,40 @@ class BoxedVectorMap:
                 else:
                     ac[j * ncp + k] = _floor_threshold(x)
         return np.r_[ab, ac]
+
+    def _range_lead(self, discrete: np.ndarray) -> int | None:
+        """The condition whose threshold is the FSM's one in-range threshold: the first
+        in-range condition outside a self-loop (None when there is none)."""
+        sh = self.shape
+        d = np.asarray(discrete, dtype=float)
+        C = d[sh.slices["C"]].astype(int)
+        D = d[sh.slices["D"]].astype(int)
+        n_d = sh.n_states - 1
+        for j, c in enumerate(C):
+            if int(c) in (3, 4) and D[j // sh.n_conditions] != (j // sh.n_conditions) // max(n_d, 1):
+                return j
+        return None
+
+    def smooth_positions(self, discrete: np.ndarray) -> tuple[int, ...]:
+        """The positions of ``u`` (in ``[0, n_continuous)``) the model reads smoothly for
+        discrete part ``discrete``: each behaviour's first slot's parameters that have a surface
+        input, and the FSM's in-range threshold.  The floor thresholds it reads by bands, later
+        slots of a behaviour and parameters without an input not at all."""
+        sh = self.shape
+        d = np.asarray(discrete, dtype=float)
+        B = d[sh.slices["B"]].astype(int)
+        nbp = sh.n_behavior_params
+        ins = {(i.behavior, i.index) for i in self.surfaces.inputs if i.behavior}
+        out, met = [], set()
+        for q, b in enumerate(B):
+            if int(b) in met:
+                continue
+            met.add(int(b))
+            out += [q * nbp + k for k in range(nbp) if (_SHORT[int(b)], k) in ins]
+        j0 = self._range_lead(d)
+        if j0 is not None:
+            out.append(sh.n_states * nbp + j0 * sh.n_condition_params)
+        return tuple(out)
 
     def full(self, x: np.ndarray) -> np.ndarray:
         """The full validated vector of one row, shape (n_vars,)."""

@@ -19,7 +19,8 @@
   (:mod:`calibrate.surfaces`; the episodes are counted apart from the evaluations); stage
   ``discrete``: the exact ranking, as A3x's; stage ``full``: MDPSO without replications over the
   **whole** vector on the exact calibrated model (level ``micro-exact``), its swarm started
-  from the ranking's best structures with their defaults (:mod:`synth.fullmodel`); stage
+  from the ranking's best structures with their defaults (:mod:`synth.fullmodel`), its best
+  distinct designs then polished on the model (:mod:`synth.polish`); stage
   ``screen``: OCBA in pymunk over the ``top_k`` best distinct designs it found (whole vectors);
   stage ``continuous`` (``paper`` only): a small PSO-OCBA refinement of the winner's continuous
   part in pymunk, started from it and from the defaults.  At ``quick``'s 100 evaluations the
@@ -91,6 +92,11 @@ class StageSpec:
     model_prior : bool
         ``screen``: choose by estimates that lean on each design's exact model cost
         (:mod:`synth.model_prior`) instead of the sample means.
+    polish : int
+        ``mdpso-full``: evaluations of the polish on the model of each of the ``top_k`` designs
+        the swarm hands on (:mod:`synth.polish`; 0: none), reserved from the stage's budget; a
+        small budget cuts it so that the polish takes at most half and the swarm keeps its
+        first iteration.
     """
 
     name: str
@@ -102,6 +108,7 @@ class StageSpec:
     top_k: int | None = None
     design: tuple[int, int] | None = None
     model_prior: bool = False
+    polish: int = 0
 
     def __post_init__(self) -> None:
         if self.kind not in STAGE_KINDS:
@@ -113,8 +120,9 @@ class StageSpec:
             del out["design"]
         else:
             out["design"] = list(out["design"])
-        if not out["model_prior"]:
-            del out["model_prior"]
+        for key in ("model_prior", "polish"):  # likewise
+            if not out[key]:
+                del out[key]
         return out
 
 
@@ -135,7 +143,8 @@ PRESETS: dict[str, dict[str, tuple[StageSpec, ...]]] = {
                 _pso("continuous", "submicro", "continuous", 1000)),
         "A4": (StageSpec("calibrate", "calibration", "calibrate", "full", design=(16, 10)),
                StageSpec("discrete", "micro-exact", "rank", "discrete", 40000, None, 16),
-               StageSpec("full", "micro-exact", "mdpso-full", "full", 20000, None, 8),
+               StageSpec("full", "micro-exact", "mdpso-full", "full", 20000, None, 8,
+                         polish=100),
                StageSpec("screen", "submicro", "screen", "full", 160, None, 8, model_prior=True),
                _pso("continuous", "submicro", "continuous", 240, 8)),
     },
@@ -150,7 +159,8 @@ PRESETS: dict[str, dict[str, tuple[StageSpec, ...]]] = {
                 _pso("continuous", "submicro", "continuous", 144)),
         "A4": (StageSpec("calibrate", "calibration", "calibrate", "full", design=(8, 6)),
                StageSpec("discrete", "micro-exact", "rank", "discrete", 2000, None, 16),
-               StageSpec("full", "micro-exact", "mdpso-full", "full", 3000, None, 6),
+               StageSpec("full", "micro-exact", "mdpso-full", "full", 3000, None, 6,
+                         polish=40),
                StageSpec("screen", "submicro", "screen", "full", 100, None, 6,
                          model_prior=True)),
     },

@@ -1,0 +1,133 @@
+"""A4's polish: the positions the model reads smoothly, a bounded descent that never ends above
+its start, respects its cap, and gives the same rows wherever it runs."""
+
+from __future__ import annotations
+
+from concurrent.futures import ProcessPoolExecutor
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from pfsm.errors import SynthesisError
+from pfsm.grammar import DEFAULT_SHAPE, default_continuous, join
+from pfsm.params import load_params
+from pfsm.scenario import DEFAULT_SCENARIO
+from pfsm.surfaces import load_surfaces
+from synth.fullmodel import BoxedVectorMap, SurfaceExactObjective, u_of_vector
+from synth.polish import polish, polish_rows
+from tests.pfsm import surface_files
+
+ND = DEFAULT_SHAPE.n_discrete
+#: BB until grey with black seen, then LF, back to BB on grey with something in range.
+WINNER = [1, 2, 1, 0, 1, 6, 1, 3]
+
+
+@pytest.fixture(scope="module")
+def objective(tmp_path_factory):
+    path = surface_files.write(tmp_path_factory.mktemp("polish") / "P.json")
+    params = load_params(path, scenario=DEFAULT_SCENARIO)
+    surf = load_surfaces(path, scenario=DEFAULT_SCENARIO)
+    return SurfaceExactObjective(BoxedVectorMap(surf), params, surf, 200)
+
+
+def _row(objective, discrete):
+    d = np.asarray(discrete, dtype=float)
+    return u_of_vector(objective.vmap, join(d, default_continuous(d, DEFAULT_SHAPE),
+                                            DEFAULT_SHAPE))
+
+
+class _Bowl:
+    """A known answer: a quadratic bowl in the smooth positions, centred at 0.3."""
+
+    def __init__(self, vmap):
+        self.vmap = vmap
+        self.level = "micro-exact"
+
+    def timed(self, X, seeds=None):
+        X = np.atleast_2d(X)
+        out = np.zeros((X.shape[0], 2))
+        for i, x in enumerate(X):
+            s = np.asarray(self.vmap.smooth_positions(x[:ND]), dtype=int)
+            out[i, 0] = float(np.sum((x[ND + s] - 0.3) ** 2))
+        return out
+
+
+def test_smooth_positions_of_the_winner(objective):
+    # BB's two parameters (slot 0), LF's aggressivity (slot 1), the in-range threshold of
+    # condition 3 (transition 1's second condition)
+    assert objective.vmap.smooth_positions(np.asarray(WINNER, float)) == (0, 1, 2, 7)
+    # a second BB slot reads the first's; no in-range condition, no threshold
+    assert objective.vmap.smooth_positions(np.asarray([1, 1, 1, 0, 1, 6, 1, 2], float)) == (0, 1)
+
+
+def test_only_smooth_and_floor_positions_move_the_cost(objective):
+    row = _row(objective, WINNER)
+    smooth = set(objective.vmap.smooth_positions(row[:ND]))
+    floor = {4 + j for j, c in enumerate(WINNER[4:]) if c not in (0, 3, 4)}
+    base = objective(row[None])[0]
+    for i in range(DEFAULT_SHAPE.n_continuous):
+        x = row.copy()
+        x[ND + i] = 0.9 if x[ND + i] < 0.5 else 0.1
+        moved = objective(x[None])[0] != base
+        if i in smooth:
+            assert moved, f"smooth position {i} changes nothing"
+        elif i not in floor:
+            assert not moved, f"position {i} is read by the model"
+
+
+def test_the_polish_finds_a_bowls_centre(objective):
+    bowl = _Bowl(objective.vmap)
+    row = _row(objective, WINNER)
+    res = polish(bowl, row, max_evaluations=200)
+    idx = ND + np.asarray(res.smooth)
+    assert np.allclose(res.row[idx], 0.3, atol=1e-4)
+    # what is not descended stays as it was; the start is the first row evaluated
+    rest = np.setdiff1d(np.arange(row.size), idx)
+    assert np.array_equal(res.row[rest], row[rest])
+    assert np.array_equal(res.rows[0], row) and res.start_cost == res.costs[0]
+    assert res.cost == res.costs.min() and res.evaluations <= 200
+
+
+def test_the_cap_is_kept(objective):
+    res = polish(_Bowl(objective.vmap), _row(objective, WINNER), max_evaluations=3)
+    assert res.evaluations == 3 and "cap" in res.message
+    assert polish(_Bowl(objective.vmap), _row(objective, WINNER), max_evaluations=1).cost \
+        == pytest.approx(float(np.sum((_row(objective, WINNER)[[8, 9, 10, 15]] - 0.3) ** 2)))
+
+
+def test_on_the_model_the_polish_never_ends_above_its_start(objective):
+    row = _row(objective, WINNER)
+    res = polish(objective, row, max_evaluations=40)
+    assert res.cost <= res.start_cost
+    assert res.cost == pytest.approx(objective(res.row[None])[0], abs=1e-12)
+    assert res.evaluations <= 40 and res.seconds.shape == res.costs.shape
+
+
+@settings(max_examples=15, deadline=None)
+@given(st.lists(st.floats(0, 1), min_size=8, max_size=8),
+       st.sampled_from([WINNER, [1, 2, 1, 0, 0, 6, 1, 6], [2, 1, 1, 1, 3, 6, 6, 6]]))
+def test_any_start_is_kept_or_beaten(objective, u, discrete):
+    row = np.r_[np.asarray(discrete, float), np.asarray(u)]
+    res = polish(objective, row, max_evaluations=12)
+    assert res.cost <= res.start_cost and res.cost == res.costs.min()
+    assert np.all((res.row[ND:] >= 0) & (res.row[ND:] <= 1))
+    assert np.array_equal(res.row[:ND], row[:ND])
+
+
+def test_processes_give_the_same_rows(objective):
+    rows = np.array([_row(objective, WINNER), _row(objective, [1, 2, 1, 0, 0, 6, 1, 6])])
+    here = polish_rows(objective, rows, max_evaluations=15)
+    with ProcessPoolExecutor(2) as pool:
+        there = polish_rows(objective, rows, max_evaluations=15, executor=pool)
+    for a, b in zip(here, there):
+        assert np.array_equal(a.rows, b.rows) and np.array_equal(a.costs, b.costs)
+
+
+def test_bad_input_is_named(objective):
+    row = _row(objective, WINNER)
+    with pytest.raises(SynthesisError, match="max_evaluations = 0"):
+        polish(objective, row, max_evaluations=0)
+    with pytest.raises(SynthesisError, match=r"shape \(5,\)"):
+        polish(objective, row[:5], max_evaluations=5)
