@@ -226,13 +226,9 @@ class _Run:
             from synth.fullmodel import BoxedVectorMap, SurfaceExactObjective
 
             vmap = BoxedVectorMap(self.surfaces, self.shape)
-            # a whole vector's exact cost takes milliseconds: the swarm's rows are worth
-            # spreading over the workers (the costs do not depend on where they run)
-            h = self.executor()
             fun = AccountedObjective(SurfaceExactObjective(vmap, self.params, self.surfaces,
                                                            self.micro_T),
-                                     self.ledger, spec.name, executor=h.executor,
-                                     n_workers=h.n_workers, noise_free=True)
+                                     self.ledger, spec.name, noise_free=True)
         else:
             vmap = self._vmap(spec)
             fun = self._objective(spec, vmap)
@@ -331,13 +327,11 @@ class _Run:
 
     def _polish(self, spec: StageSpec, fun, tops: list, costs: list, bar, opt):
         """Polish the swarm's best distinct designs on the model (:mod:`synth.polish`), best
-        first again; every evaluation is recorded here, in the designs' order, whatever the
-        executor."""
-        from synth.polish import polish_rows
+        first again; every evaluation is recorded, in the designs' order."""
+        from synth.polish import polish
 
         cap, _ = self._polish_reserve(spec)
-        results = polish_rows(fun.objective, np.asarray(tops), max_evaluations=cap,
-                              executor=self.executor().executor)
+        results = [polish(fun.objective, x, max_evaluations=cap) for x in tops]
         vmap = fun.objective.vmap
         for res in results:
             self.ledger.record(spec.name, spec.level, opt.iteration + 1,

@@ -9,13 +9,16 @@ and pymunk, want 1).  A descent of those few positions takes each design there i
 evaluations, and leaves its structure and floor thresholds alone.
 
 :func:`polish` runs bounded L-BFGS-B on forward differences and stops at an evaluation cap.  It
-draws nothing at random, so it gives the same rows wherever it runs; every row it evaluates is
-returned for the ledger.
+draws nothing at random, so it gives the same rows on every run; every row it evaluates is
+returned for the ledger.  It runs in the run's own process, as the swarm's evaluations do: six
+designs take about 2.6 s there, and on two worker processes they took 12 s (each worker's
+linear-algebra threads competing with the other's; limited to one thread each, 1.4 s, but the
+costs then differ from the parent's in their last digits, and a run would depend on its workers).
 """
 
 from __future__ import annotations
 
-__all__ = ["PolishResult", "polish", "polish_rows"]
+__all__ = ["PolishResult", "polish"]
 
 from dataclasses import dataclass
 
@@ -118,19 +121,3 @@ def polish(objective, row: np.ndarray, *, max_evaluations: int) -> PolishResult:
     best = int(np.argmin(costs))  # the first of equal costs: the start wins ties
     return PolishResult(rows[best], float(costs[best]), float(costs[0]), tuple(smooth),
                         np.asarray(rows), costs, np.array([s for _, s in out]), message)
-
-
-def polish_rows(objective, rows: np.ndarray, *, max_evaluations: int,
-                executor=None) -> list[PolishResult]:
-    """:func:`polish` of every row, one task each on ``executor`` (``.map``; None: here).
-    The results are in the rows' order and the same for any executor."""
-    rows = np.atleast_2d(np.asarray(rows, dtype=float))
-    caps = [int(max_evaluations)] * rows.shape[0]
-    if executor is None or rows.shape[0] < 2:
-        return [polish(objective, r, max_evaluations=c) for r, c in zip(rows, caps)]
-    return list(executor.map(_polish_task, [objective] * rows.shape[0], list(rows), caps))
-
-
-def _polish_task(objective, row, cap) -> PolishResult:
-    # Module level so that process pools and Dask can pickle it.
-    return polish(objective, row, max_evaluations=cap)

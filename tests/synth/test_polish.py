@@ -1,9 +1,7 @@
 """A4's polish: the positions the model reads smoothly, a bounded descent that never ends above
-its start, respects its cap, and gives the same rows wherever it runs."""
+its start, respects its cap, and gives the same rows every time."""
 
 from __future__ import annotations
-
-from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 import pytest
@@ -16,7 +14,7 @@ from pfsm.params import load_params
 from pfsm.scenario import DEFAULT_SCENARIO
 from pfsm.surfaces import load_surfaces
 from synth.fullmodel import BoxedVectorMap, SurfaceExactObjective, u_of_vector
-from synth.polish import polish, polish_rows
+from synth.polish import polish
 from tests.pfsm import surface_files
 
 ND = DEFAULT_SHAPE.n_discrete
@@ -116,13 +114,10 @@ def test_any_start_is_kept_or_beaten(objective, u, discrete):
     assert np.array_equal(res.row[:ND], row[:ND])
 
 
-def test_processes_give_the_same_rows(objective):
-    rows = np.array([_row(objective, WINNER), _row(objective, [1, 2, 1, 0, 0, 6, 1, 6])])
-    here = polish_rows(objective, rows, max_evaluations=15)
-    with ProcessPoolExecutor(2) as pool:
-        there = polish_rows(objective, rows, max_evaluations=15, executor=pool)
-    for a, b in zip(here, there):
-        assert np.array_equal(a.rows, b.rows) and np.array_equal(a.costs, b.costs)
+def test_the_same_start_gives_the_same_rows(objective):
+    a = polish(objective, _row(objective, WINNER), max_evaluations=15)
+    b = polish(objective, _row(objective, WINNER), max_evaluations=15)
+    assert np.array_equal(a.rows, b.rows) and np.array_equal(a.costs, b.costs)
 
 
 def test_bad_input_is_named(objective):
