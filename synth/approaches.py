@@ -322,7 +322,8 @@ class _Run:
         if spec.kind != "mdpso-full" or not spec.polish:
             return 0, 0
         k = spec.top_k
-        cap = max(0, min(spec.polish, spec.budget // (2 * k), (spec.budget - spec.particles) // k))
+        cap = min(spec.polish, spec.budget // (2 * k), (spec.budget - spec.particles) // k)
+        cap = max(0, cap)
         return cap, cap * k
 
     def _polish(self, spec: StageSpec, fun, tops: list, costs: list, bar, opt):

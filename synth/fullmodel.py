@@ -121,7 +121,8 @@ class BoxedVectorMap:
         D = d[sh.slices["D"]].astype(int)
         n_d = sh.n_states - 1
         for j, c in enumerate(C):
-            if int(c) in (3, 4) and D[j // sh.n_conditions] != (j // sh.n_conditions) // max(n_d, 1):
+            t = j // sh.n_conditions  # the condition's transition, from state t // n_d
+            if int(c) in (3, 4) and D[t] != t // max(n_d, 1):
                 return j
         return None
 
