@@ -4,9 +4,9 @@ The exact model reads a whole vector's continuous part smoothly in a few positio
 behaviour's parameters with a surface input and the FSM's in-range threshold,
 :meth:`synth.fullmodel.BoxedVectorMap.smooth_positions`).  A4's swarm, with a few thousand
 evaluations over sixteen values, often hands on designs whose smooth inputs are not at the
-model's optimum for their structure (light following's aggressivity at 0.4-0.8 where the model,
-and pymunk, want 1).  A descent of those few positions takes each design there in a few dozen
-evaluations, and leaves its structure and floor thresholds alone.
+model's optimum for their structure (light following's aggressivity at 0.37-0.82 on 9 of 20
+runs, where the model, and pymunk, want 1).  A descent of those few positions takes each design
+there in a few dozen evaluations, and leaves its structure and floor thresholds alone.
 
 :func:`polish` runs bounded L-BFGS-B on forward differences and stops at an evaluation cap.  It
 draws nothing at random, so it gives the same rows on every run; every row it evaluates is
