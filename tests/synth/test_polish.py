@@ -63,7 +63,10 @@ def test_smooth_positions_of_the_winner(objective):
 def test_only_smooth_and_floor_positions_move_the_cost(objective):
     row = _row(objective, WINNER)
     smooth = set(objective.vmap.smooth_positions(row[:ND]))
-    floor = {4 + j for j, c in enumerate(WINNER[4:]) if c not in (0, 3, 4)}
+    off = DEFAULT_SHAPE.n_states * DEFAULT_SHAPE.n_behavior_params  # first condition threshold
+    C = WINNER[DEFAULT_SHAPE.slices["C"]]
+    floor = {off + j * DEFAULT_SHAPE.n_condition_params for j, c in enumerate(C)
+             if c not in (0, 3, 4)}
     base = objective(row[None])[0]
     for i in range(DEFAULT_SHAPE.n_continuous):
         x = row.copy()
@@ -89,10 +92,12 @@ def test_the_polish_finds_a_bowls_centre(objective):
 
 
 def test_the_cap_is_kept(objective):
-    res = polish(_Bowl(objective.vmap), _row(objective, WINNER), max_evaluations=3)
+    row = _row(objective, WINNER)
+    res = polish(_Bowl(objective.vmap), row, max_evaluations=3)
     assert res.evaluations == 3 and "cap" in res.message
-    assert polish(_Bowl(objective.vmap), _row(objective, WINNER), max_evaluations=1).cost \
-        == pytest.approx(float(np.sum((_row(objective, WINNER)[[8, 9, 10, 15]] - 0.3) ** 2)))
+    smooth = ND + np.asarray(objective.vmap.smooth_positions(row[:ND]))
+    assert polish(_Bowl(objective.vmap), row, max_evaluations=1).cost \
+        == pytest.approx(float(np.sum((row[smooth] - 0.3) ** 2)))
 
 
 def test_on_the_model_the_polish_never_ends_above_its_start(objective):
