@@ -237,7 +237,7 @@ class _Run:
             opt = PsoOcba.from_state(self.current, fun, violation=violation)
         else:
             settings = PsoOcbaSettings(
-                max_evaluations=spec.budget - self._polish_reserve(spec)[1],
+                max_evaluations=spec.budget - self._polish_reserve(spec)[2],
                 n_particles=spec.particles,
                 resampling="ocba" if spec.kind == "pso" else "none",
                 std_prior_weight=STD_PRIOR_WEIGHT if spec.kind == "pso" else 0.0)
@@ -272,8 +272,9 @@ class _Run:
                                        self.shape)
             tops = [np.asarray(memo[i][0], dtype=float) for i in rows]
             costs = [float(memo[i][1]) for i in rows]
-            if self._polish_reserve(spec)[0]:
-                tops, costs, out["polish"] = self._polish(spec, fun, tops, costs, bar, opt)
+            if any(self._polish_reserve(spec)[:2]):
+                tops, costs, out["polish"] = self._polish(spec, fun, tops, costs, bar, opt,
+                                                          violation)
                 out["vector"], out["cost"] = vmap.full(tops[0]).tolist(), costs[0]
                 out["discrete"] = out["vector"][: self.shape.n_discrete]
             out["top_full"] = [vmap.full(x).tolist() for x in tops]
@@ -316,34 +317,59 @@ class _Run:
                         for t in top[:k]],
                 "top_costs": [t["cost"] for t in top[:k]]}
 
-    def _polish_reserve(self, spec: StageSpec) -> tuple[int, int]:
-        """``(cap, reserve)``: evaluations per design of A4's polish after the swarm, and what
-        the swarm leaves for it: at most half the stage's budget, never its first iteration."""
-        if spec.kind != "mdpso-full" or not spec.polish:
-            return 0, 0
+    def _polish_reserve(self, spec: StageSpec) -> tuple[int, int, int]:
+        """``(descent, polish, reserve)``: evaluations per design of A4's descent and polish
+        after the swarm, and what the swarm leaves for them: at most half the stage's budget,
+        never its first iteration; a small budget cuts both in proportion."""
+        if spec.kind != "mdpso-full" or not (spec.polish or spec.descent):
+            return 0, 0, 0
         k = spec.top_k
-        cap = min(spec.polish, spec.budget // (2 * k), (spec.budget - spec.particles) // k)
-        cap = max(0, cap)
-        return cap, cap * k
+        room = max(0, min(spec.budget // (2 * k), (spec.budget - spec.particles) // k))
+        descent = min(spec.descent, room * spec.descent // (spec.descent + spec.polish))
+        cap = min(spec.polish, room - descent)
+        return descent, cap, (descent + cap) * k
 
-    def _polish(self, spec: StageSpec, fun, tops: list, costs: list, bar, opt):
-        """Polish the swarm's best distinct designs on the model (:mod:`synth.polish`), best
-        first again; every evaluation is recorded, in the designs' order."""
-        from synth.polish import polish
+    def _polish(self, spec: StageSpec, fun, tops: list, costs: list, bar, opt, violation):
+        """Descend and polish the swarm's best distinct designs on the model
+        (:mod:`synth.polish`), best first again, equal rows once; every evaluation is
+        recorded, in the designs' order."""
+        from synth.polish import descend, polish
 
-        cap, _ = self._polish_reserve(spec)
-        results = [polish(fun.objective, x, max_evaluations=cap) for x in tops]
+        steps, cap, _ = self._polish_reserve(spec)
         vmap = fun.objective.vmap
-        for res in results:
-            self.ledger.record(spec.name, spec.level, opt.iteration + 1,
-                               [vmap.full(x) for x in res.rows], None, res.costs, res.seconds)
-        order = sorted(range(len(results)), key=lambda i: (results[i].cost, i))
-        n = sum(res.evaluations for res in results)
-        bar.update(opt.nfev + n, opt.iteration, results[order[0]].cost)
+        results, descents, n = [], [], 0
+        for x in tops:
+            if steps:
+                d = descend(fun.objective, x, max_evaluations=steps, violation=violation)
+                self.ledger.record(spec.name, spec.level, opt.iteration + 1,
+                                   [vmap.full(r) for r in d.rows], None, d.costs, d.seconds)
+                descents.append(d)
+                x = d.row
+            res = polish(fun.objective, x, max_evaluations=cap) if cap else None
+            if res is not None:
+                self.ledger.record(spec.name, spec.level, opt.iteration + 1,
+                                   [vmap.full(r) for r in res.rows], None, res.costs,
+                                   res.seconds)
+                n += res.evaluations
+            results.append((x, descents[-1].cost) if res is None else (res.row, res.cost))
+        order = sorted(range(len(results)), key=lambda i: (results[i][1], i))
+        kept, seen = [], set()
+        for i in order:
+            key = tuple(vmap.full(results[i][0]).tolist())
+            if key not in seen:
+                seen.add(key)
+                kept.append(i)
+        spent = n + sum(d.evaluations for d in descents)
+        bar.update(opt.nfev + spent, opt.iteration, results[order[0]][1])
         summary = {"designs": len(results), "cap": cap, "evaluations": n,
                    "start_costs": [float(c) for c in costs],
-                   "costs": [results[i].cost for i in range(len(results))]}
-        return ([results[i].row for i in order], [results[i].cost for i in order], summary)
+                   "costs": [float(results[i][1]) for i in range(len(results))]}
+        if steps:
+            summary.update({"descent_cap": steps,
+                            "descent_evaluations": sum(d.evaluations for d in descents),
+                            "descent_costs": [d.cost for d in descents],
+                            "descent_moves": [[list(m) for m in d.moves] for d in descents]})
+        return [results[i][0] for i in kept], [results[i][1] for i in kept], summary
 
     def _full_x0(self, vmap, spec: StageSpec) -> np.ndarray:
         """A4's swarm starts on the ranking's best structures, each with its defaults."""

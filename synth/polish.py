@@ -14,11 +14,20 @@ returned for the ledger.  It runs in the run's own process, as the swarm's evalu
 designs take about 2.6 s there, and on two worker processes they took 12 s (each worker's
 linear-algebra threads competing with the other's; limited to one thread each, 1.4 s, but the
 costs then differ from the parent's in their last digits, and a run would depend on its workers).
+
+:func:`descend` is the polish of a design's structure: best-improvement steps over every change
+of one discrete position (a behaviour, a destination or a condition), the continuous row kept.
+The swarm's sixteen continuous values leave its discrete moves few evaluations, and it can hand
+on designs one condition away from a cheaper structure: on one run all six designs had
+Braitenberg hand over to light following on "black seen" alone, so light following started on
+black and, pressed against an obstacle beside a patch, never saw grey again (pymunk 0.16-0.21);
+one change (the second condition to "white", which takes grey in) made them 0.093 on the model
+and 0.096-0.113 in pymunk.
 """
 
 from __future__ import annotations
 
-__all__ = ["PolishResult", "polish"]
+__all__ = ["DescentResult", "PolishResult", "descend", "polish"]
 
 from dataclasses import dataclass
 
@@ -26,6 +35,7 @@ import numpy as np
 from scipy.optimize import minimize
 
 from pfsm.errors import SynthesisError
+from pfsm.grammar import discrete_bounds
 
 
 @dataclass(frozen=True)
@@ -60,8 +70,73 @@ class PolishResult:
         return int(self.costs.size)
 
 
+@dataclass(frozen=True)
+class DescentResult:
+    """One design's descent over its discrete positions.
+
+    Attributes
+    ----------
+    row : ndarray, shape (n_vars,)
+        The best row evaluated (``[B D C u]``, the start if nothing beat it).
+    cost, start_cost : float
+        Its exact cost and the start's.
+    moves : tuple of (int, int)
+        The steps taken, in order: ``(position, new value)``.
+    rows : ndarray, shape (evaluations, n_vars)
+        Every row evaluated, in order (the start first).
+    costs, seconds : ndarray, shape (evaluations,)
+    message : str
+    """
+
+    row: np.ndarray
+    cost: float
+    start_cost: float
+    moves: tuple[tuple[int, int], ...]
+    rows: np.ndarray
+    costs: np.ndarray
+    seconds: np.ndarray
+    message: str
+
+    @property
+    def evaluations(self) -> int:
+        return int(self.costs.size)
+
+
 class _Spent(Exception):
     """The evaluation cap is reached."""
+
+
+class _Evaluations:
+    """The rows one design's polish or descent evaluates, up to a cap."""
+
+    def __init__(self, objective, cap: int) -> None:
+        self.objective, self.cap = objective, cap
+        self.rows: list[np.ndarray] = []
+        self.out: list[tuple[float, float]] = []
+
+    def __call__(self, x: np.ndarray) -> float:
+        if len(self.rows) >= self.cap:
+            raise _Spent
+        t = np.asarray(self.objective.timed(x[None, :]), dtype=float)[0]
+        self.rows.append(x)
+        self.out.append((float(t[0]), float(t[1])))
+        return float(t[0])
+
+    def arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        return (np.asarray(self.rows), np.array([c for c, _ in self.out]),
+                np.array([s for _, s in self.out]))
+
+
+def _checked(objective, row, max_evaluations) -> np.ndarray:
+    if isinstance(max_evaluations, bool) or not isinstance(max_evaluations, int | np.integer) \
+            or max_evaluations < 1:
+        raise SynthesisError(f"max_evaluations = {max_evaluations!r}; allowed: an integer >= 1")
+    shape = objective.vmap.shape
+    row = np.asarray(row, dtype=float)
+    if row.shape != (shape.n_discrete + shape.n_continuous,):
+        raise SynthesisError(f"row has shape {row.shape}; allowed: "
+                             f"({shape.n_discrete + shape.n_continuous},) for this shape")
+    return row
 
 
 def polish(objective, row: np.ndarray, *, max_evaluations: int) -> PolishResult:
@@ -82,26 +157,11 @@ def polish(objective, row: np.ndarray, *, max_evaluations: int) -> PolishResult:
     SynthesisError
         For a cap below 1 or a row of the wrong length.
     """
-    if isinstance(max_evaluations, bool) or not isinstance(max_evaluations, int | np.integer) \
-            or max_evaluations < 1:
-        raise SynthesisError(f"max_evaluations = {max_evaluations!r}; allowed: an integer >= 1")
+    row = _checked(objective, row, max_evaluations)
     vmap = objective.vmap
     nd = vmap.shape.n_discrete
-    row = np.asarray(row, dtype=float)
-    if row.shape != (nd + vmap.shape.n_continuous,):
-        raise SynthesisError(f"row has shape {row.shape}; allowed: "
-                             f"({nd + vmap.shape.n_continuous},) for this shape")
     smooth = vmap.smooth_positions(row[:nd])
-    rows: list[np.ndarray] = []
-    out: list[tuple[float, float]] = []
-
-    def evaluate(x: np.ndarray) -> float:
-        if len(rows) >= max_evaluations:
-            raise _Spent
-        t = np.asarray(objective.timed(x[None, :]), dtype=float)[0]
-        rows.append(x)
-        out.append((float(t[0]), float(t[1])))
-        return float(t[0])
+    evaluate = _Evaluations(objective, max_evaluations)
 
     def f(z: np.ndarray) -> float:
         x = row.copy()
@@ -117,7 +177,69 @@ def polish(objective, row: np.ndarray, *, max_evaluations: int) -> PolishResult:
             message = str(r.message)
         except _Spent:
             message = f"evaluation cap ({max_evaluations}) reached"
-    costs = np.array([c for c, _ in out])
+    rows, costs, seconds = evaluate.arrays()
     best = int(np.argmin(costs))  # the first of equal costs: the start wins ties
-    return PolishResult(rows[best], float(costs[best]), float(costs[0]), tuple(smooth),
-                        np.asarray(rows), costs, np.array([s for _, s in out]), message)
+    return PolishResult(rows[best], float(costs[best]), float(costs[0]), tuple(smooth), rows,
+                        costs, seconds, message)
+
+
+def descend(objective, row: np.ndarray, *, max_evaluations: int,
+            violation=None) -> DescentResult:
+    """Best-improvement steps of ``row``'s discrete positions on ``objective``.
+
+    Each step evaluates every change of one discrete position to another value in its bounds
+    (positions in order, values ascending) and takes the cheapest, if it is cheaper than the
+    row; it stops when none is, or at ``max_evaluations`` (then the best row seen is kept).
+    The continuous row ``u`` is kept, so a changed condition reads its ``u`` in its own range.
+
+    Parameters
+    ----------
+    objective : SurfaceExactObjective
+    row : ndarray, shape (n_vars,)
+        ``[B D C u]``, ``u`` in ``[0, 1]``.
+    max_evaluations : int
+        At least 1 (the start).
+    violation : callable, optional
+        ``row -> float``, the run's requirements (positive: violated): a change that violates
+        more than the start is not taken.
+
+    Raises
+    ------
+    SynthesisError
+        For a cap below 1 or a row of the wrong length.
+    """
+    row = _checked(objective, row, max_evaluations)
+    shape = objective.vmap.shape
+    lower, upper = discrete_bounds(shape)
+    allowed = -np.inf if violation is None else max(0.0, float(violation(row)))
+    evaluate = _Evaluations(objective, max_evaluations)
+    cost = evaluate(row.copy())
+    moves: list[tuple[int, int]] = []
+    message = "no cheaper change of one position"
+    step = None
+    try:
+        while True:
+            step = None
+            for i in range(shape.n_discrete):
+                for v in range(int(lower[i]), int(upper[i]) + 1):
+                    if v == int(row[i]):
+                        continue
+                    x = row.copy()
+                    x[i] = v
+                    if violation is not None and float(violation(x)) > allowed:
+                        continue
+                    c = evaluate(x)
+                    if c < cost and (step is None or c < step[0]):
+                        step = (c, x, (i, v))
+            if step is None:
+                break
+            cost, row = step[0], step[1]
+            moves.append(step[2])
+    except _Spent:
+        message = f"evaluation cap ({max_evaluations}) reached"
+        if step is not None:  # the cheapest change of the cut step is the row kept
+            moves.append(step[2])
+    rows, costs, seconds = evaluate.arrays()
+    best = int(np.argmin(costs))  # the first of equal costs: the start wins ties
+    return DescentResult(rows[best], float(costs[best]), float(costs[0]), tuple(moves), rows,
+                         costs, seconds, message)

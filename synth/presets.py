@@ -20,7 +20,7 @@
   ``discrete``: the exact ranking, as A3x's; stage ``full``: MDPSO without replications over the
   **whole** vector on the exact calibrated model (level ``micro-exact``), its swarm started
   from the ranking's best structures with their defaults (:mod:`synth.fullmodel`), its best
-  distinct designs then polished on the model (:mod:`synth.polish`); stage
+  distinct designs then descended and polished on the model (:mod:`synth.polish`); stage
   ``screen``: OCBA in pymunk over the ``top_k`` best distinct designs it found (whole vectors);
   stage ``continuous`` (``paper`` only): a small PSO-OCBA refinement of the winner's continuous
   part in pymunk, started from it and from the defaults.  At ``quick``'s 100 evaluations the
@@ -97,6 +97,10 @@ class StageSpec:
         the swarm hands on (:mod:`synth.polish`; 0: none), reserved from the stage's budget; a
         small budget cuts it so that the polish takes at most half and the swarm keeps its
         first iteration.
+    descent : int
+        ``mdpso-full``: evaluations of the descent of each design's discrete positions on the
+        model, before its polish (:func:`synth.polish.descend`; 0: none), reserved from the
+        stage's budget with the polish's; a small budget cuts both in proportion.
     """
 
     name: str
@@ -109,6 +113,7 @@ class StageSpec:
     design: tuple[int, int] | None = None
     model_prior: bool = False
     polish: int = 0
+    descent: int = 0
 
     def __post_init__(self) -> None:
         if self.kind not in STAGE_KINDS:
@@ -120,7 +125,7 @@ class StageSpec:
             del out["design"]
         else:
             out["design"] = list(out["design"])
-        for key in ("model_prior", "polish"):  # likewise
+        for key in ("model_prior", "polish", "descent"):  # likewise
             if not out[key]:
                 del out[key]
         return out
@@ -143,8 +148,8 @@ PRESETS: dict[str, dict[str, tuple[StageSpec, ...]]] = {
                 _pso("continuous", "submicro", "continuous", 1000)),
         "A4": (StageSpec("calibrate", "calibration", "calibrate", "full", design=(16, 10)),
                StageSpec("discrete", "micro-exact", "rank", "discrete", 40000, None, 16),
-               StageSpec("full", "micro-exact", "mdpso-full", "full", 20000, None, 8,
-                         polish=100),
+               StageSpec("full", "micro-exact", "mdpso-full", "full", 20800, None, 8,
+                         polish=100, descent=100),
                StageSpec("screen", "submicro", "screen", "full", 160, None, 8, model_prior=True),
                _pso("continuous", "submicro", "continuous", 240, 8)),
     },
@@ -159,8 +164,8 @@ PRESETS: dict[str, dict[str, tuple[StageSpec, ...]]] = {
                 _pso("continuous", "submicro", "continuous", 144)),
         "A4": (StageSpec("calibrate", "calibration", "calibrate", "full", design=(8, 6)),
                StageSpec("discrete", "micro-exact", "rank", "discrete", 2000, None, 16),
-               StageSpec("full", "micro-exact", "mdpso-full", "full", 3000, None, 6,
-                         polish=40),
+               StageSpec("full", "micro-exact", "mdpso-full", "full", 3600, None, 6,
+                         polish=40, descent=100),
                StageSpec("screen", "submicro", "screen", "full", 100, None, 6,
                          model_prior=True)),
     },

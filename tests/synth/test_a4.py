@@ -35,7 +35,9 @@ def test_presets():
     assert [s.kind for s in quick] == ["calibrate", "rank", "mdpso-full", "screen"]
     assert [s.model_prior for s in quick] == [False, False, False, True]
     assert [s.polish for s in quick] == [0, 0, 40, 0]
+    assert [s.descent for s in quick] == [0, 0, 100, 0]
     assert "polish" not in resolve_stages("A3x", "quick")[1].to_dict()
+    assert "descent" not in resolve_stages("A3x", "quick")[1].to_dict()
     assert "model_prior" not in resolve_stages("A3x", "quick")[1].to_dict()
     assert sum(s.budget for s in quick if s.level == "submicro") == 100
     with pytest.raises(SynthesisError, match="calibrate"):
@@ -63,12 +65,16 @@ def test_stages_hand_on_whole_designs(pfile, tmp_path):
     # the swarm's designs read one parameter set per behaviour, within the design box
     v = np.asarray(full["vector"])
     assert 0.1 <= v[8] <= 1.0
-    # its best distinct designs are polished on the model, never above where they started,
-    # best first, the polish paid from the stage's budget
+    # its best distinct designs are descended and polished on the model, never above where
+    # they started, best first, equal designs once, paid from the stage's budget
     pol = full["polish"]
-    assert pol["designs"] == len(full["top_full"]) and 1 <= pol["cap"] <= 40
-    assert all(c <= s0 for c, s0 in zip(pol["costs"], pol["start_costs"]))
-    assert full["top_costs"] == sorted(pol["costs"]) and full["cost"] == full["top_costs"][0]
+    assert 1 <= pol["cap"] <= 40 and 1 <= pol["descent_cap"] <= 100
+    assert pol["designs"] == len(pol["costs"]) == len(pol["descent_costs"])
+    assert all(c <= d <= s0 for c, d, s0 in zip(pol["costs"], pol["descent_costs"],
+                                                pol["start_costs"]))
+    assert len(full["top_full"]) == len({tuple(v) for v in full["top_full"]})
+    assert full["top_costs"] == sorted(full["top_costs"]) and full["cost"] == full["top_costs"][0]
+    assert set(full["top_costs"]) <= set(pol["costs"])
     assert done[2]["evaluations"] <= 64
 
 

@@ -1,5 +1,6 @@
 """A4's polish: the positions the model reads smoothly, a bounded descent that never ends above
-its start, respects its cap, and gives the same rows every time."""
+its start, respects its cap, and gives the same rows every time; and the descent of a design's
+discrete positions, which does the same one position at a time."""
 
 from __future__ import annotations
 
@@ -9,12 +10,12 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from pfsm.errors import SynthesisError
-from pfsm.grammar import DEFAULT_SHAPE, default_continuous, join
+from pfsm.grammar import DEFAULT_SHAPE, default_continuous, discrete_bounds, join
 from pfsm.params import load_params
 from pfsm.scenario import DEFAULT_SCENARIO
 from pfsm.surfaces import load_surfaces
 from synth.fullmodel import BoxedVectorMap, SurfaceExactObjective, u_of_vector
-from synth.polish import polish
+from synth.polish import descend, polish
 from tests.pfsm import surface_files
 
 ND = DEFAULT_SHAPE.n_discrete
@@ -131,3 +132,73 @@ def test_bad_input_is_named(objective):
         polish(objective, row, max_evaluations=0)
     with pytest.raises(SynthesisError, match=r"shape \(5,\)"):
         polish(objective, row[:5], max_evaluations=5)
+
+
+class _Hamming:
+    """A known answer: the number of discrete positions that differ from a target."""
+
+    def __init__(self, vmap, target):
+        self.vmap, self.target = vmap, np.asarray(target, dtype=float)
+        self.level = "micro-exact"
+
+    def timed(self, X, seeds=None):
+        X = np.atleast_2d(X)
+        return np.c_[np.sum(X[:, :ND] != self.target, axis=1).astype(float),
+                     np.zeros(X.shape[0])]
+
+
+def _neighbours() -> int:
+    lower, upper = discrete_bounds(DEFAULT_SHAPE)
+    return int(np.sum(upper - lower))
+
+
+def test_the_descent_walks_to_a_known_structure_one_position_at_a_time(objective):
+    target = [2, 1, 1, 1, 3, 6, 6, 6]
+    start = _row(objective, WINNER)
+    res = descend(_Hamming(objective.vmap, target), start, max_evaluations=1000)
+    assert np.array_equal(res.row[:ND], target) and res.cost == 0.0
+    # every changed position is one step, the first position first among equal gains
+    differ = [i for i in range(ND) if WINNER[i] != target[i]]
+    assert res.moves == tuple((i, target[i]) for i in differ)
+    assert res.evaluations == 1 + (len(differ) + 1) * _neighbours()
+    assert np.array_equal(res.row[ND:], start[ND:]) and res.start_cost == len(differ)
+
+
+def test_the_descent_keeps_its_cap_and_the_best_row_it_saw(objective):
+    target = [2, 1, 1, 1, 3, 6, 6, 6]
+    ham = _Hamming(objective.vmap, target)
+    res = descend(ham, _row(objective, WINNER), max_evaluations=_neighbours() + 5)
+    assert res.evaluations == _neighbours() + 5 and "cap" in res.message
+    assert res.cost == res.costs.min() == res.start_cost - 2  # one full step, one cut short
+    assert len(res.moves) == 2
+
+
+def test_the_descent_takes_no_change_its_requirements_forbid(objective):
+    target = [2, 1, 1, 1, 3, 6, 6, 6]
+    start = _row(objective, WINNER)
+
+    def violation(x):  # the first state's behaviour must stay Braitenberg
+        return float(x[0] != 1)
+
+    res = descend(_Hamming(objective.vmap, target), start, max_evaluations=1000,
+                  violation=violation)
+    assert res.row[0] == 1 and res.cost == 1.0
+    assert np.array_equal(res.row[1:ND], np.asarray(target[1:], float))
+
+
+def test_on_the_model_the_descent_never_ends_above_its_start(objective):
+    start = _row(objective, [1, 2, 1, 0, 6, 6, 1, 1])
+    a = descend(objective, start, max_evaluations=80)
+    assert a.cost <= a.start_cost and a.cost == a.costs.min()
+    assert a.cost == pytest.approx(objective(a.row[None])[0], abs=1e-12)
+    assert np.array_equal(a.row[ND:], start[ND:]) and a.evaluations <= 80
+    b = descend(objective, start, max_evaluations=80)
+    assert np.array_equal(a.rows, b.rows) and np.array_equal(a.costs, b.costs)
+
+
+def test_bad_input_to_the_descent_is_named(objective):
+    row = _row(objective, WINNER)
+    with pytest.raises(SynthesisError, match="max_evaluations = -1"):
+        descend(objective, row, max_evaluations=-1)
+    with pytest.raises(SynthesisError, match=r"shape \(5,\)"):
+        descend(objective, row[:5], max_evaluations=5)
