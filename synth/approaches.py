@@ -273,8 +273,20 @@ class _Run:
             tops = [np.asarray(memo[i][0], dtype=float) for i in rows]
             costs = [float(memo[i][1]) for i in rows]
             if any(self._polish_reserve(spec)[:2]):
+                starts = tops
                 tops, costs, out["polish"] = self._polish(spec, fun, tops, costs, bar, opt,
                                                           violation)
+                # two designs the descent took to one behaviour are screened once; the
+                # swarm's next distinct designs take their places, but none of a structure
+                # the descent left for a cheaper one
+                left = {_structure(x, self.shape) for x in starts} - \
+                    {_structure(x, self.shape) for x in tops}
+                rest = [m for m in memo if _structure(m[0], self.shape) not in left]
+                pool = [*tops, *(m[0] for m in rest)]
+                pool_costs = [*costs, *(m[1] for m in rest)]
+                keep = _best_distinct_rows(pool, pool_costs, spec.top_k, self.shape)
+                tops = [np.asarray(pool[i], dtype=float) for i in keep]
+                costs = [float(pool_costs[i]) for i in keep]
                 out["vector"], out["cost"] = vmap.full(tops[0]).tolist(), costs[0]
                 out["discrete"] = out["vector"][: self.shape.n_discrete]
             out["top_full"] = [vmap.full(x).tolist() for x in tops]
@@ -331,8 +343,8 @@ class _Run:
 
     def _polish(self, spec: StageSpec, fun, tops: list, costs: list, bar, opt, violation):
         """Descend and polish the swarm's best distinct designs on the model
-        (:mod:`synth.polish`), best first again, equal rows once; every evaluation is
-        recorded, in the designs' order."""
+        (:mod:`synth.polish`), best first again; every evaluation is recorded, in the
+        designs' order."""
         from synth.polish import descend, polish
 
         steps, cap, _ = self._polish_reserve(spec)
@@ -353,12 +365,6 @@ class _Run:
                 n += res.evaluations
             results.append((x, descents[-1].cost) if res is None else (res.row, res.cost))
         order = sorted(range(len(results)), key=lambda i: (results[i][1], i))
-        kept, seen = [], set()
-        for i in order:
-            key = tuple(vmap.full(results[i][0]).tolist())
-            if key not in seen:
-                seen.add(key)
-                kept.append(i)
         spent = n + sum(d.evaluations for d in descents)
         bar.update(opt.nfev + spent, opt.iteration, results[order[0]][1])
         summary = {"designs": len(results), "cap": cap, "evaluations": n,
@@ -369,7 +375,7 @@ class _Run:
                             "descent_evaluations": sum(d.evaluations for d in descents),
                             "descent_costs": [d.cost for d in descents],
                             "descent_moves": [[list(m) for m in d.moves] for d in descents]})
-        return [results[i][0] for i in kept], [results[i][1] for i in kept], summary
+        return [results[i][0] for i in order], [results[i][1] for i in order], summary
 
     def _full_x0(self, vmap, spec: StageSpec) -> np.ndarray:
         """A4's swarm starts on the ranking's best structures, each with its defaults."""
@@ -542,6 +548,12 @@ def _top_distinct(vectors, costs, k, shape: FsmShape, violations=None) -> list[l
 SCREEN_SPREAD = 0.2
 
 
+def _structure(row, shape: FsmShape) -> tuple:
+    """A row's canonical discrete part: one key per behaviour of its structure."""
+    return tuple(canonical_discrete(np.asarray(row, dtype=float)[: shape.n_discrete],
+                                    shape).tolist())
+
+
 def _best_distinct_rows(vectors, costs, k, shape: FsmShape,
                         spread: float = SCREEN_SPREAD) -> list[int]:
     """Indices of ``k`` cheap, different rows: by exact cost, each with a canonical discrete
@@ -553,7 +565,7 @@ def _best_distinct_rows(vectors, costs, k, shape: FsmShape,
     seen, taken, out = set(), [], []
     for i in order:
         row = np.asarray(vectors[i], dtype=float)
-        key = tuple(canonical_discrete(row[:nd], shape).tolist())
+        key = _structure(row, shape)
         if key in seen or any(abs(costs[i] - costs[j]) <= 1e-6 for j in out):
             continue
         if any(np.max(np.abs(row[nd:] - np.asarray(vectors[j], dtype=float)[nd:])) < spread

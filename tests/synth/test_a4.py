@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from pfsm.errors import SynthesisError
-from pfsm.grammar import decode
+from pfsm.grammar import DEFAULT_SHAPE, canonical_discrete, decode
 from pfsm.scenario import DEFAULT_SCENARIO
 from synth.approaches import run_approach
 from synth.presets import resolve_stages
@@ -72,9 +72,11 @@ def test_stages_hand_on_whole_designs(pfile, tmp_path):
     assert pol["designs"] == len(pol["costs"]) == len(pol["descent_costs"])
     assert all(c <= d <= s0 for c, d, s0 in zip(pol["costs"], pol["descent_costs"],
                                                 pol["start_costs"]))
-    assert len(full["top_full"]) == len({tuple(v) for v in full["top_full"]})
+    structures = {tuple(canonical_discrete(np.asarray(v[:8]), DEFAULT_SHAPE).tolist())
+                  for v in full["top_full"]}
+    assert len(structures) == len(full["top_full"])  # one design per structure
     assert full["top_costs"] == sorted(full["top_costs"]) and full["cost"] == full["top_costs"][0]
-    assert set(full["top_costs"]) <= set(pol["costs"])
+    assert full["cost"] == min(pol["costs"])
     assert done[2]["evaluations"] <= 64
 
 
