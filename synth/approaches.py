@@ -276,7 +276,7 @@ class _Run:
                 starts = tops
                 tops, costs, out["polish"] = self._polish(spec, fun, tops, costs, bar, opt,
                                                           violation)
-                # two designs the descent took to one behaviour are screened once; the
+                # two designs the descent took to one structure are screened once; the
                 # swarm's next distinct designs take their places, but none of a structure
                 # the descent left for a cheaper one
                 left = {_structure(x, self.shape) for x in starts} - \

@@ -20,9 +20,10 @@ of one discrete position (a behaviour, a destination or a condition), the contin
 The swarm's sixteen continuous values leave its discrete moves few evaluations, and it can hand
 on designs one condition away from a cheaper structure: on one run all six designs had
 Braitenberg hand over to light following on "black seen" alone, so light following started on
-black and, pressed against an obstacle beside a patch, never saw grey again (pymunk 0.16-0.21);
-one change (the second condition to "white", which takes grey in) made them 0.093 on the model
-and 0.096-0.113 in pymunk.
+black and, pressed against an obstacle, never read grey under all four sensors again (4 of
+the 6 runs in 100 that never finished; 0.101 on the
+model, 0.157 in pymunk over 100 episodes); one change (the second condition to "white", which
+takes grey in) made three of them 0.093-0.105 on the model and 0.096-0.113 in pymunk.
 """
 
 from __future__ import annotations
@@ -216,7 +217,6 @@ def descend(objective, row: np.ndarray, *, max_evaluations: int,
     cost = evaluate(row.copy())
     moves: list[tuple[int, int]] = []
     message = "no cheaper change of one position"
-    step = None
     try:
         while True:
             step = None

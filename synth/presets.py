@@ -95,8 +95,8 @@ class StageSpec:
     polish : int
         ``mdpso-full``: evaluations of the polish on the model of each of the ``top_k`` designs
         the swarm hands on (:mod:`synth.polish`; 0: none), reserved from the stage's budget; a
-        small budget cuts it so that the polish takes at most half and the swarm keeps its
-        first iteration.
+        small budget cuts it (and the descent) so that the two take at most half and the
+        swarm keeps its first iteration.
     descent : int
         ``mdpso-full``: evaluations of the descent of each design's discrete positions on the
         model, before its polish (:func:`synth.polish.descend`; 0: none), reserved from the
