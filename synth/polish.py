@@ -18,12 +18,12 @@ costs then differ from the parent's in their last digits, and a run would depend
 :func:`descend` is the polish of a design's structure: best-improvement steps over every change
 of one discrete position (a behaviour, a destination or a condition), the continuous row kept.
 The swarm's sixteen continuous values leave its discrete moves few evaluations, and it can hand
-on designs one condition away from a cheaper structure: on one run all six designs had
-Braitenberg hand over to light following on "black seen" alone, so light following started on
-black and, pressed against an obstacle, never read grey under all four sensors again (4 of
-the 6 runs in 100 that never finished; 0.101 on the
-model, 0.157 in pymunk over 100 episodes); one change (the second condition to "white", which
-takes grey in) made three of them 0.093-0.105 on the model and 0.096-0.113 in pymunk.
+on designs one condition away from a cheaper structure. On one run all six designs had
+Braitenberg hand over to light following on black, so light following started there and,
+pressed against an obstacle, could stay where no reading was grey under all four sensors
+(4 of the 6 runs in 100 that never finished; 0.101 on the model, 0.157 in pymunk over 100
+episodes). One change (the second condition to "white", which takes grey in) made three of
+them 0.093-0.105 on the model and 0.096-0.113 in pymunk.
 """
 
 from __future__ import annotations
