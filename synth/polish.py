@@ -40,8 +40,8 @@ from pfsm.grammar import discrete_bounds
 
 
 @dataclass(frozen=True)
-class PolishResult:
-    """One design's polish.
+class _Search:
+    """What one design's polish or descent evaluated.
 
     Attributes
     ----------
@@ -49,8 +49,6 @@ class PolishResult:
         The best row evaluated (``[B D C u]``, the start if nothing beat it).
     cost, start_cost : float
         Its exact cost and the start's.
-    smooth : tuple of int
-        The positions of ``u`` descended.
     rows : ndarray, shape (evaluations, n_vars)
         Every row evaluated, in order (the start first).
     costs, seconds : ndarray, shape (evaluations,)
@@ -60,7 +58,6 @@ class PolishResult:
     row: np.ndarray
     cost: float
     start_cost: float
-    smooth: tuple[int, ...]
     rows: np.ndarray
     costs: np.ndarray
     seconds: np.ndarray
@@ -72,35 +69,18 @@ class PolishResult:
 
 
 @dataclass(frozen=True)
-class DescentResult:
-    """One design's descent over its discrete positions.
+class PolishResult(_Search):
+    """One design's polish; ``smooth``: the positions of ``u`` descended."""
 
-    Attributes
-    ----------
-    row : ndarray, shape (n_vars,)
-        The best row evaluated (``[B D C u]``, the start if nothing beat it).
-    cost, start_cost : float
-        Its exact cost and the start's.
-    moves : tuple of (int, int)
-        The steps taken, in order: ``(position, new value)``.
-    rows : ndarray, shape (evaluations, n_vars)
-        Every row evaluated, in order (the start first).
-    costs, seconds : ndarray, shape (evaluations,)
-    message : str
-    """
+    smooth: tuple[int, ...] = ()
 
-    row: np.ndarray
-    cost: float
-    start_cost: float
-    moves: tuple[tuple[int, int], ...]
-    rows: np.ndarray
-    costs: np.ndarray
-    seconds: np.ndarray
-    message: str
 
-    @property
-    def evaluations(self) -> int:
-        return int(self.costs.size)
+@dataclass(frozen=True)
+class DescentResult(_Search):
+    """One design's descent over its discrete positions; ``moves``: the steps taken, in order,
+    as ``(position, new value)``."""
+
+    moves: tuple[tuple[int, int], ...] = ()
 
 
 class _Spent(Exception):
@@ -180,8 +160,8 @@ def polish(objective, row: np.ndarray, *, max_evaluations: int) -> PolishResult:
             message = f"evaluation cap ({max_evaluations}) reached"
     rows, costs, seconds = evaluate.arrays()
     best = int(np.argmin(costs))  # the first of equal costs: the start wins ties
-    return PolishResult(rows[best], float(costs[best]), float(costs[0]), tuple(smooth), rows,
-                        costs, seconds, message)
+    return PolishResult(rows[best], float(costs[best]), float(costs[0]), rows, costs, seconds,
+                        message, smooth=tuple(smooth))
 
 
 def descend(objective, row: np.ndarray, *, max_evaluations: int,
@@ -241,5 +221,5 @@ def descend(objective, row: np.ndarray, *, max_evaluations: int,
             moves.append(step[2])
     rows, costs, seconds = evaluate.arrays()
     best = int(np.argmin(costs))  # the first of equal costs: the start wins ties
-    return DescentResult(rows[best], float(costs[best]), float(costs[0]), tuple(moves), rows,
-                         costs, seconds, message)
+    return DescentResult(rows[best], float(costs[best]), float(costs[0]), rows, costs, seconds,
+                         message, moves=tuple(moves))
