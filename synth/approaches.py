@@ -233,11 +233,12 @@ class _Run:
             vmap = self._vmap(spec)
             fun = self._objective(spec, vmap)
         violation = self._violation(vmap)
+        reserve = self._polish_reserve(spec)  # (descent, polish, evaluations kept for them)
         if self.current is not None:
             opt = PsoOcba.from_state(self.current, fun, violation=violation)
         else:
             settings = PsoOcbaSettings(
-                max_evaluations=spec.budget - self._polish_reserve(spec)[2],
+                max_evaluations=spec.budget - reserve[2],
                 n_particles=spec.particles,
                 resampling="ocba" if spec.kind == "pso" else "none",
                 std_prior_weight=STD_PRIOR_WEIGHT if spec.kind == "pso" else 0.0)
@@ -272,21 +273,12 @@ class _Run:
                                        self.shape)
             tops = [np.asarray(memo[i][0], dtype=float) for i in rows]
             costs = [float(memo[i][1]) for i in rows]
-            if any(self._polish_reserve(spec)[:2]):
+            if any(reserve[:2]):
                 starts = tops
-                tops, costs, out["polish"] = self._polish(spec, fun, tops, costs, bar, opt,
-                                                          violation)
-                # two designs the descent took to one structure are screened once; the
-                # swarm's next distinct designs take their places, but none of a structure
-                # the descent left for a cheaper one
-                left = {_structure(x, self.shape) for x in starts} - \
-                    {_structure(x, self.shape) for x in tops}
-                rest = [m for m in memo if _structure(m[0], self.shape) not in left]
-                pool = [*tops, *(m[0] for m in rest)]
-                pool_costs = [*costs, *(m[1] for m in rest)]
-                keep = _best_distinct_rows(pool, pool_costs, spec.top_k, self.shape)
-                tops = [np.asarray(pool[i], dtype=float) for i in keep]
-                costs = [float(pool_costs[i]) for i in keep]
+                tops, costs, out["polish"] = self._polish(spec, reserve, fun, tops, costs,
+                                                          bar, opt, violation)
+                tops, costs = _one_per_structure(starts, tops, costs, memo, spec.top_k,
+                                                 self.shape)
                 out["vector"], out["cost"] = vmap.full(tops[0]).tolist(), costs[0]
                 out["discrete"] = out["vector"][: self.shape.n_discrete]
             out["top_full"] = [vmap.full(x).tolist() for x in tops]
@@ -341,13 +333,14 @@ class _Run:
         cap = min(spec.polish, room - descent)
         return descent, cap, (descent + cap) * k
 
-    def _polish(self, spec: StageSpec, fun, tops: list, costs: list, bar, opt, violation):
+    def _polish(self, spec: StageSpec, reserve: tuple[int, int, int], fun, tops: list,
+                costs: list, bar, opt, violation):
         """Descend and polish the swarm's best distinct designs on the model
         (:mod:`synth.polish`), best first again; every evaluation is recorded, in the
         designs' order."""
         from synth.polish import descend, polish
 
-        steps, cap, _ = self._polish_reserve(spec)
+        steps, cap, _ = reserve
         vmap = fun.objective.vmap
         results, descents, n = [], [], 0
         for x in tops:
@@ -549,9 +542,23 @@ SCREEN_SPREAD = 0.2
 
 
 def _structure(row, shape: FsmShape) -> tuple:
-    """A row's canonical discrete part: one key per behaviour of its structure."""
+    """A row's canonical discrete part: one key for every labelling of one structure."""
     return tuple(canonical_discrete(np.asarray(row, dtype=float)[: shape.n_discrete],
                                     shape).tolist())
+
+
+def _one_per_structure(starts, tops, costs, memo, k, shape: FsmShape) -> tuple[list, list]:
+    """The ``k`` designs handed on after A4's descent and polish (``tops``, from ``starts``):
+    two the descent took to one structure are screened once, and the swarm's next distinct
+    designs (``memo``'s ``(row, cost)``) take their places, but none of a structure the
+    descent left for a cheaper one."""
+    left = {_structure(x, shape) for x in starts} - {_structure(x, shape) for x in tops}
+    rest = [m for m in memo if _structure(m[0], shape) not in left]
+    pool = [*tops, *(m[0] for m in rest)]
+    pool_costs = [*costs, *(m[1] for m in rest)]
+    keep = _best_distinct_rows(pool, pool_costs, k, shape)
+    return ([np.asarray(pool[i], dtype=float) for i in keep],
+            [float(pool_costs[i]) for i in keep])
 
 
 def _best_distinct_rows(vectors, costs, k, shape: FsmShape,

@@ -66,13 +66,14 @@ def test_stages_hand_on_whole_designs(pfile, tmp_path):
     v = np.asarray(full["vector"])
     assert 0.1 <= v[8] <= 1.0
     # its best distinct designs are descended and polished on the model, never above where
-    # they started, best first, equal designs once, paid from the stage's budget
+    # they started, best first, one design per structure, paid from the stage's budget
     pol = full["polish"]
     assert 1 <= pol["cap"] <= 40 and 1 <= pol["descent_cap"] <= 100
     assert pol["designs"] == len(pol["costs"]) == len(pol["descent_costs"])
     assert all(c <= d <= s0 for c, d, s0 in zip(pol["costs"], pol["descent_costs"],
                                                 pol["start_costs"]))
-    structures = {tuple(canonical_discrete(np.asarray(v[:8]), DEFAULT_SHAPE).tolist())
+    nd = DEFAULT_SHAPE.n_discrete
+    structures = {tuple(canonical_discrete(np.asarray(v[:nd]), DEFAULT_SHAPE).tolist())
                   for v in full["top_full"]}
     assert len(structures) == len(full["top_full"])  # one design per structure
     assert full["top_costs"] == sorted(full["top_costs"]) and full["cost"] == full["top_costs"][0]
@@ -144,3 +145,25 @@ def test_without_surfaces_a4_calibrates_them(tmp_path, monkeypatch):
     again = run_approach("A4", seed=1, out=tmp_path / "run", resume=True, scenario=scenario,
                          **kw)
     assert again.vector.tolist() == res.vector.tolist()
+
+
+def test_after_the_descent_one_design_per_structure_is_handed_on():
+    from synth.approaches import _one_per_structure, _structure
+
+    nd = DEFAULT_SHAPE.n_discrete
+
+    def row(discrete, u):
+        return np.r_[np.asarray(discrete, float), np.full(DEFAULT_SHAPE.n_continuous, u)]
+
+    a, b, c, d = ([1, 2, 1, 0, 6, 6, 1, 1], [1, 2, 1, 0, 6, 2, 1, 1], [1, 2, 1, 0, 1, 6, 1, 1],
+                  [1, 2, 1, 0, 4, 6, 3, 1])
+    starts = [row(a, 0.1), row(c, 0.5)]
+    # the descent took the first design from a to b; the second stayed on c, and reached b too
+    tops, costs = [row(b, 0.1), row(b, 0.9)], [0.093, 0.094]
+    memo = [(row(a, 0.5), 0.095), (row(d, 0.6), 0.096), (row(c, 0.7), 0.12)]
+    got, got_costs = _one_per_structure(starts, tops, costs, memo, 2, DEFAULT_SHAPE)
+    # b once, then the swarm's next distinct design d; a, which the descent left, never again
+    # (though it is cheaper)
+    assert [_structure(x, DEFAULT_SHAPE) for x in got] == \
+        [_structure(row(b, 0), DEFAULT_SHAPE), _structure(row(d, 0), DEFAULT_SHAPE)]
+    assert got_costs == [0.093, 0.096] and np.array_equal(got[0][nd:], tops[0][nd:])
