@@ -88,19 +88,29 @@ class _Spent(Exception):
 
 
 class _Evaluations:
-    """The rows one design's polish or descent evaluates, up to a cap."""
+    """The rows one design's polish or descent evaluates, up to a cap, each once.
+
+    A row asked for again costs nothing and is not recorded: L-BFGS-B's first point is the
+    polish's start, and after a descent's move every change of the moved position is a row the
+    step before evaluated (the position's other values, and the row it left).
+    """
 
     def __init__(self, objective, cap: int) -> None:
         self.objective, self.cap = objective, cap
         self.rows: list[np.ndarray] = []
         self.out: list[tuple[float, float]] = []
+        self.seen: dict[bytes, float] = {}
 
     def __call__(self, x: np.ndarray) -> float:
+        key = np.asarray(x, dtype=float).tobytes()
+        if key in self.seen:
+            return self.seen[key]
         if len(self.rows) >= self.cap:
             raise _Spent
         t = np.asarray(self.objective.timed(x[None, :]), dtype=float)[0]
         self.rows.append(x)
         self.out.append((float(t[0]), float(t[1])))
+        self.seen[key] = float(t[0])
         return float(t[0])
 
     def arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

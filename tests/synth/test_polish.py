@@ -120,6 +120,12 @@ def test_any_start_is_kept_or_beaten(objective, u, discrete):
     assert np.array_equal(res.row[:ND], row[:ND])
 
 
+def test_the_polish_evaluates_its_start_once(objective):
+    res = polish(objective, _row(objective, WINNER), max_evaluations=30)
+    assert len({r.tobytes() for r in res.rows}) == res.evaluations
+    assert sum(np.array_equal(r, res.rows[0]) for r in res.rows) == 1
+
+
 def test_the_same_start_gives_the_same_rows(objective):
     a = polish(objective, _row(objective, WINNER), max_evaluations=15)
     b = polish(objective, _row(objective, WINNER), max_evaluations=15)
@@ -160,7 +166,12 @@ def test_the_descent_walks_to_a_known_structure_one_position_at_a_time(objective
     # every changed position is one step, the first position first among equal gains
     differ = [i for i in range(ND) if WINNER[i] != target[i]]
     assert res.moves == tuple((i, target[i]) for i in differ)
-    assert res.evaluations == 1 + (len(differ) + 1) * _neighbours()
+    # each row once: after a move, the moved position's changes were all the step before's,
+    # and from the third step on, undoing the move before the last is a row of that step too
+    lower, upper = discrete_bounds(DEFAULT_SHAPE)
+    again = int(sum(upper[i] - lower[i] for i in differ)) + len(differ) - 1
+    assert res.evaluations == 1 + (len(differ) + 1) * _neighbours() - again
+    assert len({r.tobytes() for r in res.rows}) == res.evaluations
     assert np.array_equal(res.row[ND:], start[ND:]) and res.start_cost == len(differ)
 
 
