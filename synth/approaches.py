@@ -451,7 +451,8 @@ class _Run:
             out["model_prior"] = {"model_costs": [float(c) for c in model_costs],
                                   "estimates": prior.means.tolist(), "offset": prior.offset,
                                   "tau": prior.tau, "episode_std": prior.episode_std,
-                                  "model_weight": prior.model_weight.tolist()}
+                                  "model_weight": prior.model_weight.tolist(),
+                                  "common_means": prior.common_means.tolist()}
         return out
 
     # ------------------------------------------------------------------ driver

@@ -14,11 +14,20 @@ designs' residuals ``mean_i - m_i - b`` beyond what their sampling variance expl
 (empirical Bayes), never below :data:`TAU_FLOOR`.  When the model orders the designs as pymunk
 does, the residuals are small and the model's order breaks what 100 episodes cannot; when it
 does not, ``tau`` grows and the estimate falls back to the pymunk means.
+
+The pymunk means are read over common episodes (:func:`common_episode_means`): sample ``j`` of
+every design is the same episode, and a design that OCBA sampled little has been seen only on
+the screen's first episodes. Its plain mean compares it with designs seen on many more, and
+episode costs vary far more between episodes than between these designs (a stuck run costs
+0.5-1, a start next to a black patch 0.02). On one run the model's worst design (0.188 in pymunk
+over 100 episodes) read 0.100 over the first 12, on which the three designs seen on 21-32 read
+0.04-0.05 less than over their own; its plain mean made it the pick, and over common episodes
+it reads 0.154.
 """
 
 from __future__ import annotations
 
-__all__ = ["TAU_FLOOR", "S_FLOOR", "ModelPrior", "model_prior_means"]
+__all__ = ["TAU_FLOOR", "S_FLOOR", "ModelPrior", "common_episode_means", "model_prior_means"]
 
 from dataclasses import dataclass
 
@@ -49,6 +58,9 @@ class ModelPrior:
         ``s``: the pooled deviation of one episode's cost.
     model_weight : numpy.ndarray, shape (m,)
         The weight of ``m_i + b`` in each estimate (0: the pymunk mean alone).
+    common_means : numpy.ndarray, shape (m,)
+        The pymunk means the estimates lean on, read over common episodes
+        (:func:`common_episode_means`).
     """
 
     means: np.ndarray
@@ -56,6 +68,37 @@ class ModelPrior:
     tau: float
     episode_std: float
     model_weight: np.ndarray
+    common_means: np.ndarray
+
+
+def common_episode_means(samples) -> np.ndarray:
+    """Each design's mean cost over all the episodes any design ran, its missing ones filled in.
+
+    Sample ``j`` of every design is episode ``j`` (the screen's common random numbers), so design
+    ``i`` has run episodes ``0 .. n_i - 1``. The costs are fitted by least squares as a design's
+    level plus an episode's (``x_ij = mu_i + e_j``, the episodes' levels summing to zero); ``mu_i``
+    is then the design's mean over every episode, and the difference of two designs' is their
+    mean difference on the episodes both ran. With equal counts these are the sample means.
+
+    Raises
+    ------
+    SynthesisError
+        A design without samples.
+    """
+    n = np.array([len(s) for s in samples], dtype=np.int64)
+    if n.size == 0 or np.any(n < 1):
+        raise SynthesisError(f"common_episode_means needs a sample of every design; got counts "
+                             f"{n.tolist()}")
+    m, episodes = n.size, int(n.max())
+    rows = [(i, j) for i in range(m) for j in range(n[i])]
+    A = np.zeros((len(rows) + 1, m + episodes))
+    y = np.zeros(len(rows) + 1)
+    for k, (i, j) in enumerate(rows):
+        A[k, i] = A[k, m + j] = 1.0
+        y[k] = samples[i][j]
+    A[-1, m:] = 1.0  # the episodes' levels sum to zero: mu is a mean over all of them
+    # every design ran episode 0, so the designs are linked and the fit is unique
+    return np.linalg.lstsq(A, y, rcond=None)[0][:m]
 
 
 def model_prior_means(samples, model_costs) -> ModelPrior:
@@ -64,7 +107,8 @@ def model_prior_means(samples, model_costs) -> ModelPrior:
     Parameters
     ----------
     samples : sequence of sequences of float
-        Each design's pymunk episode costs, at least two each.
+        Each design's pymunk episode costs, at least two each; sample ``j`` of every design is
+        the same episode.
     model_costs : array_like, shape (m,)
         Each design's exact microscopic cost.
 
@@ -80,7 +124,7 @@ def model_prior_means(samples, model_costs) -> ModelPrior:
         raise SynthesisError(f"model_prior_means needs finite model costs and two samples or more "
                          f"for each of the {len(n)} designs; got counts {n.astype(int).tolist()}, "
                          f"model costs {model.tolist()}")
-    mean = np.array([np.mean(s) for s in samples])
+    mean = common_episode_means(samples)
     dof = n - 1
     var = np.array([np.var(s, ddof=1) for s in samples])
     s2 = max(float(np.sum(dof * var) / np.sum(dof)), S_FLOOR ** 2)
@@ -93,4 +137,4 @@ def model_prior_means(samples, model_costs) -> ModelPrior:
     tau = max(np.sqrt(max(excess, 0.0)), TAU_FLOOR)
     w = (1.0 / tau ** 2) / (1.0 / tau ** 2 + prec)
     return ModelPrior(means=w * (model + offset) + (1.0 - w) * mean, offset=offset, tau=tau,
-                      episode_std=float(np.sqrt(s2)), model_weight=w)
+                      episode_std=float(np.sqrt(s2)), model_weight=w, common_means=mean)

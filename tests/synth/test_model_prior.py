@@ -8,7 +8,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from pfsm.errors import InvalidCheckpoint, SynthesisError
-from synth.model_prior import S_FLOOR, TAU_FLOOR, model_prior_means
+from synth.model_prior import S_FLOOR, TAU_FLOOR, common_episode_means, model_prior_means
 from synth.screen import Screen
 
 
@@ -62,8 +62,9 @@ def test_a_model_that_disagrees_is_given_little_weight():
 def test_invariants(samples, shift, seed):
     model = np.random.default_rng(seed).uniform(0, 1, len(samples))
     r = model_prior_means(samples, model)
-    means = np.array([np.mean(s) for s in samples])
-    # each estimate lies between the model's (offset included) and the sample mean
+    means = common_episode_means(samples)
+    assert r.common_means == pytest.approx(means)
+    # each estimate lies between the model's (offset included) and the design's pymunk mean
     lo = np.minimum(model + r.offset, means) - 1e-12
     hi = np.maximum(model + r.offset, means) + 1e-12
     assert np.all((lo <= r.means) & (r.means <= hi))
@@ -75,11 +76,52 @@ def test_invariants(samples, shift, seed):
     assert moved.offset == pytest.approx(r.offset - shift, abs=1e-9)
 
 
+def test_equal_counts_give_the_sample_means():
+    rng = np.random.default_rng(4)
+    samples = [list(rng.uniform(0, 1, 7)) for _ in range(4)]
+    assert common_episode_means(samples) == pytest.approx([np.mean(s) for s in samples])
+
+
+def test_a_design_seen_on_easy_episodes_only_is_read_over_all():
+    # B equals A on the two episodes both ran; A's last two were hard: B is A's equal
+    r = common_episode_means([[0.1, 0.1, 0.5, 0.5], [0.1, 0.1]])
+    assert r == pytest.approx([0.3, 0.3])
+    # plain means would rank B first (0.1 against 0.3); a model that agrees A is better wins
+    prior = model_prior_means([[0.1, 0.1, 0.5, 0.5], [0.12, 0.12]], [0.1, 0.2])
+    assert np.argmin(prior.means) == 0
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.lists(st.floats(-0.5, 0.5), min_size=2, max_size=6), st.integers(0, 2 ** 31))
+def test_common_episodes_recover_an_additive_truth(levels, seed):
+    rng = np.random.default_rng(seed)
+    n = rng.integers(2, 15, len(levels))
+    shocks = rng.uniform(-1, 1, int(n.max()))
+    samples = [list(mu + shocks[:k]) for mu, k in zip(levels, n)]
+    assert common_episode_means(samples) == pytest.approx(np.array(levels) + shocks.mean(),
+                                                          abs=1e-9)
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.lists(st.lists(st.floats(0.0, 1.0), min_size=1, max_size=10), min_size=1,
+                max_size=6),
+       st.floats(-1.0, 1.0), st.integers(0, 9))
+def test_a_shock_shared_by_one_episode_moves_every_design_alike(samples, shock, j):
+    j = j % max(len(s) for s in samples)
+    hit = [[x + shock if k == j else x for k, x in enumerate(s)] for s in samples]
+    base = common_episode_means(samples)
+    moved = common_episode_means(hit)
+    assert moved - base == pytest.approx(np.full(len(samples), shock / max(map(len, samples))),
+                                         abs=1e-9)
+
+
 def test_bad_input_is_named():
     with pytest.raises(SynthesisError, match=r"two samples or more.*counts \[2, 1\]"):
         model_prior_means([[0.1, 0.2], [0.3]], [0.1, 0.2])
     with pytest.raises(SynthesisError, match="model costs"):
         model_prior_means([[0.1, 0.2], [0.3, 0.4]], [0.1, float("nan")])
+    with pytest.raises(SynthesisError, match=r"a sample of every design; got counts \[2, 0\]"):
+        common_episode_means([[0.1, 0.2], []])
 
 
 # ---------------------------------------------------------------------------- the screen
