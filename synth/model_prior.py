@@ -18,11 +18,11 @@ does not, ``tau`` grows and the estimate falls back to the pymunk means.
 The pymunk means are read over common episodes (:func:`common_episode_means`): sample ``j`` of
 every design is the same episode, and a design that OCBA sampled little has been seen only on
 the screen's first episodes. Its plain mean compares it with designs seen on many more, and
-episode costs vary far more between episodes than between these designs (a stuck run costs
-0.5-1, a start next to a black patch 0.02). On one run the model's worst design (0.188 in pymunk
-over 100 episodes) read 0.100 over the first 12, on which the three designs seen on 21-32 read
-0.04-0.05 less than over their own; its plain mean made it the pick, and over common episodes
-it reads 0.154.
+what an episode costs depends on the episode as much as on the design: over 100 common
+episodes, the six designs of a run correlate 0.34-0.83 (mean over pairs; 0.57 over 24 runs).
+On one run the model's worst design (0.188 in pymunk over 100 episodes) read 0.100 over the
+first 12, on which the three designs seen on 21-32 read 0.04-0.05 less than over their own;
+its plain mean made it the pick, and over common episodes it reads 0.154.
 """
 
 from __future__ import annotations
