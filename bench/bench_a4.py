@@ -16,11 +16,14 @@ beside the screen's pick.  ``--replay R`` then replays every run's screen ``R`` 
 recorded episodes (a random half, common to the designs, for the screen; the other half scores
 its pick), with the sample means and with the model-aided choice (:mod:`synth.model_prior`),
 beside the best design and the model's own first; ``--rows F`` reads the rows of earlier
-``--out`` files instead of running::
+``--out`` files instead of running.  With ``--held-out H`` the screened designs are also run
+over ``H`` episodes of another seed (``REEVAL_SEED + 1``): the replay then draws the screen's
+episodes from all the recorded ones, each at most once, as a screen does, and scores the pick
+on the held-out ones::
 
     python bench/bench_a4.py --params P.json --seeds 40 41 --approaches A4 --screened 100 \
-        --replay 60 --out rows.jsonl
-    python bench/bench_a4.py --rows rows.jsonl --replay 60
+        --held-out 100 --replay 40 --out rows.jsonl
+    python bench/bench_a4.py --rows rows.jsonl --replay 40
 """
 
 from __future__ import annotations
@@ -58,18 +61,20 @@ def first_handover(vector) -> str:
     return "; ".join(out) or "(never)"
 
 
-def _reevaluate(vector, workers: int, episodes: int) -> tuple[float, float, list[float]]:
+def _reevaluate(vector, workers: int, episodes: int,
+                seed: int = REEVAL_SEED) -> tuple[float, float, list[float]]:
     """Mean, standard error and costs of ``episodes`` fresh episodes (the same for any FSM)."""
     from pfsm.grammar import decode
     from pfsm.sim.simulate import simulate
 
-    sim = simulate(decode(np.asarray(vector, dtype=float)), episodes, REEVAL_SEED,
+    sim = simulate(decode(np.asarray(vector, dtype=float)), episodes, seed,
                    scenario=DEFAULT_SCENARIO, workers=workers)
     costs = np.asarray(sim.costs, dtype=float)
     return float(sim.mean), float(np.std(costs, ddof=1) / np.sqrt(episodes)), costs.tolist()
 
 
-def run(approach: str, params: Path, seed: int, workers: int, screened: int = 0) -> dict:
+def run(approach: str, params: Path, seed: int, workers: int, screened: int = 0,
+        held_out: int = 0) -> dict:
     from synth import run_approach
 
     with tempfile.TemporaryDirectory(prefix="bench-a4-") as tmp:
@@ -92,6 +97,9 @@ def run(approach: str, params: Path, seed: int, workers: int, screened: int = 0)
              **dict(zip(("pymunk", "pymunk_se", "pymunk_costs"),
                         _reevaluate(v, workers, screened)))}
             for v, c in zip(full[0]["top_full"], full[0]["top_costs"])]
+        for d in row["screened"] if held_out else ():
+            d["held_out_costs"] = _reevaluate(d["vector"], workers, held_out,
+                                              REEVAL_SEED + 1)[2]
     return row
 
 
@@ -113,14 +121,16 @@ def report_screened(rows: list[dict]) -> None:
           f"(the screen's picks: {statistics.median(r['reeval_mean'] for r in rows):.3f})")
 
 
-def _replay_once(costs, model, pool, seed: int, with_model: bool) -> int:
-    """One screen of the recorded designs on episodes drawn from ``pool``: its pick."""
+def _replay_once(costs, model, pool, seed: int, with_model: bool, once: bool = False) -> int:
+    """One screen of the recorded designs on episodes drawn from ``pool`` (each at most once
+    with ``once``): its pick."""
     from synth.approaches import STD_PRIOR_WEIGHT
     from synth.evaluation import evaluation_seeds
     from synth.screen import Screen
 
     m = costs.shape[0]
-    draws = np.random.default_rng(seed).choice(pool, size=4 * BUDGET)
+    rng = np.random.default_rng(seed)
+    draws = rng.permutation(pool) if once else rng.choice(pool, size=4 * BUDGET)
     index = {int(s): j for j, s in enumerate(evaluation_seeds(seed, 0, 4 * BUDGET))}
 
     def fun(X, seeds):  # row i of X is design X[i, 0]; sample j of every design is one episode
@@ -139,21 +149,30 @@ def report_replay(rows: list[dict], replicates: int) -> None:
     if not rows or replicates <= 0:
         return
     picks = defaultdict(list)
+    # a screen draws at most BUDGET episodes of one design: the recorded ones must cover them
+    held = all("held_out_costs" in d and len(d["pymunk_costs"]) >= BUDGET
+               for r in rows for d in r["screened"])
+    how = ("all recorded episodes for the screen, each at most once, the held-out ones to score"
+           if held else "half for the screen, half to score")
     print(f"\n[bench_a4] screens replayed {replicates} times per run on the recorded episodes "
-          f"(half for the screen, half to score)")
+          f"({how})")
     for r in rows:
         costs = np.array([d["pymunk_costs"] for d in r["screened"]])
         model = np.array([d["micro"] for d in r["screened"]])
         rng = np.random.default_rng(r["seed"])
         mine = defaultdict(list)
         for b in range(replicates):
-            perm = rng.permutation(costs.shape[1])
-            half = costs.shape[1] // 2
-            pool, score = perm[:half], perm[half:]
-            truth = costs[:, score].mean(axis=1)
+            if held:
+                pool = np.arange(costs.shape[1])
+                truth = np.array([np.mean(d["held_out_costs"]) for d in r["screened"]])
+            else:
+                perm = rng.permutation(costs.shape[1])
+                half = costs.shape[1] // 2
+                pool, score = perm[:half], perm[half:]
+                truth = costs[:, score].mean(axis=1)
             for name, with_model in (("sample means", False), ("model-aided", True)):
                 mine[name].append(truth[_replay_once(costs, model, pool, 1000 * r["seed"] + b,
-                                                     with_model)])
+                                                     with_model, once=held)])
             mine["best design"].append(truth.min())
             mine["model's first"].append(truth[int(np.argmin(model))])
         print(f"    seed {r['seed']}: " + ", ".join(f"{k} {np.mean(v):.3f}" for k, v in mine.items()))
@@ -199,6 +218,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", type=Path, help="append every row as a JSON line here")
     ap.add_argument("--screened", type=int, default=0, metavar="N",
                     help="also re-evaluate every A4 run's screened designs over N episodes")
+    ap.add_argument("--held-out", type=int, default=0, metavar="H",
+                    help="with --screened, also run the screened designs over H episodes of "
+                         "another seed, for the replay to score on")
     ap.add_argument("--replay", type=int, default=0, metavar="R",
                     help="replay every recorded screen R times (needs --screened or --rows)")
     ap.add_argument("--rows", type=Path, nargs="+", help="rows of earlier --out files to report")
@@ -209,7 +231,7 @@ def main(argv: list[str] | None = None) -> int:
             if line]
     for approach in () if a.rows else a.approaches:
         for s in a.seeds:
-            r = run(approach, a.params, s, a.workers, a.screened)
+            r = run(approach, a.params, s, a.workers, a.screened, a.held_out)
             rows.append(r)
             if a.out is not None:
                 with a.out.open("a") as fh:
