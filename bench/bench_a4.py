@@ -161,11 +161,11 @@ def report_replay(rows: list[dict], replicates: int) -> None:
         model = np.array([d["micro"] for d in r["screened"]])
         rng = np.random.default_rng(r["seed"])
         mine = defaultdict(list)
+        if held:  # every replicate screens on all recorded episodes and scores on the held-out
+            pool = np.arange(costs.shape[1])
+            truth = np.array([np.mean(d["held_out_costs"]) for d in r["screened"]])
         for b in range(replicates):
-            if held:
-                pool = np.arange(costs.shape[1])
-                truth = np.array([np.mean(d["held_out_costs"]) for d in r["screened"]])
-            else:
+            if not held:
                 perm = rng.permutation(costs.shape[1])
                 half = costs.shape[1] // 2
                 pool, score = perm[:half], perm[half:]

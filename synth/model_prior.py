@@ -89,14 +89,13 @@ def common_episode_means(samples) -> np.ndarray:
     if n.size == 0 or np.any(n < 1):
         raise SynthesisError(f"common_episode_means needs a sample of every design; got counts "
                              f"{n.tolist()}")
-    m, episodes = n.size, int(n.max())
-    rows = [(i, j) for i in range(m) for j in range(n[i])]
-    A = np.zeros((len(rows) + 1, m + episodes))
-    y = np.zeros(len(rows) + 1)
-    for k, (i, j) in enumerate(rows):
-        A[k, i] = A[k, m + j] = 1.0
-        y[k] = samples[i][j]
+    m, k = n.size, int(n.sum())
+    design = np.repeat(np.arange(m), n)
+    episode = np.concatenate([np.arange(c) for c in n])
+    A = np.zeros((k + 1, m + int(n.max())))
+    A[np.arange(k), design] = A[np.arange(k), m + episode] = 1.0
     A[-1, m:] = 1.0  # the episodes' levels sum to zero: mu is a mean over all of them
+    y = np.append(np.concatenate([np.asarray(s, dtype=float) for s in samples]), 0.0)
     # every design ran episode 0, so the designs are linked and the fit is unique
     return np.linalg.lstsq(A, y, rcond=None)[0][:m]
 
