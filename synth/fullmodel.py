@@ -11,9 +11,9 @@ reads exactly: a row's continuous values ``u`` in ``[0, 1]`` become
 - parameters no behaviour reads (light following's second, stop's): their defaults;
 - in-range thresholds (conditions 3 and 4): the design range of ``p_range``, one value for the
   whole FSM (the first in-range condition's);
-- floor thresholds (conditions 1, 2, 5, 6): ``[0.15, 0.45]`` for ``u < 1/2`` (the colour's band),
-  ``[0.55, 0.85]`` above (the band takes grey in too, :mod:`pfsm.guards`), never the band around
-  one half where the robot's reading is a coin flip; "always" keeps its default.
+- floor thresholds (conditions 1, 2, 5, 6): ``FLOOR_BAND`` (0.15) for ``u < 1/2`` (the colour's
+  band), ``[0.55, 0.85]`` above (the band takes grey in too, :mod:`pfsm.guards`), never the band
+  around one half where the robot's reading is a coin flip; "always" keeps its default.
 
 :class:`SurfaceExactObjective` is the exact expected cost (:func:`pfsm.evaluate.expected_cost`)
 of :func:`pfsm.surfaces.specialise`'s parameters: noise-free, seeds ignored.
@@ -21,7 +21,7 @@ of :func:`pfsm.surfaces.specialise`'s parameters: noise-free, seeds ignored.
 
 from __future__ import annotations
 
-__all__ = ["FLOOR_RANGE", "BoxedVectorMap", "SurfaceExactObjective", "u_of_vector"]
+__all__ = ["FLOOR_BAND", "FLOOR_RANGE", "BoxedVectorMap", "SurfaceExactObjective", "u_of_vector"]
 
 import time
 from dataclasses import dataclass, field
@@ -36,10 +36,16 @@ from pfsm.surfaces import ResponseSurfaces
 #: in too (:mod:`pfsm.guards`); the coin-flip band around one half is left out.
 FLOOR_RANGE = ((0.15, 0.45), (0.55, 0.85))
 
+#: The width of a band read as its colour.  The model reads every width of the first range
+#: alike (each holds on its colour), pymunk not quite: the narrowest fails now and then under
+#: the sensors' noise (1 control step in 20 on grey), which breaks the strict alternation of a
+#: pair of slots that hand over to each other on the band; wider bands never fail.
+FLOOR_BAND = FLOOR_RANGE[0][0]
+
 
 def _floor_threshold(u: float) -> float:
-    (a, b), (c, d) = FLOOR_RANGE
-    return a + 2 * u * (b - a) if u < 0.5 else c + 2 * (u - 0.5) * (d - c)
+    (c, d) = FLOOR_RANGE[1]
+    return FLOOR_BAND if u < 0.5 else c + 2 * (u - 0.5) * (d - c)
 
 
 def _floor_u(p: float) -> float:
