@@ -436,15 +436,17 @@ class _Run:
         while not scr.finished:
             fun.iteration = scr.iteration + 1
             scr.step()
-            b = scr.best
-            self._iteration_done(spec, scr.iteration, scr.nfev, scr.estimates()[b],
-                                 vmap.full(cands[b]), bar, t0)
+            est = scr.estimates()  # one fit of the model prior per iteration
+            b = scr.best_of(est)
+            self._iteration_done(spec, scr.iteration, scr.nfev, est[b], vmap.full(cands[b]),
+                                 bar, t0)
             self.current = scr.state_dict()
             self.save(force_tables=False)
-        b = scr.best
+        est = scr.estimates()
+        b = scr.best_of(est)
         full = vmap.full(cands[b])
         out = {"vector": full.tolist(), "discrete": full[: self.shape.n_discrete].tolist(),
-               "cost": float(scr.estimates()[b]), "samples": [len(s) for s in scr.samples],
+               "cost": float(est[b]), "samples": [len(s) for s in scr.samples],
                "means": scr.means().tolist(), "candidates": cands.tolist()}
         prior = scr.model_prior()
         if prior is not None:  # the cost above is then the model-aided estimate

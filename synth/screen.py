@@ -110,11 +110,14 @@ class Screen:
 
     @property
     def best(self) -> int:
-        means = self.estimates()
+        return self.best_of(self.estimates())
+
+    def best_of(self, estimates: np.ndarray) -> int:
+        """The choice given the screen's ``estimates``: the cheapest, feasible ones first."""
         if self.violations is None:
-            return int(np.argmin(means))
+            return int(np.argmin(estimates))
         v = self.violations
-        return int(np.lexsort((means, np.where(v > 0, v, 0.0), v > 0))[0])
+        return int(np.lexsort((estimates, np.where(v > 0, v, 0.0), v > 0))[0])
 
     def state_dict(self) -> dict:
         out = {"kind": "screen", "candidates": self.candidates.tolist(), "budget": self.budget,
