@@ -37,9 +37,9 @@ from pfsm.surfaces import ResponseSurfaces
 FLOOR_RANGE = ((0.15, 0.45), (0.55, 0.85))
 
 #: The width of a band read as its colour.  The model reads every width of the first range
-#: alike (each holds on its colour), pymunk not quite: the narrowest fails now and then under
-#: the sensors' noise (1 control step in 20 on grey), which breaks the strict alternation of a
-#: pair of slots that hand over to each other on the band; wider bands never fail.
+#: alike (each holds on its colour); pymunk favours the narrowest slightly where two slots
+#: hand over to each other on grey: it fails under the sensors' noise in about 1 control step
+#: of 20, so the two do not alternate strictly (wider bands practically never fail).
 FLOOR_BAND = FLOOR_RANGE[0][0]
 
 
