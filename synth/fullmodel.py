@@ -32,8 +32,9 @@ from pfsm.errors import SynthesisError
 from pfsm.grammar import BEHAVIORS, CONDITIONS, DEFAULT_SHAPE, FsmShape, decode, join
 from pfsm.surfaces import ResponseSurfaces
 
-#: The floor-condition thresholds searched: a band read as its colour, or one that takes grey
-#: in too (:mod:`pfsm.guards`); the coin-flip band around one half is left out.
+#: The floor-condition thresholds of a band read as its colour, and of one that takes grey in
+#: too (:mod:`pfsm.guards`); the coin-flip band around one half is left out.  A4 searches the
+#: second range and the first's narrowest width, ``FLOOR_BAND``.
 FLOOR_RANGE = ((0.15, 0.45), (0.55, 0.85))
 
 #: The width of a band read as its colour.  The model reads every width of the first range

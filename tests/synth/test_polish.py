@@ -94,7 +94,7 @@ def test_a_band_read_as_its_colour_is_the_narrowest(objective, u):
     floor = _floor_positions(WINNER)
     row[floor] = u  # a row's positions are its vector's
     v = objective.vmap.full(row)
-    (_, _), (c, d) = FLOOR_RANGE
+    _, (c, d) = FLOOR_RANGE
     for i in floor:
         if u < 0.5:
             assert v[i] == FLOOR_BAND
