@@ -12,8 +12,8 @@ reads exactly: a row's continuous values ``u`` in ``[0, 1]`` become
 - in-range thresholds (conditions 3 and 4): the design range of ``p_range``, one value for the
   whole FSM (the first in-range condition's);
 - floor thresholds (conditions 1, 2, 5, 6): ``FLOOR_BAND`` (0.15) for ``u < 1/2`` (the colour's
-  band), ``[0.55, 0.85]`` above (the band takes grey in too, :mod:`pfsm.guards`), never the band
-  around one half where the robot's reading is a coin flip; "always" keeps its default.
+  band), ``FLOOR_WIDE`` (0.55) above (the band takes grey in too, :mod:`pfsm.guards`), never the
+  band around one half where the robot's reading is a coin flip; "always" keeps its default.
 
 :class:`SurfaceExactObjective` is the exact expected cost (:func:`pfsm.evaluate.expected_cost`)
 of :func:`pfsm.surfaces.specialise`'s parameters: noise-free, seeds ignored.
@@ -21,7 +21,8 @@ of :func:`pfsm.surfaces.specialise`'s parameters: noise-free, seeds ignored.
 
 from __future__ import annotations
 
-__all__ = ["FLOOR_BAND", "FLOOR_RANGE", "BoxedVectorMap", "SurfaceExactObjective", "u_of_vector"]
+__all__ = ["FLOOR_BAND", "FLOOR_RANGE", "FLOOR_WIDE", "BoxedVectorMap", "SurfaceExactObjective",
+           "u_of_vector"]
 
 import time
 from dataclasses import dataclass, field
@@ -33,20 +34,24 @@ from pfsm.grammar import BEHAVIORS, CONDITIONS, DEFAULT_SHAPE, FsmShape, decode,
 from pfsm.surfaces import ResponseSurfaces
 
 #: The floor-condition thresholds of a band read as its colour, and of one that takes grey in
-#: too (:mod:`pfsm.guards`); the coin-flip band around one half is left out.  A4 searches the
-#: second range and the first's narrowest width, ``FLOOR_BAND``.
+#: too (:mod:`pfsm.guards`); the coin-flip band around one half is left out.  The model reads
+#: every threshold of one range alike, so A4 takes one of each, the narrowest.
 FLOOR_RANGE = ((0.15, 0.45), (0.55, 0.85))
 
-#: The width of a band read as its colour.  The model reads every width of the first range
-#: alike (each holds on its colour); pymunk favours the narrowest slightly where two slots
-#: hand over to each other on grey: it fails under the sensors' noise in about 1 control step
-#: of 20, so the two do not alternate strictly (wider bands practically never fail).
+#: The width of a band read as its colour.  Pymunk favours the narrowest slightly where two
+#: slots hand over to each other on grey: it fails under the sensors' noise in about 1 control
+#: step of 20, so the two do not alternate strictly (wider bands practically never fail).
 FLOOR_BAND = FLOOR_RANGE[0][0]
+
+#: The threshold of a band that takes grey in too.  At 0.55 a white band fails on grey in
+#: about 1 control step of 5 (from 0.6 on practically never), which delays a hand-over on
+#: leaving a black patch; pymunk favours it (measured on a hand-over to light following on
+#: "white or grey, black seen" and back on black).
+FLOOR_WIDE = FLOOR_RANGE[1][0]
 
 
 def _floor_threshold(u: float) -> float:
-    (c, d) = FLOOR_RANGE[1]
-    return FLOOR_BAND if u < 0.5 else c + 2 * (u - 0.5) * (d - c)
+    return FLOOR_BAND if u < 0.5 else FLOOR_WIDE
 
 
 def _floor_u(p: float) -> float:

@@ -14,7 +14,14 @@ from pfsm.grammar import DEFAULT_SHAPE, default_continuous, discrete_bounds, joi
 from pfsm.params import load_params
 from pfsm.scenario import DEFAULT_SCENARIO
 from pfsm.surfaces import load_surfaces
-from synth.fullmodel import FLOOR_BAND, FLOOR_RANGE, BoxedVectorMap, SurfaceExactObjective, u_of_vector
+from synth.fullmodel import (
+    FLOOR_BAND,
+    FLOOR_RANGE,
+    FLOOR_WIDE,
+    BoxedVectorMap,
+    SurfaceExactObjective,
+    u_of_vector,
+)
 from synth.polish import descend, polish
 from tests.pfsm import surface_files
 
@@ -89,32 +96,28 @@ def _floor_positions(discrete) -> list[int]:
 
 @given(u=st.floats(0.0, 1.0))
 @settings(max_examples=40, deadline=None)
-def test_a_band_read_as_its_colour_is_the_narrowest(objective, u):
+def test_a_floor_threshold_is_the_narrowest_of_its_range(objective, u):
     row = _row(objective, WINNER)
     floor = _floor_positions(WINNER)
     row[floor] = u  # a row's positions are its vector's
     v = objective.vmap.full(row)
-    _, (c, d) = FLOOR_RANGE
-    for i in floor:
-        if u < 0.5:
-            assert v[i] == FLOOR_BAND
-        else:
-            assert c <= v[i] <= d
+    assert np.all(v[floor] == (FLOOR_BAND if u < 0.5 else FLOOR_WIDE))
+    assert (FLOOR_BAND, FLOOR_WIDE) == (FLOOR_RANGE[0][0], FLOOR_RANGE[1][0])
 
 
 @pytest.mark.parametrize("discrete", [WINNER, [1, 2, 1, 0, 1, 6, 1, 1], [1, 2, 1, 0, 6, 2, 1, 6],
                                       [2, 1, 1, 1, 5, 0, 2, 4]])
-def test_the_model_reads_every_band_width_of_the_first_range_alike(objective, discrete):
-    # why A4 gives every such band one width: the model cannot tell them apart
+def test_the_model_reads_every_threshold_of_a_range_alike(objective, discrete):
+    # why A4 gives every floor threshold one value per range: the model cannot tell them apart
     v = objective.vmap.full(_row(objective, discrete))
     floor = _floor_positions(discrete)
-    (a, b), _ = FLOOR_RANGE
-    costs = set()
-    for w in (a, 0.2, 0.3, b):
-        x = v.copy()
-        x[floor] = w
-        costs.add(objective.cost(x))
-    assert len(costs) == 1
+    for a, b in FLOOR_RANGE:
+        costs = set()
+        for w in (a, a + 0.05, b - 0.15, b):
+            x = v.copy()
+            x[floor] = w
+            costs.add(objective.cost(x))
+        assert len(costs) == 1
 
 
 def test_the_polish_finds_a_bowls_centre(objective):
