@@ -43,10 +43,10 @@ FLOOR_RANGE = ((0.15, 0.45), (0.55, 0.85))
 #: step of 20, so the two do not alternate strictly (wider bands practically never fail).
 FLOOR_BAND = FLOOR_RANGE[0][0]
 
-#: The threshold of a band that takes grey in too.  At 0.55 a white band fails on grey in
-#: about 1 control step of 5 (from 0.6 on practically never), which delays a hand-over on
-#: leaving a black patch; pymunk favours it (measured on a hand-over to light following on
-#: "white or grey, black seen" and back on black).
+#: The threshold of a band that takes grey in too.  At 0.55 a white or black band fails on
+#: grey in about 1 control step of 5 (from 0.6 on practically never; a grey band never), which
+#: delays a hand-over on leaving a black patch; pymunk favours it (measured on a hand-over to
+#: light following on "white or grey, black seen" and back on black).
 FLOOR_WIDE = FLOOR_RANGE[1][0]
 
 
