@@ -68,13 +68,18 @@ def test_smooth_positions_of_the_winner(objective):
     assert objective.vmap.smooth_positions(np.asarray([1, 1, 1, 0, 1, 6, 1, 2], float)) == (0, 1)
 
 
+def _floor_positions(discrete) -> list[int]:
+    """The vector positions of ``discrete``'s floor-condition thresholds."""
+    off = ND + DEFAULT_SHAPE.n_states * DEFAULT_SHAPE.n_behavior_params
+    C = np.asarray(discrete)[DEFAULT_SHAPE.slices["C"]]
+    return [off + j * DEFAULT_SHAPE.n_condition_params for j, c in enumerate(C)
+            if c not in (0, 3, 4)]
+
+
 def test_only_smooth_and_floor_positions_move_the_cost(objective):
     row = _row(objective, WINNER)
     smooth = set(objective.vmap.smooth_positions(row[:ND]))
-    off = DEFAULT_SHAPE.n_states * DEFAULT_SHAPE.n_behavior_params  # first condition threshold
-    C = WINNER[DEFAULT_SHAPE.slices["C"]]
-    floor = {off + j * DEFAULT_SHAPE.n_condition_params for j, c in enumerate(C)
-             if c not in (0, 3, 4)}
+    floor = {p - ND for p in _floor_positions(WINNER)}  # positions of u
     base = objective(row[None])[0]
     for i in range(DEFAULT_SHAPE.n_continuous):
         x = row.copy()
@@ -84,14 +89,6 @@ def test_only_smooth_and_floor_positions_move_the_cost(objective):
             assert moved, f"smooth position {i} changes nothing"
         elif i not in floor:
             assert not moved, f"position {i} is read by the model"
-
-
-def _floor_positions(discrete) -> list[int]:
-    """The vector positions of ``discrete``'s floor-condition thresholds."""
-    off = ND + DEFAULT_SHAPE.n_states * DEFAULT_SHAPE.n_behavior_params
-    C = np.asarray(discrete)[DEFAULT_SHAPE.slices["C"]]
-    return [off + j * DEFAULT_SHAPE.n_condition_params for j, c in enumerate(C)
-            if c not in (0, 3, 4)]
 
 
 @given(u=st.floats(0.0, 1.0))
