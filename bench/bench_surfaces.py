@@ -13,6 +13,10 @@ correlation, next to the same model without surfaces (every vector read at the d
 
 (``--params`` skips the calibration; ``--cache`` keeps the pymunk means of the panel;
 ``--fixed`` scores every vector the cache holds instead, to compare two models on one set.)
+Several seeds with as many caches score each panel, then all their vectors together, with a
+bootstrap interval over the vectors::
+
+    python bench/bench_surfaces.py --params P.json --fixed --seed 5 6 --cache p5.json p6.json
 """
 
 from __future__ import annotations
@@ -75,7 +79,25 @@ def score(params_file: Path, *, panel: int, episodes: int, seed: int, workers: i
     for e in out["entries"]:
         e["flickers"] = flickers(e["vector"], params, surf)
         e["black_handover"] = black_handover(e["vector"])
+        e["slow"] = slow(e["vector"])
     return out
+
+
+#: Below this aggressivity a behaviour is "slow": the surfaces read such settings worst
+#: (docs/calibration.md, "Braitenberg at low aggressivity").
+SLOW_AGGRESSIVITY = 0.2
+
+
+def slow(vector) -> bool:
+    """Whether one of the FSM's Braitenberg or light-following slots runs at an aggressivity
+    below :data:`SLOW_AGGRESSIVITY`."""
+    import numpy as np
+
+    from pfsm.grammar import decode
+
+    fsm = decode(np.asarray(vector, dtype=float))
+    return any(st.behavior in (1, 2) and float(st.params[0]) < SLOW_AGGRESSIVITY
+               for st in fsm.states)
 
 
 def black_handover(vector) -> bool:
@@ -126,7 +148,9 @@ def _print(res: dict, wall_cal: float | None) -> None:
               f"pymunk {e['sim_mean']:.3f} +- {e['sim_se']:.3f}{note}")
     for kind, key, keep in (("flickering", "flickers", True), ("steady", "flickers", False),
                             ("black-handover", "black_handover", True),
-                            ("other", "black_handover", False)):
+                            ("other", "black_handover", False),
+                            (f"slow (aggressivity < {SLOW_AGGRESSIVITY})", "slow", True),
+                            ("not slow", "slow", False)):
         err = [e["micro"] - e["sim_mean"] for e in res["entries"] if e.get(key) == keep]
         if err:
             print(f"    {kind} FSMs: {len(err)}, MAE {sum(map(abs, err)) / len(err):.4f}, "
@@ -139,6 +163,33 @@ def _print(res: dict, wall_cal: float | None) -> None:
           f" its Spearman: {res['spearman_noise_ceiling']:.3f}")
     if wall_cal is not None:
         print(f"    calibration (model and surfaces): {wall_cal:.0f} s")
+
+
+def pooled(results: list[dict], *, replicates: int = 2000, seed: int = 0) -> dict:
+    """MAE and Spearman over every vector of several scored panels, each with a 95 % bootstrap
+    interval over the vectors, and the mean signed error."""
+    import numpy as np
+    from scipy.stats import spearmanr
+
+    micro = np.array([e["micro"] for r in results for e in r["entries"]])
+    sim = np.array([e["sim_mean"] for r in results for e in r["entries"]])
+    rng = np.random.default_rng(seed)
+    idx = rng.integers(0, micro.size, (replicates, micro.size))
+    maes = np.abs(micro[idx] - sim[idx]).mean(axis=1)
+    rhos = np.array([spearmanr(micro[i], sim[i])[0] for i in idx])
+    return {"vectors": int(micro.size), "mae": float(np.abs(micro - sim).mean()),
+            "mae_interval": [float(v) for v in np.percentile(maes, [2.5, 97.5])],
+            "spearman": float(spearmanr(micro, sim)[0]),
+            "spearman_interval": [float(v) for v in np.nanpercentile(rhos, [2.5, 97.5])],
+            "mean_signed": float((micro - sim).mean())}
+
+
+def _print_pooled(p: dict) -> None:
+    lo, hi = p["mae_interval"]
+    rlo, rhi = p["spearman_interval"]
+    print(f"\n[bench_surfaces] all {p['vectors']} vectors together: MAE {p['mae']:.4f} "
+          f"[{lo:.4f}, {hi:.4f}], Spearman {p['spearman']:.3f} [{rlo:.3f}, {rhi:.3f}] (95 % "
+          f"bootstrap over the vectors), mean signed {p['mean_signed']:+.4f}")
 
 
 @pytest.mark.bench
@@ -156,7 +207,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--params", type=Path, help="a parameter file with surfaces (else calibrate)")
     ap.add_argument("--out", type=Path, default=Path("bench-surfaces.json"),
                     help="where the calibrated parameter file goes (without --params)")
-    ap.add_argument("--seed", type=int, default=PANEL_SEED, help="panel seed")
+    ap.add_argument("--seed", type=int, nargs="+", default=[PANEL_SEED],
+                    help="panel seed(s); several need as many --cache files")
     ap.add_argument("--calibration-seed", type=int, default=CALIBRATION_SEED)
     ap.add_argument("--panel", type=int, default=PANEL)
     ap.add_argument("--episodes", type=int, default=EPISODES)
@@ -165,27 +217,36 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--untied", action="store_true",
                     help="draw every continuous value on its own (what the model approximates)")
     ap.add_argument("--workers", type=int, default=2)
-    ap.add_argument("--cache", type=Path, help="keep the panel's pymunk means here")
+    ap.add_argument("--cache", type=Path, nargs="+",
+                    help="keep the panel's pymunk means here (one file per seed)")
     ap.add_argument("--fixed", action="store_true",
                     help="score every vector --cache holds for this seed instead of drawing the "
                          "panel (half of a panel is the model's own best structures, so two "
                          "models draw different panels; a fixed set compares them)")
     ap.add_argument("--json", action="store_true")
     a = ap.parse_args(argv)
-    if a.fixed and (a.cache is None or not a.cache.exists()):
-        ap.error("--fixed scores the vectors of an existing --cache file; give one")
+    caches = a.cache or [None] * len(a.seed)
+    if len(caches) != len(a.seed):
+        ap.error(f"{len(a.seed)} seed(s) and {len(caches)} --cache file(s); give one per seed")
+    if a.fixed and any(c is None or not c.exists() for c in caches):
+        ap.error("--fixed scores the vectors of existing --cache files; give one per seed")
     wall = None
     p = a.params
     if p is None:
         p = a.out
         wall = calibrate(p, seed=a.calibration_seed, workers=a.workers, points=a.points,
                          episodes=20, design_episodes=a.design_episodes)
-    res = score(p, panel=a.panel, episodes=a.episodes, seed=a.seed, workers=a.workers,
-                cache=a.cache, tied=not a.untied, fixed=a.fixed)
+    results = [score(p, panel=a.panel, episodes=a.episodes, seed=s, workers=a.workers,
+                     cache=c, tied=not a.untied, fixed=a.fixed) for s, c in zip(a.seed, caches)]
+    together = pooled(results) if len(results) > 1 else None
     if a.json:
-        json.dump(res, sys.stdout, indent=1)
-    else:
+        json.dump(results[0] if together is None else {"panels": results, "pooled": together},
+                  sys.stdout, indent=1)
+        return 0
+    for res in results:
         _print(res, wall)
+    if together is not None:
+        _print_pooled(together)
     return 0
 
 
