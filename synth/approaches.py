@@ -277,8 +277,10 @@ class _Run:
                 starts = tops
                 tops, costs, out["polish"] = self._polish(spec, reserve, fun, tops, costs,
                                                           bar, opt, violation)
-                tops, costs = _one_per_structure(starts, tops, costs, memo, spec.top_k,
-                                                 self.shape)
+                tops, costs, refills = self._polish_refills(spec, reserve, fun, starts, tops,
+                                                            costs, memo, bar, opt, violation)
+                if refills:
+                    out["polish"]["refills"] = refills
                 out["vector"], out["cost"] = vmap.full(tops[0]).tolist(), costs[0]
                 out["discrete"] = out["vector"][: self.shape.n_discrete]
             out["top_full"] = [vmap.full(x).tolist() for x in tops]
@@ -358,8 +360,8 @@ class _Run:
                 n += res.evaluations
             results.append((x, descents[-1].cost) if res is None else (res.row, res.cost))
         order = sorted(range(len(results)), key=lambda i: (results[i][1], i))
-        spent = n + sum(d.evaluations for d in descents)
-        bar.update(opt.nfev + spent, opt.iteration, results[order[0]][1])
+        bar.update(self.ledger.counts(spec.name).get(spec.level, 0), opt.iteration,
+                   results[order[0]][1])
         summary = {"designs": len(results), "cap": cap, "evaluations": n,
                    "start_costs": [float(c) for c in costs],
                    "costs": [float(results[i][1]) for i in range(len(results))]}
@@ -369,6 +371,26 @@ class _Run:
                             "descent_costs": [d.cost for d in descents],
                             "descent_moves": [[list(m) for m in d.moves] for d in descents]})
         return [results[i][0] for i in order], [results[i][1] for i in order], summary
+
+    def _polish_refills(self, spec: StageSpec, reserve: tuple[int, int, int], fun, starts: list,
+                        tops: list, costs: list, memo: list, bar, opt, violation):
+        """:func:`_polished_per_structure`, each refill descended and polished as the swarm's
+        designs were while the stage's budget lasts."""
+        steps, cap, _ = reserve
+
+        def polish_one(x, c):
+            left = spec.budget - self.ledger.counts(spec.name).get(spec.level, 0)
+            # the descent and the polish in the reserve's proportion, cut to what is left
+            d = min(steps, left * steps // max(1, steps + cap))
+            p = min(cap, left - d)
+            if d + p < 1:
+                return None
+            got, got_costs, summary = self._polish(spec, (d, p, 0), fun, [x], [c], bar, opt,
+                                                   violation)
+            return got[0], got_costs[0], summary
+
+        return _polished_per_structure(starts, tops, costs, memo, spec.top_k, self.shape,
+                                       polish_one)
 
     def _full_x0(self, vmap, spec: StageSpec) -> np.ndarray:
         """A4's swarm starts on the ranking's best structures, each with its defaults."""
@@ -550,18 +572,45 @@ def _structure(row, shape: FsmShape) -> tuple:
                                     shape).tolist())
 
 
+def _row_key(row) -> tuple:
+    return tuple(np.asarray(row, dtype=float).tolist())
+
+
 def _one_per_structure(starts, tops, costs, memo, k, shape: FsmShape) -> tuple[list, list]:
     """The ``k`` designs handed on after A4's descent and polish (``tops``, from ``starts``):
     two the descent took to one structure are screened once, and the swarm's next distinct
-    designs (``memo``'s ``(row, cost)``) take their places, but none of a structure the
-    descent left for a cheaper one."""
-    left = {_structure(x, shape) for x in starts} - {_structure(x, shape) for x in tops}
-    rest = [m for m in memo if _structure(m[0], shape) not in left]
+    designs (``memo``'s ``(row, cost)``) take their places, but none of a structure a descent
+    started from: its polished design stands for it, or was another's twin, or the descent
+    left it for a cheaper one."""
+    started = {_structure(x, shape) for x in starts}
+    rest = [m for m in memo if _structure(m[0], shape) not in started]
     pool = [*tops, *(m[0] for m in rest)]
     pool_costs = [*costs, *(m[1] for m in rest)]
     keep = _best_distinct_rows(pool, pool_costs, k, shape)
     return ([np.asarray(pool[i], dtype=float) for i in keep],
             [float(pool_costs[i]) for i in keep])
+
+
+def _polished_per_structure(starts, tops, costs, memo, k, shape: FsmShape,
+                            polish_one) -> tuple[list, list, list]:
+    """:func:`_one_per_structure`, with every design the swarm refills (the place of a
+    structure two polished designs shared) polished in turn by ``polish_one(row, cost)`` (the
+    polished ``(row, cost, summary)``, or None when the budget is spent): the screen would
+    otherwise weigh a design the model can still improve against polished ones, and pick it
+    for the model's error. A refill whose polish lands on another's twin is refilled again.
+    Returns the designs, their costs, and the refills' polish summaries."""
+    done = {_row_key(x) for x in tops}
+    summaries = []
+    while True:
+        picked, picked_costs = _one_per_structure(starts, tops, costs, memo, k, shape)
+        fresh = [(x, c) for x, c in zip(picked, picked_costs) if _row_key(x) not in done]
+        got = polish_one(*fresh[0]) if fresh else None
+        if got is None:
+            return picked, picked_costs, summaries
+        (x, _), (row, cost, summary) = fresh[0], got
+        summaries.append(summary)
+        done |= {_row_key(x), _row_key(row)}
+        starts, tops, costs = [*starts, x], [*tops, row], [*costs, cost]
 
 
 def _best_distinct_rows(vectors, costs, k, shape: FsmShape,
