@@ -24,19 +24,28 @@ pressed against an obstacle, could stay where no reading was grey under all four
 (4 of the 6 runs in 100 that never finished; 0.101 on the model, 0.157 in pymunk over 100
 episodes). One change (the second condition to "white", which takes grey in) made three of
 them 0.093-0.105 on the model and 0.096-0.113 in pymunk.
+
+A transition back to its own state never fires, so the swarm leaves its conditions wherever
+they fell; opening it takes its destination and its conditions at once, which no change of one
+position does (from "light following for good" at 0.103 on the model, handing back to
+Braitenberg on the stale conditions cost 0.40, on "grey and grey" 0.102, and 0.094 once the
+polish took light following's aggressivity to 1). :func:`descend` therefore also
+tries every opening of each closed transition, every set of conditions on every other
+destination.
 """
 
 from __future__ import annotations
 
 __all__ = ["DescentResult", "PolishResult", "descend", "polish"]
 
+import itertools
 from dataclasses import dataclass
 
 import numpy as np
 from scipy.optimize import minimize
 
 from pfsm.errors import SynthesisError
-from pfsm.grammar import discrete_bounds
+from pfsm.grammar import CONDITIONS, discrete_bounds
 
 
 @dataclass(frozen=True)
@@ -78,9 +87,10 @@ class PolishResult(_Search):
 @dataclass(frozen=True)
 class DescentResult(_Search):
     """One design's descent over its discrete positions; ``moves``: the steps taken, in order,
-    as ``(position, new value)``."""
+    as ``(position, new value)``, an opening as ``(position, new value, ...)`` over its
+    destination and conditions."""
 
-    moves: tuple[tuple[int, int], ...] = ()
+    moves: tuple[tuple[int, ...], ...] = ()
 
 
 class _Spent(Exception):
@@ -174,13 +184,40 @@ def polish(objective, row: np.ndarray, *, max_evaluations: int) -> PolishResult:
                         message, smooth=tuple(smooth))
 
 
+def _openings(row: np.ndarray, shape) -> list[tuple[np.ndarray, tuple[int, ...]]]:
+    """Rows that open each closed transition of ``row`` (one back to its own state, which
+    never fires, so its conditions are whatever the swarm left): every other destination with
+    every set of conditions, each with its move ``(position, value, ...)``."""
+    sl, n_c = shape.slices, shape.n_conditions
+    d0, c0 = sl["D"].start, sl["C"].start
+    out = []
+    for t in range(shape.n_transitions):
+        source = t // max(shape.n_states - 1, 1)
+        if int(row[d0 + t]) != source:
+            continue
+        for dest in range(shape.n_states):
+            if dest == source:
+                continue
+            for conds in itertools.combinations_with_replacement(CONDITIONS.ids, n_c):
+                x = row.copy()
+                x[d0 + t] = dest
+                x[c0 + t * n_c: c0 + (t + 1) * n_c] = conds
+                move = (d0 + t, dest, *(v for j, c in enumerate(conds)
+                                        for v in (c0 + t * n_c + j, int(c))))
+                out.append((x, move))
+    return out
+
+
 def descend(objective, row: np.ndarray, *, max_evaluations: int,
-            violation=None) -> DescentResult:
+            violation=None, openings: bool = True) -> DescentResult:
     """Best-improvement steps of ``row``'s discrete positions on ``objective``.
 
     Each step evaluates every change of one discrete position to another value in its bounds
-    (positions in order, values ascending) and takes the cheapest, if it is cheaper than the
-    row; it stops when none is, or at ``max_evaluations`` (then the best row seen is kept).
+    (positions in order, values ascending), then, with ``openings``, every opening of a closed
+    transition (:func:`_openings`: one change of a single position cannot open one, since
+    the conditions it would fire on were never read, so the swarm's are as good as random),
+    and takes the cheapest, if it is cheaper than the row; it stops when none is, or at
+    ``max_evaluations`` (then the best row seen is kept).
     The continuous row ``u`` is kept, so a changed condition reads its ``u`` in its own range.
 
     Parameters
@@ -193,6 +230,9 @@ def descend(objective, row: np.ndarray, *, max_evaluations: int,
     violation : callable, optional
         ``row -> float``, the run's requirements (positive: violated): a change that violates
         more than the start is not taken.
+    openings : bool
+        Also open closed transitions (a move of ``1 + N_C`` positions, recorded as
+        ``(position, value, ...)``).
 
     Raises
     ------
@@ -205,22 +245,26 @@ def descend(objective, row: np.ndarray, *, max_evaluations: int,
     allowed = -np.inf if violation is None else max(0.0, float(violation(row)))
     evaluate = _Evaluations(objective, max_evaluations)
     cost = evaluate(row.copy())
-    moves: list[tuple[int, int]] = []
-    message = "no cheaper change of one position"
+    moves: list[tuple[int, ...]] = []
+    message = "no cheaper change of one position" + (" or opening" if openings else "")
     try:
         while True:
             step = None
+            changes = []
             for i in range(shape.n_discrete):
                 for v in range(int(lower[i]), int(upper[i]) + 1):
-                    if v == int(row[i]):
-                        continue
-                    x = row.copy()
-                    x[i] = v
-                    if violation is not None and float(violation(x)) > allowed:
-                        continue
-                    c = evaluate(x)
-                    if c < cost and (step is None or c < step[0]):
-                        step = (c, x, (i, v))
+                    if v != int(row[i]):
+                        x = row.copy()
+                        x[i] = v
+                        changes.append((x, (i, v)))
+            if openings:
+                changes += _openings(row, shape)
+            for x, move in changes:
+                if violation is not None and float(violation(x)) > allowed:
+                    continue
+                c = evaluate(x)
+                if c < cost and (step is None or c < step[0]):
+                    step = (c, x, move)
             if step is None:
                 break
             cost, row = step[0], step[1]

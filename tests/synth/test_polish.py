@@ -199,7 +199,8 @@ def _neighbours() -> int:
 def test_the_descent_walks_to_a_known_structure_one_position_at_a_time(objective):
     target = [2, 1, 1, 1, 3, 6, 6, 6]
     start = _row(objective, WINNER)
-    res = descend(_Hamming(objective.vmap, target), start, max_evaluations=1000)
+    res = descend(_Hamming(objective.vmap, target), start, max_evaluations=1000,
+                  openings=False)
     assert np.array_equal(res.row[:ND], target) and res.cost == 0.0
     # every changed position is one step, the first position first among equal gains
     differ = [i for i in range(ND) if WINNER[i] != target[i]]
@@ -211,6 +212,40 @@ def test_the_descent_walks_to_a_known_structure_one_position_at_a_time(objective
     assert res.evaluations == 1 + (len(differ) + 1) * _neighbours() - again
     assert len({r.tobytes() for r in res.rows}) == res.evaluations
     assert np.array_equal(res.row[ND:], start[ND:]) and res.start_cost == len(differ)
+
+
+class _Exactly:
+    """A known answer: 0 on one discrete part, 1 elsewhere (no single change helps)."""
+
+    def __init__(self, vmap, target):
+        self.vmap, self.target = vmap, np.asarray(target, dtype=float)
+        self.level = "micro-exact"
+
+    def timed(self, X, seeds=None):
+        X = np.atleast_2d(X)
+        return np.c_[np.any(X[:, :ND] != self.target, axis=1).astype(float),
+                     np.zeros(X.shape[0])]
+
+
+def test_the_descent_opens_a_closed_transition_whole(objective):
+    # light following returns to itself, on conditions never read; handing back needs the
+    # destination and both conditions at once
+    start = _row(objective, [1, 2, 1, 1, 1, 6, 0, 3])
+    target = [1, 2, 1, 0, 1, 6, 1, 1]
+    res = descend(_Exactly(objective.vmap, target), start, max_evaluations=1000)
+    assert np.array_equal(res.row[:ND], target) and res.cost == 0.0
+    assert res.moves == ((3, 0, 6, 1, 7, 1),)
+    assert np.array_equal(res.row[ND:], start[ND:])
+    # the single changes, then the 28 sets of two of the 7 conditions: one step, then one more
+    # finding nothing cheaper
+    assert res.evaluations <= 1 + 2 * (_neighbours() + 28)
+    closed = descend(_Exactly(objective.vmap, target), start, max_evaluations=1000,
+                     openings=False)
+    assert closed.cost == 1.0 and closed.moves == ()
+    # a structure without a closed transition has no openings
+    far = _Exactly(objective.vmap, [2, 1, 1, 1, 3, 6, 6, 6])
+    assert descend(far, _row(objective, WINNER), max_evaluations=1000).evaluations \
+        == 1 + _neighbours()
 
 
 def test_the_descent_keeps_its_cap_and_the_best_row_it_saw(objective):
