@@ -214,17 +214,13 @@ def test_the_descent_walks_to_a_known_structure_one_position_at_a_time(objective
     assert np.array_equal(res.row[ND:], start[ND:]) and res.start_cost == len(differ)
 
 
-class _Exactly:
+class _Exactly(_Hamming):
     """A known answer: 0 on one discrete part, 1 elsewhere (no single change helps)."""
 
-    def __init__(self, vmap, target):
-        self.vmap, self.target = vmap, np.asarray(target, dtype=float)
-        self.level = "micro-exact"
-
     def timed(self, X, seeds=None):
-        X = np.atleast_2d(X)
-        return np.c_[np.any(X[:, :ND] != self.target, axis=1).astype(float),
-                     np.zeros(X.shape[0])]
+        out = super().timed(X, seeds)
+        out[:, 0] = np.minimum(out[:, 0], 1.0)
+        return out
 
 
 def test_the_descent_opens_a_closed_transition_whole(objective):
