@@ -148,40 +148,39 @@ def test_without_surfaces_a4_calibrates_them(tmp_path, monkeypatch):
     assert again.vector.tolist() == res.vector.tolist()
 
 
+def _row(discrete, u):
+    """A design row: ``discrete``, every continuous value ``u``."""
+    return np.r_[np.asarray(discrete, float), np.full(DEFAULT_SHAPE.n_continuous, u)]
+
+
 def test_after_the_descent_one_design_per_structure_is_handed_on():
     from synth.approaches import _one_per_structure, _structure
 
     nd = DEFAULT_SHAPE.n_discrete
-
-    def row(discrete, u):
-        return np.r_[np.asarray(discrete, float), np.full(DEFAULT_SHAPE.n_continuous, u)]
-
     a, b, c, d = ([1, 2, 1, 0, 6, 6, 1, 1], [1, 2, 1, 0, 6, 2, 1, 1], [1, 2, 1, 0, 1, 6, 1, 1],
                   [1, 2, 1, 0, 4, 6, 3, 1])
-    starts = [row(a, 0.1), row(c, 0.5)]
+    starts = [_row(a, 0.1), _row(c, 0.5)]
     # the descent took the first design from a to b; the second stayed on c, and reached b too
-    tops, costs = [row(b, 0.1), row(b, 0.9)], [0.093, 0.094]
-    memo = [(row(a, 0.5), 0.095), (row(d, 0.6), 0.096), (row(c, 0.7), 0.12)]
+    tops, costs = [_row(b, 0.1), _row(b, 0.9)], [0.093, 0.094]
+    memo = [(_row(a, 0.5), 0.095), (_row(d, 0.6), 0.096), (_row(c, 0.7), 0.12)]
     got, got_costs = _one_per_structure(starts, tops, costs, memo, 2, DEFAULT_SHAPE)
     # b once, then the swarm's next distinct design d; a, which the descent left, never again
     # (though it is cheaper)
     assert [_structure(x, DEFAULT_SHAPE) for x in got] == \
-        [_structure(row(b, 0), DEFAULT_SHAPE), _structure(row(d, 0), DEFAULT_SHAPE)]
+        [_structure(_row(b, 0), DEFAULT_SHAPE), _structure(_row(d, 0), DEFAULT_SHAPE)]
     assert got_costs == [0.093, 0.096] and np.array_equal(got[0][nd:], tops[0][nd:])
 
 
 def test_the_designs_refilled_after_the_polish_are_polished_too():
     from synth.approaches import _polished_per_structure, _structure
 
-    def row(discrete, u):
-        return np.r_[np.asarray(discrete, float), np.full(DEFAULT_SHAPE.n_continuous, u)]
-
+    nd = DEFAULT_SHAPE.n_discrete
     a, c, d, e = ([1, 2, 1, 0, 6, 6, 1, 1], [1, 2, 1, 0, 1, 6, 1, 1], [1, 2, 1, 0, 4, 6, 3, 1],
                   [1, 2, 1, 0, 6, 2, 1, 1])
-    assert len({_structure(row(s, 0), DEFAULT_SHAPE) for s in (a, c, d, e)}) == 4
+    assert len({_structure(_row(s, 0), DEFAULT_SHAPE) for s in (a, c, d, e)}) == 4
     # the polish took a and c to one cost (one chain): c is dropped as a's twin
-    starts, tops, costs = [row(a, 0.1), row(c, 0.5)], [row(a, 0.2), row(c, 0.6)], [0.093, 0.093]
-    memo = [(row(c, 0.9), 0.095), (row(d, 0.6), 0.096), (row(e, 0.5), 0.097)]
+    starts, tops, costs = [_row(a, 0.1), _row(c, 0.5)], [_row(a, 0.2), _row(c, 0.6)], [0.093, 0.093]
+    memo = [(_row(c, 0.9), 0.095), (_row(d, 0.6), 0.096), (_row(e, 0.5), 0.097)]
 
     def polisher(outcomes, budget):
         calls = []
@@ -191,16 +190,16 @@ def test_the_designs_refilled_after_the_polish_are_polished_too():
             if len(calls) > budget:
                 return None
             u, c = outcomes[calls[-1]]
-            return np.r_[x[: DEFAULT_SHAPE.n_discrete], x[DEFAULT_SHAPE.n_discrete:] + u], c, {}
+            return np.r_[x[:nd], x[nd:] + u], c, {}
         return polish_one, calls
 
-    key = {n: _structure(row(s, 0), DEFAULT_SHAPE) for n, s in zip("acde", (a, c, d, e))}
+    key = {n: _structure(_row(s, 0), DEFAULT_SHAPE) for n, s in zip("acde", (a, c, d, e))}
     # d, refilled, is polished; c, unpolished, never comes back though cheaper than d
     polish_one, calls = polisher({key["d"]: (0.01, 0.0931)}, 5)
     got, got_costs, summaries = _polished_per_structure(starts, tops, costs, memo, 2,
                                                         DEFAULT_SHAPE, polish_one)
     assert calls == [key["d"]] and len(summaries) == 1
-    assert got_costs == [0.093, 0.0931] and np.allclose(got[1][8:], 0.61)
+    assert got_costs == [0.093, 0.0931] and np.allclose(got[1][nd:], 0.61)
     # d's polish lands on a's twin too: e is refilled and polished in turn
     polish_one, calls = polisher({key["d"]: (0.01, 0.093), key["e"]: (0.02, 0.0935)}, 5)
     got, got_costs, _ = _polished_per_structure(starts, tops, costs, memo, 2, DEFAULT_SHAPE,
@@ -210,4 +209,4 @@ def test_the_designs_refilled_after_the_polish_are_polished_too():
     polish_one, calls = polisher({}, 0)
     got, got_costs, summaries = _polished_per_structure(starts, tops, costs, memo, 2,
                                                         DEFAULT_SHAPE, polish_one)
-    assert got_costs == [0.093, 0.096] and summaries == [] and np.allclose(got[1][8:], 0.6)
+    assert got_costs == [0.093, 0.096] and summaries == [] and np.allclose(got[1][nd:], 0.6)

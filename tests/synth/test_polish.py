@@ -4,13 +4,15 @@ discrete positions, which does the same one position at a time."""
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from pfsm.errors import SynthesisError
-from pfsm.grammar import DEFAULT_SHAPE, default_continuous, discrete_bounds, join
+from pfsm.grammar import CONDITIONS, DEFAULT_SHAPE, default_continuous, discrete_bounds, join
 from pfsm.params import load_params
 from pfsm.scenario import DEFAULT_SCENARIO
 from pfsm.surfaces import load_surfaces
@@ -232,9 +234,10 @@ def test_the_descent_opens_a_closed_transition_whole(objective):
     assert np.array_equal(res.row[:ND], target) and res.cost == 0.0
     assert res.moves == ((3, 0, 6, 1, 7, 1),)
     assert np.array_equal(res.row[ND:], start[ND:])
-    # the single changes, then the 28 sets of two of the 7 conditions: one step, then one more
-    # finding nothing cheaper
-    assert res.evaluations <= 1 + 2 * (_neighbours() + 28)
+    # the single changes, then every set of two conditions: one step, then one more finding
+    # nothing cheaper
+    sets = len(list(itertools.combinations_with_replacement(CONDITIONS.ids, 2)))
+    assert sets == 28 and res.evaluations <= 1 + 2 * (_neighbours() + sets)
     closed = descend(_Exactly(objective.vmap, target), start, max_evaluations=1000,
                      openings=False)
     assert closed.cost == 1.0 and closed.moves == ()
