@@ -51,6 +51,7 @@ from pfsm.grammar import BEHAVIORS, DEFAULT_SHAPE, Fsm, decode, parse_vector
 from pfsm.params import MicroParams
 from pfsm.percepts import BF, COLLISIONS, FLOORS, WF
 from pfsm.scenario import Scenario
+from pfsm.statcheck import mean_interval
 
 from .controllers import CONTINUOUS_RULES, panel_vector
 
@@ -596,14 +597,6 @@ def _episode_task(task: tuple) -> EpisodeSummary:
 # --------------------------------------------------------------------------- explain
 
 
-def _t_interval(costs: np.ndarray) -> tuple[float, float]:
-    from scipy import stats
-
-    n = costs.size
-    if n < 2:
-        return (math.nan, math.nan)
-    half = stats.t.ppf(0.975, n - 1) * costs.std(ddof=1) / math.sqrt(n)
-    return (float(costs.mean() - half), float(costs.mean() + half))
 
 
 def _as_named_fsm(item: Any, continuous: str) -> tuple[str, Fsm]:
@@ -719,7 +712,7 @@ def explain(params: MicroParams | str | Path, vectors: Sequence[Any], *, episode
             step = sim.share * (micro.step_cost - np.nan_to_num(sim.step_cost))
             entries.append(FsmExplanation(
                 name=name, vector=tuple(float(v) for v in fsm.vector), seed=s, micro=micro,
-                sim=sim, sim_interval=_t_interval(costs),
+                sim=sim, sim_interval=mean_interval(costs),
                 sim_std=float(costs.std(ddof=1)) if n_ep > 1 else 0.0, episodes=n_ep,
                 sim_costs=costs, occupancy=occupancy, step=step))
             if progress is not None:

@@ -32,6 +32,7 @@ from pfsm.grammar import (
 from pfsm.params import MicroParams, load_params, params_from_scenario
 from pfsm.scenario import Scenario
 from pfsm.seeding import child_seed, resolve_seed
+from pfsm.statcheck import mean_interval
 
 from .controllers import panel_vector
 
@@ -188,12 +189,6 @@ def _spearman(a: np.ndarray, b: np.ndarray) -> float:
     return float(stats.spearmanr(a, b).statistic)
 
 
-def _t_interval(costs: np.ndarray) -> tuple[float, float]:
-    n = costs.size
-    if n < 2:
-        return (math.nan, math.nan)
-    half = stats.t.ppf(0.975, n - 1) * costs.std(ddof=1) / math.sqrt(n)
-    return (float(costs.mean() - half), float(costs.mean() + half))
 
 
 def validate(params: MicroParams | str | Path, *, panel: int = 30, episodes: int = 20,
@@ -280,7 +275,7 @@ def validate(params: MicroParams | str | Path, *, panel: int = 30, episodes: int
             sim = simulate(fsm, episodes, child_seed(seed, i), scenario=scenario, executor=pool)
             costs = np.asarray(sim.costs)
             entries.append(PanelEntry(name, tuple(float(x) for x in v), micro, micro_prior,
-                                      float(costs.mean()), _t_interval(costs), sim.std,
+                                      float(costs.mean()), mean_interval(costs), sim.std,
                                       episodes))
             if progress is not None:
                 progress(i + 1, len(vectors))
@@ -360,7 +355,7 @@ def _validate_explained(params: MicroParams, prior: MicroParams, vectors: list, 
             name, tuple(float(x) for x in v[1]),
             expected_cost(build_chain(fsm, params)).expected_cost,
             expected_cost(build_chain(fsm, prior)).expected_cost,
-            float(costs.mean()), _t_interval(costs), float(costs.std(ddof=1)), episodes))
+            float(costs.mean()), mean_interval(costs), float(costs.std(ddof=1)), episodes))
     return _summarised(entries, params, continuous, episodes, seed, start, res)
 
 

@@ -63,6 +63,8 @@ __all__ = [
     "path_holds",
     "reward_value",
     "estimate_property",
+    "interval_verdict",
+    "mean_interval",
 ]
 
 DEFAULT_ALPHA = 0.05  #: SPRT: probability of declaring a bound broken that holds by delta
@@ -251,8 +253,8 @@ class PropertyEstimate:
     interval : (float, float)
         95 % interval: Clopper-Pearson (``P``), Student t (``R``; ``(nan, nan)`` for one episode).
     verdict : str or None
-        ``holds``, ``fails`` or ``undecided`` (SPRT for ``P``, the interval against the bound
-        for ``R``); None for a query (``=?``).
+        ``holds``, ``fails`` or ``undecided``: the 95 % interval against the bound, and for
+        ``P`` the SPRT where the interval straddles it; None for a query (``=?``).
     episodes : int
         Episodes read.
     successes : int or None
@@ -310,20 +312,43 @@ def estimate_property(req: Requirement, episodes: Sequence, *, dt_s: float,
             lo = hi = math.nan
         verdict = None
         if not req.is_query:
-            if n < 2:
-                verdict = "undecided"
-            elif req.satisfied_by(hi) and req.satisfied_by(lo):
-                verdict = "holds"
-            elif not req.satisfied_by(hi) and not req.satisfied_by(lo):
-                verdict = "fails"
-            else:
-                verdict = "undecided"
+            verdict = "undecided" if n < 2 else interval_verdict(req, (lo, hi))
         return PropertyEstimate(req.text, "R", mean, (lo, hi), verdict, n)
     outcomes = [path_holds(req, e, dt_s) for e in episodes]
     k = int(sum(outcomes))
     interval = clopper_pearson(k, n, level)
     test = None if req.is_query else sprt(outcomes, req.op, float(req.threshold), alpha=alpha,
                                          beta=beta, delta=delta)
-    return PropertyEstimate(req.text, "P", k / n, interval,
-                            None if test is None else test.verdict, n, k,
+    verdict = None
+    if test is not None:
+        verdict = interval_verdict(req, interval)
+        if verdict == "undecided":
+            verdict = test.verdict  # inside the interval's doubt, the SPRT may still decide
+    return PropertyEstimate(req.text, "P", k / n, interval, verdict, n, k,
                             None if test is None else test.decided_after, test)
+
+
+def interval_verdict(req: Requirement, interval: tuple[float, float]) -> str:
+    """``holds`` when the whole 95 % interval meets the bound, ``fails`` when none of it does,
+    ``undecided`` when it straddles the bound: the verdict never contradicts the interval."""
+    lo, hi = interval
+    if not (math.isfinite(lo) and math.isfinite(hi)):
+        return "undecided"
+    if req.satisfied_by(lo) and req.satisfied_by(hi):
+        return "holds"
+    if not req.satisfied_by(lo) and not req.satisfied_by(hi):
+        return "fails"
+    return "undecided"
+
+
+def mean_interval(values, level: float = DEFAULT_LEVEL) -> tuple[float, float]:
+    """Student-t interval of the mean of ``values`` (NaNs for fewer than two values): the
+    interval every pymunk mean of the project is quoted with."""
+    from scipy.stats import t as student
+
+    v = np.asarray(values, dtype=float)
+    n = v.size
+    if n < 2:
+        return (math.nan, math.nan)
+    half = float(student.ppf(0.5 + level / 2, n - 1) * v.std(ddof=1) / math.sqrt(n))
+    return (float(v.mean() - half), float(v.mean() + half))

@@ -7,6 +7,8 @@ from dataclasses import dataclass
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from scipy.stats import binomtest
 
 from pfsm.arena import default_arena
@@ -19,6 +21,7 @@ from pfsm.statcheck import (
     check_bounded,
     clopper_pearson,
     estimate_property,
+    interval_verdict,
     path_holds,
     reward_value,
     sprt,
@@ -152,3 +155,32 @@ def test_simulate_property_cli(capsys):
                  "--property", 'P>=0.5 [ F<=1201 "done" ]']) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "episodes last 10 s" in err
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.integers(0, 60), st.integers(1, 60), st.sampled_from([">=", ">", "<=", "<"]),
+       st.floats(0.05, 0.95))
+def test_a_verdict_never_contradicts_its_interval(k, extra, op, bound):
+    """``holds`` when the whole interval meets the bound, ``fails`` when none of it does, and
+    ``undecided`` only where the interval straddles it (the SPRT may decide only there)."""
+    n = k + extra
+    eps = [trace(done_at=5)] * k + [trace()] * extra
+    req = parse_requirement(f'P{op}{bound:.3f} [ F<=21 "done" ]')
+    est = estimate_property(req, eps, dt_s=0.1)
+    lo, hi = est.interval
+    meets = [req.satisfied_by(lo), req.satisfied_by(hi)]
+    if all(meets):
+        assert est.verdict == "holds"
+    elif not any(meets):
+        assert est.verdict == "fails"
+    else:
+        assert est.verdict in ("holds", "fails", "undecided")
+    assert est.episodes == n
+
+
+def test_an_interval_wholly_below_the_bound_fails_whatever_the_sprt_says():
+    # 13 of 40: the interval [0.19, 0.49] lies below 0.885, so the requirement fails
+    eps = [trace(done_at=5)] * 13 + [trace()] * 27
+    est = estimate_property(parse_requirement('P>=0.885 [ F<=21 "done" ]'), eps, dt_s=0.1)
+    assert est.interval[1] < 0.885 and est.verdict == "fails"
+    assert interval_verdict(parse_requirement('P>=0.5 [ F<=21 "done" ]'), (0.4, 0.6)) == "undecided"
