@@ -203,9 +203,20 @@ def build_chain(fsm: Fsm, params: MicroParams) -> Chain:
     n = space.n
     nq = next_state_table(fsm, space, params.guards)
     B = np.array(fsm.behaviors)
-    M = product_matrix(nq, B, percept_kernels(params), space.on_switch,
-                       switched=switched_percept_kernels(params),
-                       pair=pair_percept_kernel(params) if paired(nq, B).any() else None)
+    slots = _slot_params(params, len(B))
+    if slots is None:
+        M = product_matrix(nq, B, percept_kernels(params), space.on_switch,
+                           switched=switched_percept_kernels(params),
+                           pair=pair_percept_kernel(params) if paired(nq, B).any() else None)
+    else:  # slots of one behaviour with their own parameters: one kernel per slot
+        pair = None
+        if paired(nq, B).any() and all(pair_percept_kernel(p) is not None for p in slots):
+            pair = np.stack([pair_percept_kernel(p) for p in slots])
+        M = product_matrix(nq, B, np.stack([percept_kernels(p)[b - 1] for p, b in zip(slots, B)]),
+                           space.on_switch,
+                           switched=np.stack([switched_percept_kernels(p)[b - 1]
+                                              for p, b in zip(slots, B)]),
+                           pair=pair, by_slot=True)
     starts, probs = start_states(params)
     init = initial_distribution(nq, probs, fsm.initial_state, starts)
     # Reachable states: breadth-first over the support of M, from the initial support.
@@ -225,7 +236,13 @@ def build_chain(fsm: Fsm, params: MicroParams) -> Chain:
     # m is black seen as the cost reads it: a "centre behind" copy shows it not seen yet
     f, c, m = space.floor[p], space.collision[p], space.cost_seen[p]
     states = np.stack([q, f, c, m], axis=1)
-    reward = state_reward(B[q], f, c, m, params)
+    if slots is None:
+        reward = state_reward(B[q], f, c, m, params)
+    else:
+        reward = np.zeros(q.size)
+        for k, p in enumerate(slots):
+            at = q == k
+            reward[at] = state_reward(B[q[at]], f[at], c[at], m[at], p)
     labels = {
         "done": (f == WF) & (m == 1),
         "black_seen": m == 1,
@@ -233,6 +250,16 @@ def build_chain(fsm: Fsm, params: MicroParams) -> Chain:
     }
     return Chain(fsm, params, states, P, init[idx], reward, labels,
                  None if space is PAPER_SPACE else p)
+
+
+def _slot_params(params: MicroParams, n_slots: int) -> list[MicroParams] | None:
+    """The parameters each slot steps by, or None when every slot steps by ``params``."""
+    if params.slots is None:
+        return None
+    if len(params.slots) != n_slots:
+        raise NotStochastic(f"parameters for {len(params.slots)} slots given to an FSM with "
+                            f"{n_slots}")
+    return [params if p is None else p for p in params.slots]
 
 
 def check_chain(chain: Chain) -> None:

@@ -220,7 +220,7 @@ def pair_percept_kernel(params: MicroParams) -> np.ndarray | None:
 def product_matrix(next_state: np.ndarray, behaviors: Sequence[int], kernels: np.ndarray,
                    on_switch: np.ndarray | None = None, *,
                    switched: np.ndarray | None = None,
-                   pair: np.ndarray | None = None) -> np.ndarray:
+                   pair: np.ndarray | None = None, by_slot: bool = False) -> np.ndarray:
     """The product matrix of an FSM over every state ``(q, p)``, reachable or not.
 
     From ``q * n + p`` the behaviour of ``q`` moves the percept to ``p'`` and the FSM then
@@ -245,6 +245,9 @@ def product_matrix(next_state: np.ndarray, behaviors: Sequence[int], kernels: np
         The step of a Braitenberg / light-following pair (:func:`pair_percept_kernel`, or a
         derivative of it): the rows of :func:`paired` states step by it instead of by their
         slot's behaviour.  None: every state steps by its slot's behaviour.
+    by_slot : bool
+        ``kernels`` and ``switched`` are ``(N_S, n, n)``, one per slot (and ``pair``
+        ``(N_S, n, n)`` too), for slots of one behaviour that run with different parameters.
 
     Returns
     -------
@@ -263,15 +266,18 @@ def product_matrix(next_state: np.ndarray, behaviors: Sequence[int], kernels: np
     pairs = None
     if pair is not None:
         pairs = paired(next_state, B)
-        pair_sw = pair if on_switch is None else switch_kernels(pair[None], on_switch)[0]
+        stack = pair if by_slot else pair[None]
+        pair_sw = stack if on_switch is None else switch_kernels(stack, on_switch)
     for q in range(n_s):
         # the FSM's choice depends on what a percept shows, which a switch does not change, so
         # each column is reached from one slot only: plain assignment is exact
         cols = next_state[q] * n + cols_p
-        K, Ksw = kernels[B[q] - 1], sw[B[q] - 1]
+        i = q if by_slot else B[q] - 1
+        K, Ksw = kernels[i], sw[i]
         if pairs is not None and pairs[q].any():
-            K = np.where(pairs[q][:, None], pair, K)
-            Ksw = np.where(pairs[q][:, None], pair_sw, Ksw)
+            j = q if by_slot else 0
+            K = np.where(pairs[q][:, None], pair[j] if by_slot else pair, K)
+            Ksw = np.where(pairs[q][:, None], pair_sw[j], Ksw)
         M[q * n + rows, cols[None, :]] = np.where(switch[q][None, :], Ksw, K)
     return M
 

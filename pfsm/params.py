@@ -132,6 +132,9 @@ class MicroParams:
     start_range : what a start already has in range, per floor and sensing distance
         (:class:`pfsm.start.StartRange`, the file's ``initial.in_range``), read by the rate
         model at the guards' sensing distance; None: every start has nothing in range.
+    slots : per FSM slot, the parameters that slot's behaviour steps by when two slots of one
+        behaviour run with different parameters (:func:`pfsm.surfaces.specialise`; None in an
+        entry: these parameters); None: every slot steps by these.
     """
 
     probabilities: tuple[Probability, ...]
@@ -146,6 +149,7 @@ class MicroParams:
     rates: RateModel | None = None
     guards: Any = None
     start_range: Any = None
+    slots: tuple | None = None
 
     def __post_init__(self) -> None:
         seen = set()
@@ -501,19 +505,22 @@ def params_from_dict(data: Any, *, scenario: Scenario, source: str = "calibratio
 
 def load_params(path: str | Path | None = None, *, scenario: Scenario,
                 model: str | None = None) -> MicroParams:
-    """Load a calibration file (``pfsm calibrate -o P.json``); ``None`` gives the prior.
+    """Load a calibration file (``pfsm calibrate -o P.json``); ``None`` gives the default model.
 
     ``model``: ``"rates"``, ``"paper"`` or ``None`` (the file's rate model when it has one), as
-    :func:`params_from_dict`; the prior is the paper's model, and asking it for ``"rates"`` is
-    an :class:`InvalidParams`.
+    :func:`params_from_dict`.  Without a file the built-in scenario reads the embedded
+    calibration (:mod:`pfsm.defaults`), ``model="paper"`` and every other scenario the paper's
+    prior; asking the prior for ``"rates"`` is an :class:`InvalidParams`.
     """
     if model not in MODELS + (None,):
         raise InvalidParams(f"model {model!r}; allowed: {', '.join(MODELS)}")
     if path is None:
-        if model == "rates":
-            raise InvalidParams("the rate model needs a parameter file calibrated with it "
-                                "(--params P.json); without one the model is the paper's")
-        return params_from_scenario(scenario)
+        from pfsm.defaults import choose_model
+
+        choice = choose_model(None, scenario=scenario, model=model)
+        if choice.file is None:
+            return params_from_scenario(scenario)
+        path = choice.file
     p = Path(path)
     data = read_param_file(p)
     try:

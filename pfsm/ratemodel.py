@@ -39,7 +39,8 @@ import numpy as np
 from pfsm.errors import InvalidParams
 from pfsm.percepts import BF, COLLISIONS, FLOORS, PerceptSpace
 
-__all__ = ["RATES_KIND", "PAIR", "PAIR_BEHAVIORS", "RateModel", "rate_model_from_dict"]
+__all__ = ["RATES_KIND", "PAIR", "PAIR_BEHAVIORS", "RateModel", "rate_model_from_dict",
+           "expm_small"]
 
 #: The ``kind`` of the parameter file's ``rate_model`` block that :func:`rate_model_from_dict` reads.
 RATES_KIND = "joint-ctmc"
@@ -201,17 +202,13 @@ class RateModel:
     def step_kernels(self, dt_s: float, m: int = 0) -> np.ndarray:
         """``(3, E S, E S)``: one step of ``dt_s`` over ``(context, state)``, ``expm(Q dt)``,
         from a percept with black seen ``m``."""
-        from scipy.linalg import expm
-
-        out = np.stack([expm(self.generator(b, m) * dt_s) for b in (1, 2, 3)])
+        out = np.stack([expm_small(self.generator(b, m) * dt_s) for b in (1, 2, 3)])
         out = np.clip(out, 0.0, None)  # rounding of expm
         return out / out.sum(axis=2, keepdims=True)
 
     def pair_step_kernel(self, dt_s: float, m: int = 0) -> np.ndarray:
         """``(E S, E S)``: one step of :data:`PAIR`, ``expm(Q dt)``, with black seen ``m``."""
-        from scipy.linalg import expm
-
-        K = np.clip(expm(self.generator(PAIR, m) * dt_s), 0.0, None)
+        K = np.clip(expm_small(self.generator(PAIR, m) * dt_s), 0.0, None)
         return K / K.sum(axis=1, keepdims=True)
 
     def percept_kernels(self, dt_s: float) -> np.ndarray:
@@ -395,3 +392,27 @@ def rate_model_from_dict(data: Any, *, where: str, name: str = "rates") -> RateM
         return RateModel(space, R, own, cost, name, seen, lag, pair, pair_share)
     except (InvalidParams, ValueError) as exc:
         raise InvalidParams(f"{where}: {exc}") from None
+
+
+def expm_small(A: np.ndarray) -> np.ndarray:
+    """``exp(A)`` by scaling and squaring with the degree-13 Pade approximant (Higham 2005), in
+    numpy; agrees with :func:`scipy.linalg.expm` to rounding."""
+    b = (64764752532480000.0, 32382376266240000.0, 7771770303897600.0, 1187353796428800.0,
+         129060195264000.0, 10559470521600.0, 670442572800.0, 33522128640.0, 1323241920.0,
+         40840800.0, 960960.0, 16380.0, 182.0, 1.0)
+    norm = float(np.abs(A).sum(axis=0).max())
+    s = max(0, int(math.ceil(math.log2(norm / 5.371920351148152)))) if norm > 5.371920351148152 \
+        else 0
+    A = A / (2.0 ** s)
+    ident = np.eye(A.shape[0])
+    A2 = A @ A
+    A4 = A2 @ A2
+    A6 = A4 @ A2
+    U = A @ (A6 @ (b[13] * A6 + b[11] * A4 + b[9] * A2) + b[7] * A6 + b[5] * A4 + b[3] * A2
+             + b[1] * ident)
+    V = A6 @ (b[12] * A6 + b[10] * A4 + b[8] * A2) + b[6] * A6 + b[4] * A4 + b[2] * A2 \
+        + b[0] * ident
+    R = np.linalg.solve(V - U, V + U)
+    for _ in range(s):
+        R = R @ R
+    return R

@@ -26,11 +26,14 @@ counts (:mod:`pfsm.correction`), also anchored at the defaults.
 :func:`specialise` turns the file's :class:`~pfsm.params.MicroParams` into those of one FSM: its
 behaviours' parameters, its sensing distance and what its conditions read at their thresholds
 (:class:`pfsm.guards.GuardSemantics`).  Limits, said in the result's ``approximations``: one
-parameter set per behaviour (a second slot of the same behaviour with other parameters is read
-with the first slot's), one sensing distance per FSM (:func:`pfsm.guards.fsm_sensing`).  An
-input outside its design range by more than :data:`EXTRAPOLATION_TOLERANCE` is refused with one
-line naming it and the range, unless ``extrapolate=True`` (recorded under ``extrapolated``); a
-block fitted on another scenario or another parameter layout is refused.
+sensing distance per FSM (:func:`pfsm.guards.fsm_sensing`).  A second slot of one behaviour
+with other parameters steps by the surfaces read at its own parameters
+(:attr:`pfsm.params.MicroParams.slots`); without surfaces it is read with the first slot's.  An
+input within :data:`EXTRAPOLATION_TOLERANCE` of its design range is extrapolated; one farther
+out is read at the range's nearest edge (held there), or extrapolated with ``extrapolate=True``;
+either is recorded under ``extrapolated``, so every vector the grammar accepts gets an answer
+and says where it was read.  A block fitted on another scenario or another parameter layout is
+refused.
 """
 
 from __future__ import annotations
@@ -80,7 +83,7 @@ from pfsm.guards import (
     threshold_distance,
 )
 from pfsm.percepts import COLLISIONS, FLOORS
-from pfsm.ratemodel import PAIR, RateModel
+from pfsm.ratemodel import PAIR, RateModel, expm_small
 
 #: The ``kind`` of the parameter file's ``surfaces`` block.
 SURFACES_KIND = "pfsm-response-surfaces"
@@ -659,7 +662,8 @@ class Specialised:
     approximations : tuple of str
         What the model reads differently from the robot, in words.
     extrapolated : tuple of str
-        Inputs outside their design range (allowed by ``extrapolate``).
+        Inputs outside their design range, each with how it was read (extrapolated, or held
+        at the range's edge).
     """
 
     params: Any
@@ -705,18 +709,25 @@ def fsm_inputs(fsm: Any) -> tuple[dict[str, float], tuple[str, ...]]:
     return x, tuple(approx)
 
 
-def _check_range(surf: ResponseSurfaces, name: str, value: float, extrapolate: bool,
-                 out: list[str]) -> None:
+def _read_at(surf: ResponseSurfaces, name: str, value: float, extrapolate: bool,
+             out: list[str]) -> float:
+    """Where the surfaces read input ``name``: the value itself inside its design range or
+    within :data:`EXTRAPOLATION_TOLERANCE` of it (extrapolated), else the nearest edge of the
+    range (held there), or the value with ``extrapolate``; every read outside is said in
+    ``out``."""
     inp = surf.input(name)
     if inp.low <= value <= inp.high:
-        return
+        return value
     text = (f"{name} = {value:g} lies outside the surfaces' design range "
             f"[{inp.low:g}, {inp.high:g}]")
     far = value < inp.low - EXTRAPOLATION_TOLERANCE or value > inp.high + EXTRAPOLATION_TOLERANCE
     if far and not extrapolate:
-        raise InvalidParams(text + f" by more than {EXTRAPOLATION_TOLERANCE:g}; keep it within "
-                            "the range, or allow extrapolation (--extrapolate)")
-    out.append(text)
+        edge = inp.low if value < inp.low else inp.high
+        out.append(text + f" by more than {EXTRAPOLATION_TOLERANCE:g}: read at the range's "
+                          f"edge {edge:g}")
+        return edge
+    out.append(text + ": extrapolated")
+    return value
 
 
 def specialise(params: Any, surfaces: ResponseSurfaces | None, fsm: Any, *,
@@ -732,12 +743,12 @@ def specialise(params: Any, surfaces: ResponseSurfaces | None, fsm: Any, *,
         distance then stays the default one).
     fsm : Fsm
     extrapolate : bool
-        Allow inputs far outside the design range (recorded) instead of refusing them.
+        Extrapolate inputs far outside the design range instead of holding them at its edge.
 
     Raises
     ------
     InvalidParams
-        An input far outside its design range; surfaces fitted on another parameter layout.
+        Surfaces fitted on another parameter layout.
     """
     s0 = threshold_distance(DEFAULT_INPUTS["p_range"])
     x, approx = fsm_inputs(fsm)
@@ -755,8 +766,9 @@ def specialise(params: Any, surfaces: ResponseSurfaces | None, fsm: Any, *,
                 f"the parameter file's surfaces read vectors with {surfaces.parameter_layout[0]} "
                 f"behaviour and {surfaces.parameter_layout[1]} condition parameter(s) per slot "
                 f"and condition; this FSM's shape has {layout[0]} and {layout[1]}")
+        raw = dict(x)
         for n in names:
-            _check_range(surfaces, n, x[n], extrapolate, extrapolated)
+            x[n] = _read_at(surfaces, n, x[n], extrapolate, extrapolated)
         sensing = threshold_distance(x["p_range"]) if "p_range" in names else s0
         moved = any(x[n] != DEFAULT_INPUTS[n] for n in names)
     else:
@@ -772,10 +784,45 @@ def specialise(params: Any, surfaces: ResponseSurfaces | None, fsm: Any, *,
     standard = all(guards.standard(g.id, float(g.params[0]) if g.params else 0.5)
                    for t in fsm.transitions for g in t.conditions)
     p = _moved_params(params, surfaces, x) if moved else params
+    slots = None
+    if surfaces is not None:
+        slots = _own_slots(params, surfaces, fsm, raw, x, extrapolate, extrapolated)
+        approx = [a for a in approx if "one parameter set per behaviour" not in a]
     if not standard or (sensing != s0 and params.start_range is not None):
         p = p.with_(guards=guards)  # the sensing distance is also what a start sees in range
+        if slots is not None:
+            slots = tuple(None if q is None else q.with_(guards=guards) for q in slots)
+    if slots is not None:
+        p = p.with_(slots=slots)
     return Specialised(p, {n: x[n] for n in names}, sensing, tuple(approx),
                        tuple(extrapolated))
+
+
+def _own_slots(params: Any, surfaces: ResponseSurfaces, fsm: Any, raw: Mapping[str, float],
+               x: Mapping[str, float], extrapolate: bool, extrapolated: list[str]) -> tuple | None:
+    """Per slot, the parameters of a slot whose behaviour's parameters differ from the first
+    slot of that behaviour (``raw``, as the vector gives them), read at its own values over
+    the FSM's inputs ``x``; None when no slot differs."""
+    out: list[Any] = []
+    for st in fsm.states:
+        b = _BEHAVIORS[st.behavior - 1]
+        mine = dict(x)
+        own = False
+        for i in INPUTS:
+            if i.behavior == b:
+                v = float(st.params[i.index]) if i.index < len(st.params) else i.default
+                own = own or abs(v - raw[i.name]) > 1e-12
+                mine[i.name] = v
+        if not own:
+            out.append(None)
+            continue
+        notes: list[str] = []
+        for n in BEHAVIOR_INPUTS[b]:
+            if n != "p_range":
+                mine[n] = _read_at(surfaces, n, mine[n], extrapolate, notes)
+        extrapolated.extend(f"slot {st.index}: {t}" for t in notes)
+        out.append(_moved_params(params, surfaces, mine))
+    return None if all(q is None for q in out) else tuple(out)
 
 
 class _FastRateModel:
@@ -850,30 +897,6 @@ def move_rates(r0: np.ndarray, base: np.ndarray, ratio: np.ndarray
     rate = np.where(up, r0 + base * (ratio - 1.0), r0 * ratio)
     weight = np.where(up, base * ratio, r0 * ratio)
     return rate, weight
-
-
-def expm_small(A: np.ndarray) -> np.ndarray:
-    """``exp(A)`` by scaling and squaring with the degree-13 Pade approximant (Higham 2005), in
-    numpy; agrees with :func:`scipy.linalg.expm` to rounding."""
-    b = (64764752532480000.0, 32382376266240000.0, 7771770303897600.0, 1187353796428800.0,
-         129060195264000.0, 10559470521600.0, 670442572800.0, 33522128640.0, 1323241920.0,
-         40840800.0, 960960.0, 16380.0, 182.0, 1.0)
-    norm = float(np.abs(A).sum(axis=0).max())
-    s = max(0, int(math.ceil(math.log2(norm / 5.371920351148152)))) if norm > 5.371920351148152 \
-        else 0
-    A = A / (2.0 ** s)
-    ident = np.eye(A.shape[0])
-    A2 = A @ A
-    A4 = A2 @ A2
-    A6 = A4 @ A2
-    U = A @ (A6 @ (b[13] * A6 + b[11] * A4 + b[9] * A2) + b[7] * A6 + b[5] * A4 + b[3] * A2
-             + b[1] * ident)
-    V = A6 @ (b[12] * A6 + b[10] * A4 + b[8] * A2) + b[6] * A6 + b[4] * A4 + b[2] * A2 \
-        + b[0] * ident
-    R = np.linalg.solve(V - U, V + U)
-    for _ in range(s):
-        R = R @ R
-    return R
 
 
 def _moved_rates(rm: Any, surf: ResponseSurfaces, x: Mapping[str, float]

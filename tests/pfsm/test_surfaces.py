@@ -4,6 +4,7 @@ the file block, the fast exponential, and the exact derivatives against central 
 import json
 import math
 import pickle
+import re
 
 import numpy as np
 import pytest
@@ -87,11 +88,12 @@ def test_the_numpy_exponential_is_scipys():
 
 def test_refusals_name_the_input_and_its_range(model, tmp_path):
     params, surf = model
-    with pytest.raises(InvalidParams, match=r"a_BB = 0.01 lies outside .* \[0.1, 1\]"):
-        specialise(params, surf, decode("[1 2 1 0 4 6 3 3 0.01 0.3 0.7 0 0.3 0.35 0.3 0.3]"))
+    held = specialise(params, surf, decode("[1 2 1 0 4 6 3 3 0.01 0.3 0.7 0 0.3 0.35 0.3 0.3]"))
+    assert held.inputs["a_BB"] == 0.1  # far outside: read at the range's edge, and said
+    assert re.search(r"a_BB = 0.01 lies outside .* \[0.1, 1\] .*edge 0.1", held.extrapolated[0])
     sp = specialise(params, surf, decode("[1 2 1 0 4 6 3 3 0.01 0.3 0.7 0 0.3 0.35 0.3 0.3]"),
                     extrapolate=True)
-    assert "a_BB = 0.01" in sp.extrapolated[0]
+    assert "a_BB = 0.01" in sp.extrapolated[0] and sp.inputs["a_BB"] == 0.01
     near = specialise(params, surf, decode("[1 2 1 0 4 6 3 3 0.08 0.3 0.7 0 0.3 0.35 0.3 0.3]"))
     assert near.extrapolated  # within the tolerance: allowed, recorded
     other = DEFAULT_SCENARIO.with_(obstacle_count=5)
@@ -102,11 +104,11 @@ def test_refusals_name_the_input_and_its_range(model, tmp_path):
         specialise(params, surf, decode(complete("[1 2 1 0 4 6 3 3]", big), big))
 
 
-def test_the_command_line_refuses_with_one_line(pfile, capsys):
+def test_the_command_line_answers_far_outside_and_says_where_it_read(pfile, capsys):
     v = "[1 2 1 0 4 6 3 3 0.01 0.3 0.7 0 0.3 0.35 0.3 0.3]"
-    assert main(["cost", v, "--params", str(pfile)]) == 2
-    err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and "a_BB" in err[0] and "[0.1, 1]" in err[0]
+    assert main(["cost", v, "--params", str(pfile), "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["continuous"]["inputs"]["a_BB"] == 0.1 and "edge" in out["continuous"]["extrapolated"][0]
     assert main(["cost", v, "--params", str(pfile), "--extrapolate", "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
     assert out["continuous"]["extrapolated"] and out["continuous"]["inputs"]["a_BB"] == 0.01
@@ -121,11 +123,15 @@ def test_the_block_round_trips(model):
         surfaces_from_dict({"kind": "x"}, where="P.json")
 
 
-def test_two_slots_of_one_behaviour_and_two_distances_are_named(model):
+def test_two_slots_of_one_behaviour_are_read_apart_and_two_distances_named(model):
     params, surf = model
     sp = specialise(params, surf, decode("[1 1 1 0 3 0 4 0 0.5 0.3 0.7 0.4 0.3 0.3 0.5 0.5]"))
-    assert any("slot 1 (BB)" in a for a in sp.approximations)
+    assert not any("slot 1 (BB)" in a for a in sp.approximations)
+    assert sp.params.slots is not None and sp.params.slots[0] is None
     assert any("read at" in a for a in sp.approximations)
+    # without surfaces the second slot is still read with the first slot's parameters
+    bare = specialise(params, None, decode("[1 1 1 0 3 0 4 0 0.5 0.3 0.7 0.4 0.3 0.3 0.5 0.5]"))
+    assert any("slot 1 (BB)" in a for a in bare.approximations) and bare.params.slots is None
 
 
 def test_a_threshold_that_changes_no_slot_moves_nothing(model):
