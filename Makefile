@@ -26,6 +26,9 @@ $(STAMP): pyproject.toml
 	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install -q --upgrade pip
 	$(PY) -m pip install -q -e '.[dev]'
+	@# bytecode ahead of time: with PYTHONDONTWRITEBYTECODE set, every command would compile
+	@# the project again (0.1 s of a 0.3 s `pfsm cost`)
+	@$(PY) -m compileall -q pfsm calibrate verify synth reports >/dev/null || true
 	@touch $(STAMP)
 
 run: $(STAMP)

@@ -7,7 +7,8 @@ is ``docs/cli.md``.  Forms:
 - ``pfsm calibrate --from-sim [--episodes N] [--seed S] [--workers W] [--log-dir D] [-o P.json]``
 - ``pfsm calibrate convert --swistrack particles.csv --onboard onboard.csv [--units m|mm]
   [--run ID] -o log.csv``
-- ``pfsm calibrate validate --params P.json [--panel N] [--episodes E] [--picture F.png]``
+- ``pfsm calibrate validate [--params P.json] [--panel N] [--episodes E] [--picture F.png]``
+- ``pfsm calibrate embedded [-o P.json] [--small]`` (the package's default model)
 
 This module only parses and prints; the calibration is the package's library code.
 """
@@ -88,8 +89,23 @@ def register(sub: argparse._SubParsersAction) -> None:
     add_json_option(c)
     c.set_defaults(func=run_convert)
 
+    e = actions.add_parser("embedded", help="make the calibrated parameter file shipped with "
+                                            "the package (every command's default model)")
+    e.add_argument("-o", "--output", default=None, metavar="P.json",
+                   help="where to write it (default: the package's own file, "
+                        "pfsm/data/calibrated.json)")
+    e.add_argument("--small", action="store_true",
+                   help="the same recipe at a size a test affords (a few episodes and points)")
+    e.add_argument("--workers", type=int, default=1, metavar="W",
+                   help="local processes (the numbers do not depend on it)")
+    e.add_argument("--design-dir", metavar="DIR",
+                   help="keep each design point here, so a killed run resumes")
+    add_json_option(e)
+    e.set_defaults(func=run_embedded)
+
     v = actions.add_parser("validate", help="calibrated microscopic model against pymunk")
-    v.add_argument("--params", required=True, metavar="P.json")
+    v.add_argument("--params", default=None, metavar="P.json",
+                   help="the parameter file to validate (default: the embedded calibration)")
     v.add_argument("--panel", type=int, default=30, metavar="N",
                    help="random FSMs beside the manual and single-behaviour ones (default 30)")
     v.add_argument("--episodes", type=int, default=20, metavar="E",
@@ -199,6 +215,26 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
+def run_embedded(args: argparse.Namespace) -> int:
+    from calibrate.embedded import EMBEDDED_RECIPE, SMALL_RECIPE, make_embedded
+    from pfsm.defaults import EMBEDDED_PARAMS
+
+    recipe = SMALL_RECIPE if args.small else EMBEDDED_RECIPE
+    output = args.output or str(EMBEDDED_PARAMS)
+    bar = CallbackBar("pymunk episodes")
+    design_bar = CallbackBar("design episodes (surfaces)")
+    try:
+        data = make_embedded(output, recipe, workers=args.workers, progress=bar,
+                             design_progress=design_bar, design_dir=args.design_dir)
+    finally:
+        bar.close()
+        design_bar.close()
+    emit(args, {"path": output, "recipe": data["recipe"]},
+         f"wrote {output}\nrecipe: {data['recipe']['command']} "
+         f"(code {data['recipe']['code_version']})")
+    return 0
+
+
 def run_convert(args: argparse.Namespace) -> int:
     from calibrate.swistrack import convert
 
@@ -255,6 +291,14 @@ def run_validate(args: argparse.Namespace) -> int:
         output_path(args.explain, what="--explain figure")
         if Path(args.explain).suffix.lower() not in (".png", ".svg", ".pdf"):
             raise InvalidLog(f"--explain {args.explain!r}; allowed: a .png, .svg or .pdf file")
+    if args.params is None:
+        from pfsm.defaults import choose_model
+
+        args.params = choose_model(None, scenario=scenario).file
+        if args.params is None:
+            raise InvalidLog("calibrate validate on this scenario needs --params P.json (the "
+                             "embedded calibration fits the built-in scenario only): calibrate "
+                             "one with `pfsm calibrate --from-sim --scenario F -o P.json`")
     held_out = _held_out(args.params, args.held_out)
     fsms = [(f"fsm {i + 1}", _vector_arg(v, "--fsm")) for i, v in enumerate(args.fsm)]
     bar = CallbackBar("panel FSMs")

@@ -19,6 +19,8 @@ from pfsm.cli.common import (
     fsm_params_from_args,
     horizon_steps_from_args,
     interval_from_args,
+    model_choice_from_args,
+    model_payload,
     nonnegative_int_arg,
     params_from_args,
     require_paper_model,
@@ -94,22 +96,25 @@ def run(args: argparse.Namespace) -> int:
         raise InvalidOutput("-o needs --sweep (a .csv table or a .png, .svg, .pdf plot) or "
                             "--per-state (a .csv table)")
     spec = swept = None
-    if args.sweep or args.interval:
-        require_paper_model(args, params_from_args(args), "sweeps and intervals")
+    if args.sweep:
+        require_paper_model(args, params_from_args(args), "sweeps")
     if args.sweep:  # first: a bad name or value stops before the verification
         from pfsm.paramfile import read_param_file
         from pfsm.scenario import load_scenario
         from verify.sweep import parse_sweep, sweep
 
         spec = parse_sweep(args.sweep)
-        data = read_param_file(args.params) if args.params else None
+        path = model_choice_from_args(args).file
+        data = read_param_file(path) if path else None
         swept = sweep(fsm, spec, scenario=load_scenario(args.scenario), data=data,
                       properties=args.properties, horizon_steps=T)
     result = verify_fsm(fsm, params, properties=args.properties, sensitivity=args.sensitivity,
                         horizon_steps=T)
     payload = result.to_dict()
     payload["continuous"] = reading.to_dict()
-    text = [result.summary(top=args.top)]
+    keys, model_line = model_payload(args, params)
+    payload.update(keys)
+    text = [result.summary(top=args.top), model_line]
     if continuous_text(reading):
         text.append(continuous_text(reading))
     if args.sensitivity:
@@ -157,7 +162,7 @@ def run(args: argparse.Namespace) -> int:
                 raise InvalidOutput(f"-o {args.output!r}: the sweep is written as .csv, .png, "
                                     ".svg or .pdf")
     if args.interval:
-        found = interval_from_args(args, fsm, T, table_props)
+        found = interval_from_args(args, fsm, T, table_props, params=params)
         payload["interval"] = found.to_dict()
         text += ["", found.text()]
     if "output" in payload:
@@ -172,9 +177,10 @@ def _continuous_gradient(args: argparse.Namespace, fsm, T: int):
     from pfsm.surfaces import load_surfaces
     from verify.continuous import continuous_gradient
 
-    if not getattr(args, "params", None):
+    path = model_choice_from_args(args).file
+    if not path:
         return None
-    surf = load_surfaces(args.params, scenario=load_scenario(args.scenario))
+    surf = load_surfaces(path, scenario=load_scenario(args.scenario))
     anchor = params_from_args(args)
     if surf is None or anchor.rates is None:
         return None

@@ -26,6 +26,8 @@ __all__ = [
     "add_model_options",
     "add_interval_options",
     "interval_from_args",
+    "model_choice_from_args",
+    "model_payload",
     "params_from_args",
     "fsm_params_from_args",
     "continuous_text",
@@ -109,16 +111,18 @@ def add_model_options(p: argparse.ArgumentParser, *, horizon: bool = True,
     """``--params``, ``--scenario``, (optionally) ``--horizon`` and, for commands that read one
     vector's continuous part, ``--extrapolate``."""
     p.add_argument("--params", metavar="P.json",
-                   help="calibrated parameter file (docs/cli.md); default: the scenario's analytic prior")
+                   help="calibrated parameter file (docs/cli.md); default: the embedded "
+                        "calibration on the built-in scenario, the paper's prior elsewhere")
     p.add_argument("--model", choices=("rates", "paper"), default=None,
                    help="perceptual model: the parameter file's calibrated rate model (rates; "
-                        "the default when the file has one) or Table IV's PFSMs (paper; the "
-                        "default without a file, so the paper's figures reproduce)")
+                        "the default when the file has one) or Table IV's PFSMs (paper); "
+                        "without --params, paper answers on the paper's uncalibrated prior")
     p.add_argument("--scenario", metavar="F", help="scenario file (TOML or JSON)")
     if extrapolate:
         p.add_argument("--extrapolate", action="store_true",
-                       help="read the parameter file's response surfaces also far outside their "
-                            "design range (recorded in the output) instead of refusing the vector")
+                       help="extrapolate the parameter file's response surfaces also far "
+                            "outside their design range, instead of holding such an input at "
+                            "the range's edge (either is recorded in the output)")
     if horizon:
         p.add_argument("--horizon", type=float_arg, default=None, metavar="SECONDS",
                        help="horizon T_E in seconds (default: the scenario's, 120 s)")
@@ -127,10 +131,11 @@ def add_model_options(p: argparse.ArgumentParser, *, horizon: bool = True,
 def add_interval_options(p: argparse.ArgumentParser) -> None:
     """``--interval`` and ``--samples`` (the range over a parameter file's intervals)."""
     p.add_argument("--interval", action="store_true",
-                   help="the range over the 95 %% intervals of the --params file (sound "
-                        "bounds, attained values and draws)")
+                   help="the range over the calibration's uncertainty: on Table IV's model the "
+                        "95 %% intervals of the file (sound bounds, attained values and draws), "
+                        "on the rate model posterior draws of its rates (sampled)")
     p.add_argument("--samples", type=nonnegative_int_arg, default=200, metavar="N",
-                   help="with --interval: parameter sets drawn within the intervals (default 200)")
+                   help="with --interval: parameter sets drawn (default 200)")
 
 
 def require_paper_model(args: argparse.Namespace, params, what: str) -> None:
@@ -146,30 +151,73 @@ def require_paper_model(args: argparse.Namespace, params, what: str) -> None:
         )
 
 
-def interval_from_args(args: argparse.Namespace, fsm, horizon_steps: int, properties=()):
-    """:func:`pfsm.uncertainty.interval_analysis` of ``fsm`` under ``--params`` (its intervals)."""
+def interval_from_args(args: argparse.Namespace, fsm, horizon_steps: int, properties=(),
+                       params=None):
+    """The range of ``fsm``'s answers over the calibration's uncertainty: on Table IV's model
+    :func:`pfsm.uncertainty.interval_analysis` (sound bounds over the file's intervals), on the
+    rate model :func:`pfsm.ratedraws.rate_draw_analysis` (posterior draws of its rates)."""
     from pfsm.errors import InvalidParams
     from pfsm.paramfile import read_param_file
     from pfsm.scenario import load_scenario
+
+    path = model_choice_from_args(args).file
+    if not path:
+        raise InvalidParams("--interval needs a calibrated parameter file with an intervals "
+                            "block (--params P.json)")
+    scenario = load_scenario(getattr(args, "scenario", None))
+    seed = 0 if getattr(args, "seed", None) is None else args.seed
+    data = read_param_file(path)
+    if params is not None and params.model == "rates":
+        from pfsm.ratedraws import rate_draw_analysis
+        from pfsm.surfaces import load_surfaces
+
+        return rate_draw_analysis(data, fsm, properties, scenario=scenario,
+                                  surfaces=load_surfaces(path, scenario=scenario),
+                                  horizon_steps=horizon_steps, samples=args.samples, seed=seed,
+                                  source=f"parameter file {path!r}",
+                                  extrapolate=bool(getattr(args, "extrapolate", False)))
     from pfsm.uncertainty import interval_analysis, parameter_box
 
-    if not getattr(args, "params", None):
-        raise InvalidParams("--interval needs --params P.json, a calibrated parameter file "
-                            "with an intervals block")
-    box = parameter_box(read_param_file(args.params),
-                        scenario=load_scenario(getattr(args, "scenario", None)),
-                        source=f"parameter file {args.params!r}")
-    seed = 0 if getattr(args, "seed", None) is None else args.seed
+    box = parameter_box(data, scenario=scenario, source=f"parameter file {path!r}")
     return interval_analysis(box, fsm, properties, horizon_steps=horizon_steps,
                              samples=args.samples, seed=seed)
 
 
+def model_choice_from_args(args: argparse.Namespace):
+    """The :class:`pfsm.defaults.ModelChoice` of ``--params``, ``--model`` and ``--scenario``:
+    the file given, else the embedded calibration on the built-in scenario; chosen once per
+    command, and a fall-back to the paper's prior said once on stderr."""
+    choice = getattr(args, "_model_choice", None)
+    if choice is None:
+        from pfsm.defaults import choose_model
+        from pfsm.scenario import load_scenario
+
+        choice = choose_model(getattr(args, "params", None),
+                              scenario=load_scenario(getattr(args, "scenario", None)),
+                              model=getattr(args, "model", None))
+        if choice.note:
+            print(choice.note, file=sys.stderr)
+        args._model_choice = choice
+    return choice
+
+
+def model_payload(args: argparse.Namespace, params) -> tuple[dict[str, Any], str]:
+    """The JSON keys ``model`` (the perceptual model: ``rates`` or ``paper``) and
+    ``model_source`` (name, file, perception) of an answer, and its readable line."""
+    choice = model_choice_from_args(args)
+    return ({"model": params.model, "model_source": choice.to_dict(params.model)},
+            choice.text(params.model))
+
+
 def params_from_args(args: argparse.Namespace):
-    from pfsm.params import load_params
+    from pfsm.params import load_params, params_from_scenario
     from pfsm.scenario import load_scenario
 
-    return load_params(args.params, scenario=load_scenario(getattr(args, "scenario", None)),
-                       model=getattr(args, "model", None))
+    scenario = load_scenario(getattr(args, "scenario", None))
+    path = model_choice_from_args(args).file
+    if path is None:
+        return params_from_scenario(scenario)
+    return load_params(path, scenario=scenario, model=getattr(args, "model", None))
 
 
 def fsm_params_from_args(args: argparse.Namespace, fsm):
@@ -181,7 +229,7 @@ def fsm_params_from_args(args: argparse.Namespace, fsm):
 
     params = params_from_args(args)
     scenario = load_scenario(getattr(args, "scenario", None))
-    surf = load_surfaces(args.params, scenario=scenario) if getattr(args, "params", None) else None
+    surf = load_surfaces(model_choice_from_args(args).file, scenario=scenario)
     return specialise(params, surf, fsm, extrapolate=bool(getattr(args, "extrapolate", False)))
 
 

@@ -23,17 +23,19 @@ def run_json(capsys, *argv):
 
 
 def test_cost_exact(capsys):
-    out = run_json(capsys, "cost", "--manual")
+    out = run_json(capsys, "cost", "--manual", "--model", "paper")
     assert out["expected_cost"] == pytest.approx(MANUAL_COST, abs=1e-15)
     assert out["method"] == "exact" and out["horizon_steps"] == 1200 and out["dt_s"] == 0.1
     assert out["storm_property"] == 'R{"cost"}=? [ C<=1201 ]'
-    short = run_json(capsys, "cost", "[1 2 1 0 4 6 3 3]", "--horizon", "30")
+    short = run_json(capsys, "cost", "[1 2 1 0 4 6 3 3]", "--horizon", "30", "--model", "paper")
     assert short["horizon_steps"] == 300 and short["storm_property"].endswith("C<=301 ]")
 
 
 def test_cost_mc(capsys):
-    a = run_json(capsys, "cost", "--manual", "--method", "mc", "--runs", "400", "--seed", "5")
-    b = run_json(capsys, "cost", "--manual", "--method", "mc", "--runs", "400", "--seed", "5")
+    a = run_json(capsys, "cost", "--manual", "--method", "mc", "--runs", "400", "--seed", "5",
+                 "--model", "paper")
+    b = run_json(capsys, "cost", "--manual", "--method", "mc", "--runs", "400", "--seed", "5",
+                 "--model", "paper")
     assert a["expected_cost"] == b["expected_cost"] and a["runs"] == 400 and a["seed"] == 5
     assert a["std_error"] > 0 and abs(a["expected_cost"] - MANUAL_COST) < 5 * a["std_error"]
 
@@ -53,7 +55,8 @@ def test_cost_with_params_file(capsys, tmp_path):
 @pytest.mark.parametrize("fmt", ["drn", "prism"])
 def test_export(capsys, tmp_path, fmt):
     target = tmp_path / f"m.{fmt}"
-    out = run_json(capsys, "export", "--manual", "--format", fmt, "-o", str(target))
+    out = run_json(capsys, "export", "--manual", "--format", fmt, "-o", str(target),
+                   "--model", "paper")
     assert out["path"] == str(target) and target.is_file()
     assert out["states"] == 16 and out["transitions"] == 77
     pytest.importorskip("stormpy")
@@ -64,7 +67,7 @@ def test_export(capsys, tmp_path, fmt):
 
 
 def test_rank(capsys):
-    out = run_json(capsys, "rank", "--top", "3")
+    out = run_json(capsys, "rank", "--top", "3", "--model", "paper")
     assert out["vectors"] == 86_436 and 0 < out["distinct"] < out["vectors"]
     assert len(out["top"]) == 3 and out["top"][0]["cost"] <= out["top"][1]["cost"]
     assert len(out["top"][0]["vector"]) == 16
@@ -80,7 +83,7 @@ def test_rank(capsys):
 ])
 def test_render(capsys, tmp_path, argv):
     target = tmp_path / "g.svg"
-    out = run_json(capsys, *argv, "-o", str(target))
+    out = run_json(capsys, *argv, "-o", str(target), "--model", "paper")
     svg = target.read_text()
     assert out["path"] == str(target) and "<svg" in svg
     if "--product" in argv:

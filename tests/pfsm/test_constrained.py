@@ -70,13 +70,13 @@ def test_a_requirement_of_0885_changes_the_answer(ranked):
 
 
 def test_rank_require_cli(capsys):
-    assert main(["rank", "--top", "3", "--require", DONE_885, "--json"]) == 0
+    assert main(["rank", "--top", "3", "--require", DONE_885, "--json", "--model", "paper"]) == 0
     out = json.loads(capsys.readouterr().out)
     assert [t["vector"][:8] for t in out["top"]][0] == [2, 1, 1, 0, 0, 2, 0, 1]
     assert all(t["values"][DONE_885] >= 0.885 for t in out["top"])
     assert out["feasible_distinct"] == 8
     assert out["requirements"][0]["best"] == pytest.approx(0.88896, abs=1e-5)
-    assert main(["rank", "--require", 'P>=0.9 [ F<=1201 "done" ]']) == 2
+    assert main(["rank", "--require", 'P>=0.9 [ F<=1201 "done" ]', "--model", "paper"]) == 2
     out, err = capsys.readouterr()
     assert out == "" and err.count("\n") == 1 and "best reaches 0.88896" in err
     assert main(["rank", "--require", 'P>=0.9 [ F<=1201 "finished" ]']) == 2

@@ -198,10 +198,12 @@ def test_cost_verify_and_rank_with_intervals_cli(tmp_path, capsys):
     out = json.loads(capsys.readouterr().out)
     assert len(out["top"]) == 2 and out["top"][0]["worst_cost"] >= out["top"][0]["cost"]
     assert out["robust_examined"] >= 2
-    assert main(["cost", "--manual", "--interval"]) == 2
-    assert "--interval needs --params" in capsys.readouterr().err
-    assert main(["rank", "--robust"]) == 2
-    assert "--robust needs --params" in capsys.readouterr().err
+    assert main(["cost", "--manual", "--interval", "--model", "paper"]) == 2
+    assert "--interval needs a calibrated parameter file" in capsys.readouterr().err
+    assert main(["rank", "--robust", "--model", "paper"]) == 2
+    assert "--robust needs a calibrated parameter file" in capsys.readouterr().err
+    assert main(["rank", "--robust"]) == 2  # the embedded rate model: Table IV's box does not apply
+    assert "add --model paper" in capsys.readouterr().err
 
 
 @pytest.mark.slow

@@ -147,7 +147,7 @@ def test_a_sweep_reproduces_pfsm_cost_at_each_value(tmp_path, capsys, spec):
 def test_verify_cli_per_state_witness_sweep(tmp_path, capsys):
     argv = ["verify", "[2 1 1 0 0 2 0 1]", "--per-state", "--witness", "collision", "--avoid",
             "done", "--paths", "2", "--property", 'P>=0.885 [ F<=1201 "done" ]', "--sweep",
-            "speeds.BB=0.05:0.1:3", "--json"]
+            "speeds.BB=0.05:0.1:3", "--json", "--model", "paper"]
     assert main(argv) == 0
     out = json.loads(capsys.readouterr().out)
     fsm = decode(complete([2, 1, 1, 0, 0, 2, 0, 1]))
@@ -159,10 +159,12 @@ def test_verify_cli_per_state_witness_sweep(tmp_path, capsys):
     assert set(out["sweep"][0]) == {"value", "cost", 'P=? [ F<=1201 "done" ]',
                                     'P>=0.885 [ F<=1201 "done" ]'}
     csv = tmp_path / "s.csv"
-    assert main(["verify", "--manual", "--sweep", "speeds.LF=0.1:0.2:2", "-o", str(csv)]) == 0
+    assert main(["verify", "--manual", "--sweep", "speeds.LF=0.1:0.2:2", "-o", str(csv),
+                 "--model", "paper"]) == 0
     assert csv.read_text().splitlines()[0].startswith("speeds.LF,cost,")
     png = tmp_path / "s.png"
-    assert main(["verify", "--manual", "--sweep", "speeds.LF=0.1:0.2:2", "-o", str(png)]) == 0
+    assert main(["verify", "--manual", "--sweep", "speeds.LF=0.1:0.2:2", "-o", str(png),
+                 "--model", "paper"]) == 0
     assert png.read_bytes()[:4] == b"\x89PNG"
     capsys.readouterr()
 
@@ -177,6 +179,6 @@ def test_verify_cli_per_state_witness_sweep(tmp_path, capsys):
     (["--property", 'P>=0.9 [ F<=1201 "dne" ]'], "unknown label 'dne'"),
 ])
 def test_bad_analysis_input_is_one_line_and_status_2(capsys, argv, says):
-    assert main(["verify", "--manual", *argv]) == 2
+    assert main(["verify", "--manual", *argv, "--model", "paper"]) == 2
     out, err = capsys.readouterr()
     assert out == "" and err.count("\n") == 1 and says in err

@@ -19,7 +19,8 @@ PRIOR = params_from_scenario(DEFAULT_SCENARIO)
 
 
 def run_json(capfd, *argv):
-    code = main(["verify", *argv, "--json"])
+    paper = [] if "--params" in argv or "--model" in argv else ["--model", "paper"]
+    code = main(["verify", *argv, *paper, "--json"])
     out, err = capfd.readouterr()
     assert code == 0, err
     return json.loads(out)  # exactly one JSON object, nothing else on stdout
@@ -39,7 +40,7 @@ def test_manual_json_has_the_contract_keys(capfd):
 
 
 def test_manual_text_summary_is_actionable(capfd):
-    assert main(["verify", "--manual", "--sensitivity"]) == 0
+    assert main(["verify", "--manual", "--sensitivity", "--model", "paper"]) == 0
     out, _ = capfd.readouterr()
     assert "structure: no findings" in out
     assert "task done within the horizon" in out and 'P=? [ F<=1201 "done" ]' in out
@@ -48,7 +49,7 @@ def test_manual_text_summary_is_actionable(capfd):
 
 
 def test_bad_fsm_summary_names_errors_and_advice(capfd):
-    assert main(["verify", "1 3 1 0 1 1 2 2"]) == 0
+    assert main(["verify", "1 3 1 0 1 1 2 2", "--model", "paper"]) == 0
     out, _ = capfd.readouterr()
     assert "ERROR   task_impossible" in out and ADVICE["task_impossible"] in out
     assert "verdict: fix the errors above first" in out

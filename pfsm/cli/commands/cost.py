@@ -16,7 +16,7 @@ from pfsm.cli.common import (
     horizon_steps_from_args,
     int_arg,
     interval_from_args,
-    require_paper_model,
+    model_payload,
 )
 
 __all__ = ["register", "run"]
@@ -62,13 +62,14 @@ def run(args: argparse.Namespace) -> int:
     payload = res.to_dict()
     payload["vector"] = fsm.vector
     payload["params"] = params.name
-    payload["model"] = params.model
+    keys, line = model_payload(args, params)
+    payload.update(keys)
+    text += "\n" + line
     payload["continuous"] = spec.to_dict()
     if continuous_text(spec):
         text += "\n" + continuous_text(spec)
     if args.interval:
-        require_paper_model(args, params, "intervals")
-        found = interval_from_args(args, fsm, T)
+        found = interval_from_args(args, fsm, T, params=params)
         payload["interval"] = found.to_dict()
         text += "\n" + found.text()
     emit(args, payload, text)

@@ -13,6 +13,7 @@ from pfsm.cli.common import (
     fsm_from_args,
     fsm_params_from_args,
     horizon_steps_from_args,
+    model_payload,
 )
 
 
@@ -38,7 +39,9 @@ def run(args: argparse.Namespace) -> int:
     res = export_chain(build_chain(fsm, params), args.output, args.format, horizon_steps=T)
     text = (f"wrote {res.path} ({res.format}, {res.states} states, {res.transitions} transitions)"
             f"\ncheck with Storm: {res.storm_property}  (= expected cost x {T})")
+    keys, line = model_payload(args, params)
+    text += "\n" + line
     if continuous_text(spec):
         text += "\n" + continuous_text(spec)
-    emit(args, {**res.to_dict(), "continuous": spec.to_dict()}, text)
+    emit(args, {**res.to_dict(), **keys, "continuous": spec.to_dict()}, text)
     return 0

@@ -9,6 +9,8 @@ from pfsm.cli.common import (
     add_model_options,
     emit,
     horizon_steps_from_args,
+    model_choice_from_args,
+    model_payload,
     params_from_args,
     require_paper_model,
 )
@@ -78,8 +80,11 @@ def run(args: argparse.Namespace) -> int:
         "params": res.params_name,
         "wall_seconds": res.wall_seconds,
     }
+    keys, model_line = model_payload(args, params)
+    payload.update(keys)
     lines = [f"{res.n_vectors} discrete vectors, {res.n_distinct} distinct chains, "
-             f"{res.horizon_steps} steps of {res.dt_s:g} s, {res.wall_seconds:.3f} s"]
+             f"{res.horizon_steps} steps of {res.dt_s:g} s, {res.wall_seconds:.3f} s",
+             model_line]
     if feasible is not None:
         payload.update(
             requirements=feasible.best_values(), feasible_distinct=feasible.n_feasible,
@@ -93,7 +98,8 @@ def run(args: argparse.Namespace) -> int:
     if robust is not None:
         payload.update(robust_examined=robust.examined, robust_seconds=robust.wall_seconds)
         payload["wall_seconds"] += robust.wall_seconds
-        lines.append(f"by worst-case cost over the intervals of {args.params} (sound bounds; "
+        lines.append(f"by worst-case cost over the intervals of "
+                     f"{model_choice_from_args(args).file} (sound bounds; "
                      f"{robust.examined} distinct chains examined, {robust.wall_seconds:.2f} s)")
     for i, t in enumerate(top, 1):
         disc = " ".join(str(int(x)) for x in t["vector"][: res.shape.n_discrete])
@@ -125,17 +131,18 @@ def _robust(args: argparse.Namespace, res, reqs, feasible):
     from pfsm.scenario import load_scenario
     from pfsm.uncertainty import parameter_box, robust_rank
 
-    if not args.params:
-        raise InvalidParams("--robust needs --params P.json, a calibrated parameter file with "
-                            "an intervals block")
-    box = parameter_box(read_param_file(args.params), scenario=load_scenario(args.scenario),
-                        source=f"parameter file {args.params!r}")
+    path = model_choice_from_args(args).file
+    if not path:
+        raise InvalidParams("--robust needs a calibrated parameter file with an intervals "
+                            "block (--params P.json)")
+    box = parameter_box(read_param_file(path), scenario=load_scenario(args.scenario),
+                        source=f"parameter file {path!r}")
     robust = robust_rank(res, box, reqs, feasible=None if feasible is None else feasible.feasible,
                          k=max(1, args.top))
     if reqs and not robust.robust_feasible.any():
         raise Unsatisfiable(
             f"no FSM of shape {res.shape.as_tuple()} can be shown to satisfy the requirements "
-            f"over the whole box of {args.params} (all {res.n_vectors} discrete vectors checked; "
+            f"over the whole box of {path} (all {res.n_vectors} discrete vectors checked; "
             f"none of the {feasible.n_feasible} distinct chains that meet them at the nominal "
             "values meets them at its sound worst bound, which may be pessimistic); allowed: "
             "requirements that hold over the calibration's intervals")

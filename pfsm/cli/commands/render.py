@@ -4,7 +4,14 @@ from __future__ import annotations
 
 import argparse
 
-from pfsm.cli.common import add_json_option, add_vector_argument, emit, fsm_from_args, params_from_args
+from pfsm.cli.common import (
+    add_json_option,
+    add_vector_argument,
+    emit,
+    fsm_from_args,
+    model_payload,
+    params_from_args,
+)
 from pfsm.errors import InvalidVector
 
 
@@ -17,17 +24,24 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="draw a perceptual PFSM instead of the FSM")
     p.add_argument("--behavior", default="BB", help="behaviour of the PFSM (BB, LF, SP)")
     p.add_argument("--product", action="store_true", help="draw the product chain of the FSM")
-    p.add_argument("--params", metavar="P.json", help="microscopic parameter file")
+    p.add_argument("--params", metavar="P.json",
+                   help="microscopic parameter file (default: the embedded calibration)")
+    p.add_argument("--model", choices=("rates", "paper"), default=None,
+                   help="perceptual model of --product and the numbers of --pfsm: the file's "
+                        "rate model or Table IV's (paper; without --params the paper's prior)")
     p.add_argument("--title", help="title above the picture")
     add_json_option(p)
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
+    payload: dict = {}
     if args.pfsm:
         from pfsm.render.chain import render_pfsm
 
-        path = render_pfsm(args.pfsm, args.behavior, args.output, params_from_args(args))
+        params = params_from_args(args)
+        payload = model_payload(args, params)[0]
+        path = render_pfsm(args.pfsm, args.behavior, args.output, params)
     else:
         fsm = fsm_from_args(args)
         if fsm is None:
@@ -35,10 +49,12 @@ def run(args: argparse.Namespace) -> int:
         if args.product:
             from pfsm.render.chain import render_product
 
-            path = render_product(fsm, args.output, params_from_args(args))
+            params = params_from_args(args)
+            payload = model_payload(args, params)[0]
+            path = render_product(fsm, args.output, params)
         else:
             from pfsm.render import render_fsm
 
             path = render_fsm(fsm, args.output, title=args.title)
-    emit(args, {"path": str(path)}, f"wrote {path}")
+    emit(args, {"path": str(path), **payload}, f"wrote {path}")
     return 0
