@@ -19,6 +19,7 @@ from __future__ import annotations
 
 __all__ = [
     "STD_PRIOR_WEIGHT",
+    "FINAL_EPISODES",
     "run_approach",
 ]
 
@@ -60,6 +61,10 @@ from synth.screen import Screen
 STD_PRIOR_WEIGHT = 2.0
 _STAGE_STREAM = 7  # spawn_key of stage seeds (the optimisers use 0 and 1 below a stage seed)
 _REQUIRE_STREAM = 8  # spawn_key of the episodes that estimate the requirements of the result
+_FINAL_STREAM = 9  # spawn_key of the final re-evaluation's episodes: seeds no search draws
+#: pymunk episodes of the final re-evaluation per preset: the cost a run reports, with an
+#: interval narrow enough to tell designs apart (0.1 wide at 40 episodes of the usual spread).
+FINAL_EPISODES = {"quick": 40, "paper": 100}
 
 
 def _stage_seed(seed: int, approach: str, index: int) -> int:
@@ -82,7 +87,7 @@ class _Run:
 
     def __init__(self, approach, preset, stages, seed, shape, scenario, params, params_file,
                  horizon_s, episodes, rundir, progress, workers, scheduler, reqs=None,
-                 require_episodes=20, surfaces=None) -> None:
+                 require_episodes=20, surfaces=None, final_episodes=0) -> None:
         self.approach, self.preset, self.stages, self.seed = approach, preset, stages, seed
         self.shape, self.scenario, self.params, self.params_file = shape, scenario, params, \
             params_file
@@ -106,6 +111,7 @@ class _Run:
         # their checkpoints and results.
         self.reqs = reqs if reqs else None
         self.require_episodes = require_episodes
+        self.final_episodes = int(final_episodes)
         if self.reqs is not None:
             self.config["requirements"] = self.reqs.texts
             self.config["require_episodes"] = require_episodes
@@ -520,9 +526,26 @@ class _Run:
             "time_ratio": to_jsonable(self.ledger.time_ratio()),  # NaN: null
             "shape": list(self.shape.as_tuple()),
         }
+        if self.final_episodes:
+            self.final.update(self._reevaluate(last["vector"], float(last["cost"])))
         if self.reqs is not None:
             self.final["constraints"] = to_jsonable(self._constraints(last["vector"]))
         return self.final
+
+    def _reevaluate(self, vector, search_cost: float) -> dict:
+        """The returned design over fresh pymunk episodes (a stream no search draws from): the
+        cost the run reports, its 95 % interval, and the search's own estimate beside it."""
+        from pfsm.sim.simulate import simulate
+        from pfsm.statcheck import mean_interval
+
+        seed = child_seed(self.seed, _FINAL_STREAM, APPROACHES.index(self.approach))
+        sim = simulate(decode(np.asarray(vector, dtype=float), self.shape), self.final_episodes,
+                       seed, scenario=self.scenario, horizon_s=self.horizon_s,
+                       executor=self.executor().executor)
+        costs = np.asarray(sim.costs, dtype=float)
+        return {"cost": float(costs.mean()), "cost_interval": list(mean_interval(costs)),
+                "search_cost": search_cost, "final_episodes": int(costs.size),
+                "final_seed": int(seed)}
 
     def _constraints(self, vector) -> list[dict]:
         """The requirements on the final FSM: exact, Storm and over fresh pymunk episodes."""
@@ -656,6 +679,9 @@ def _result_from(final: dict, ledger: Ledger, run_dir: Path | None,
         preset=final["preset"],
         shape=shape,
         constraints=tuple(final.get("constraints", ())),
+        search_cost=float(final.get("search_cost", final["cost"])),
+        cost_interval=tuple(final["cost_interval"]) if final.get("cost_interval") else None,
+        final_episodes=int(final.get("final_episodes", 0)),
     )
 
 
@@ -675,7 +701,8 @@ def run_approach(approach: str, *, preset: str = "quick", seed: int = 0,
                  scenario: Scenario | None = None, shape: FsmShape = DEFAULT_SHAPE,
                  horizon_s: float | None = None, episodes: int = 1,
                  command: list[str] | None = None, requirements: Sequence[str] = (),
-                 require_episodes: int = 20, surfaces=None) -> ApproachResult:
+                 require_episodes: int = 20, surfaces=None,
+                 final_episodes: int | None = None) -> ApproachResult:
     """Run one synthesis approach.
 
     Parameters
@@ -688,7 +715,8 @@ def run_approach(approach: str, *, preset: str = "quick", seed: int = 0,
         Run directory (``docs/results-format.md``); written when given.
     params : MicroParams, optional
         Microscopic parameters for A3/A3x. None: those of ``params_file`` laid over the
-        scenario's prior, or, without a file, the scenario's analytic prior; resolved here, once.
+        scenario's prior, or, without a file, the embedded calibration on the built-in scenario
+        and the scenario's analytic prior elsewhere (:mod:`pfsm.defaults`); resolved here, once.
     params_file : str, optional
         Calibration file (``pfsm calibrate -o P.json``), recorded in the run's configuration.
     budget, particles : int or mapping, optional
@@ -723,6 +751,11 @@ def run_approach(approach: str, *, preset: str = "quick", seed: int = 0,
     surfaces : pfsm.surfaces.ResponseSurfaces, optional
         A4: the response surfaces of ``params`` (None: those of ``params_file``, or, without
         any, A4's ``calibrate`` stage fits them from pymunk).
+    final_episodes : int, optional
+        pymunk episodes of the returned design on seeds the search never drew (None: the
+        preset's :data:`FINAL_EPISODES`); their mean is the result's ``cost``, with
+        ``cost_interval``, and the search's estimate is ``search_cost``.  0 skips it (a
+        campaign re-evaluates its runs itself) and ``cost`` is the search's estimate.
 
     Returns
     -------
@@ -751,17 +784,27 @@ def run_approach(approach: str, *, preset: str = "quick", seed: int = 0,
     if scenario is None:
         scenario = DEFAULT_SCENARIO
     if params is None:
+        if params_file is None:
+            from pfsm.defaults import choose_model
+
+            params_file = choose_model(None, scenario=scenario).file  # embedded or the prior
         params = load_params(params_file, scenario=scenario) if params_file else \
             params_from_scenario(scenario)
-    if approach == "A4" and surfaces is None and params_file:
+    if (approach == "A4" or requirements) and surfaces is None and params_file:
         from pfsm.surfaces import load_surfaces
 
         surfaces = load_surfaces(params_file, scenario=scenario)
+    if final_episodes is None:
+        final_episodes = FINAL_EPISODES.get(preset, FINAL_EPISODES["quick"])
+    if isinstance(final_episodes, bool) or not isinstance(final_episodes, int | np.integer) \
+            or final_episodes < 0 or final_episodes == 1:
+        raise SynthesisError(f"final_episodes = {final_episodes!r}; allowed: 0 (none) or an "
+                             "integer >= 2 (for an interval)")
     reqs = None
     if requirements:
         from synth.constraints import Requirements
 
-        reqs = Requirements(list(requirements), params, shape)
+        reqs = Requirements(list(requirements), params, shape, surfaces)
         if isinstance(require_episodes, bool) or not isinstance(require_episodes, int | np.integer) \
                 or require_episodes < 1:
             raise SynthesisError(f"require_episodes = {require_episodes!r}; allowed: an integer >= 1")
@@ -774,7 +817,7 @@ def run_approach(approach: str, *, preset: str = "quick", seed: int = 0,
         raise SynthesisError("resume needs the run directory (out / --out) of the run")
     run = _Run(approach, preset, stages, seed, shape, scenario, params, params_file, horizon_s,
                episodes, rundir, progress, workers, scheduler, reqs, int(require_episodes),
-               surfaces if approach == "A4" else None)
+               surfaces if approach == "A4" else None, int(final_episodes))
     try:
         return _run_in(run, rundir, resume, command)
     finally:

@@ -43,6 +43,7 @@ from pfsm.jsonable import to_jsonable
 from pfsm.params import MicroParams
 from pfsm.scenario import DEFAULT_SCENARIO, Scenario
 from pfsm.seeding import child_seed
+from pfsm.statcheck import mean_interval
 from synth import layout
 from synth.fidelity import CalibrationSettings, FidelitySettings
 from synth.files import write_csv, write_json
@@ -70,9 +71,17 @@ class CampaignSettings:
     # prior). The file is then the campaign's own calibration.json, found where the directory
     # is: params_file stays None, so a campaign moved elsewhere is still the same campaign.
     calibration: CalibrationSettings | None = None
+    # "paper": design on the paper's Table IV prior; None: the parameter file, the calibration,
+    # or else the embedded calibration on the built-in scenario (pfsm.defaults).
+    model: str | None = None
 
     def __post_init__(self) -> None:
         from synth.presets import APPROACHES, PRESETS
+
+        if self.model not in (None, "paper"):
+            raise SynthesisError(f"model {self.model!r}; allowed: paper, or None (the default)")
+        if self.model == "paper" and (self.params_file is not None or self.calibration is not None):
+            raise SynthesisError("the paper's prior takes no parameter file and no calibration")
 
         object.__setattr__(self, "approaches", tuple(self.approaches))
         object.__setattr__(self, "requirements", tuple(str(r) for r in self.requirements))
@@ -112,6 +121,7 @@ class CampaignSettings:
             # only when given: campaigns without requirements keep their recorded settings
             **({"requirements": list(self.requirements)} if self.requirements else {}),
             **({"calibration": self.calibration.to_dict()} if self.calibration else {}),
+            **({"model": self.model} if self.model else {}),
         }
 
 
@@ -267,7 +277,8 @@ def _verification(vector: np.ndarray, params: MicroParams, horizon_steps: int) -
 
 
 def _constraints(vector: np.ndarray, settings: CampaignSettings, scenario: Scenario,
-                 params: MicroParams, executor: Any, key: tuple[int, ...]) -> list[dict]:
+                 params: MicroParams, executor: Any, key: tuple[int, ...],
+                 params_file: str | None = None) -> list[dict]:
     """The requirements on a best candidate: exact, Storm, and over its re-evaluation episodes
     (the same seed as :func:`_reevaluate`'s, so the same episodes, now with their labels)."""
     from pfsm.sim.simulate import simulate
@@ -276,7 +287,10 @@ def _constraints(vector: np.ndarray, settings: CampaignSettings, scenario: Scena
     seed = child_seed(settings.seed, _REEVAL, *key)
     res = simulate(decode(vector), settings.reeval_episodes, seed, scenario=scenario,
                    executor=executor, labels=True)
-    reqs = Requirements(settings.requirements, params, DEFAULT_SHAPE)
+    from pfsm.surfaces import load_surfaces
+
+    reqs = Requirements(settings.requirements, params, DEFAULT_SHAPE,
+                        load_surfaces(params_file, scenario=scenario))
     return to_jsonable(constraint_report(vector, reqs,
                                          episodes=[e.labels for e in res.episode_results],
                                          dt_s=params.dt_s, episode_s=scenario.horizon_s))
@@ -373,6 +387,10 @@ def run_campaign(out: str | Path, settings: CampaignSettings = CampaignSettings(
     local = workers or os.cpu_count() or 1  # the analyses' own pools (never a Dask cluster)
     params_file = (str(out / layout.CALIBRATION) if settings.calibration is not None
                    else settings.params_file)
+    if params_file is None and settings.model != "paper":
+        from pfsm.defaults import choose_model
+
+        params_file = choose_model(None, scenario=scenario).file  # embedded or the prior
     meta = _open_campaign(out, settings, scenario, command)
     meta["params_file"] = params_file  # where the file designed on is, this session
     if settings.calibration is not None:
@@ -430,7 +448,8 @@ def run_campaign(out: str | Path, settings: CampaignSettings = CampaignSettings(
                                      progress=progress, scenario=scenario,
                                      horizon_s=settings.horizon_s,
                                      requirements=settings.requirements,
-                                     require_episodes=settings.reeval_episodes)
+                                     require_episodes=settings.reeval_episodes,
+                                     final_episodes=0)  # re-evaluated below, on fresh seeds
                     vector = np.asarray(r.vector, float)
                     say(f"    {a} repetition {k}: cost {r.cost:.4f}, evaluations {r.evaluations}, "
                         f"{r.wall_seconds:.1f} s")
@@ -442,10 +461,12 @@ def run_campaign(out: str | Path, settings: CampaignSettings = CampaignSettings(
             for k, v in finals[a]:
                 jobs.append((a, k, v, (_reeval_key(a), k)))
         means: dict[tuple[str, int], float] = {}
+        intervals: dict[tuple[str, int], list[float]] = {}
         for label, k, v, key in jobs:
             was, costs = _reevaluate(out, label, k, v, settings, scenario, executor, key)
             skipped += was
             means[(label, k)] = float(np.mean(costs))
+            intervals[(label, k)] = list(mean_interval(costs))
         _gather(out, layout.REEVAL_PARTS, layout.REEVAL)
         # 3. the best candidate of each approach on the fixed layout (Fig. 5), verified
         say("best candidates on the fixed layout (Fig. 5) and their verification ...")
@@ -461,12 +482,14 @@ def run_campaign(out: str | Path, settings: CampaignSettings = CampaignSettings(
                 "vector": [float(x) for x in v],
                 "repetition": k,
                 "reeval_mean": means[(label, k)],
+                "cost": means[(label, k)],
+                "cost_interval": intervals[(label, k)],
                 "verification": _verification(v, params, horizon_steps),
             }
             if settings.requirements:
                 key = (_REFERENCE_KEY, 0) if label == REFERENCE else (_reeval_key(label), k)
                 best[label]["constraints"] = _constraints(v, settings, scenario, params,
-                                                          executor, key)
+                                                          executor, key, params_file)
         _gather(out, layout.FIXED_LAYOUT_PARTS, layout.FIXED_LAYOUT)
         write_json(out / layout.BEST, best)
     summary = None

@@ -69,7 +69,8 @@ def register_synth(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--seed", type=nonnegative_int_arg, default=0, help="run seed (default 0)")
     p.add_argument("--params", metavar="P.json",
                    help="microscopic parameter file (pfsm calibrate -o P.json) for A3, A3x and "
-                        "A4 (A4 reads its response surfaces, or calibrates them without)")
+                        "A4 (default: the embedded calibration on the built-in scenario)")
+    add_paper_model_option(p)
     p.add_argument("--out", metavar="DIR", help="run directory (docs/results-format.md)")
     p.add_argument("--resume", action="store_true", help="continue the run in --out")
     p.add_argument("--workers", type=positive_int_arg, metavar="W",
@@ -80,6 +81,10 @@ def register_synth(sub: argparse._SubParsersAction) -> None:
                    help="episode length (default: the scenario's 120 s)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
     add_require_option(p)
+    p.add_argument("--final-episodes", type=nonnegative_int_arg, default=None, metavar="N",
+                   help="pymunk episodes of the returned design on seeds the search never used: "
+                        "the reported cost and its 95 %% interval (default: 40 for quick, 100 "
+                        "for paper; 0: report the search's own estimate)")
     p.add_argument("--require-episodes", type=positive_int_arg, default=20, metavar="N",
                    help="with --require: pymunk episodes of the final FSM that estimate each "
                         "requirement (default 20)")
@@ -94,22 +99,49 @@ def add_require_option(p: argparse.ArgumentParser) -> None:
                         "requirement, e.g. 'P>=0.885 [ F<=1201 \"done\" ]' (repeatable)")
 
 
+def add_paper_model_option(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--model", dest="design_model", choices=("paper",), default=None,
+                   help="paper: design on the paper's uncalibrated Table IV prior instead of the "
+                        "embedded calibration (takes no --params)")
+
+
+def _paper_params(args: argparse.Namespace):
+    """``--model paper``: the prior of the built-in scenario, refused beside ``--params``."""
+    if getattr(args, "design_model", None) != "paper":
+        return None
+    from pfsm.errors import SynthesisError
+    from pfsm.params import params_from_scenario
+    from pfsm.scenario import DEFAULT_SCENARIO
+
+    if args.params:
+        raise SynthesisError("--model paper is the paper's prior; it takes no --params")
+    return params_from_scenario(DEFAULT_SCENARIO)
+
+
 def run_synth(args: argparse.Namespace) -> int:
     from synth import run_approach
 
     res = run_approach(
         args.approach, preset=args.preset, seed=args.seed, out=args.out,
+        params=_paper_params(args),
         params_file=args.params, budget=_collect(args.budget),
         particles=_collect(args.particles), workers=args.workers, scheduler=args.scheduler,
         resume=args.resume, progress=not args.no_progress, shape=shape_from_args(args),
         horizon_s=args.horizon, command=["pfsm", *sys.argv[1:]],
         requirements=args.requirements, require_episodes=args.require_episodes,
+        final_episodes=args.final_episodes,
     )
     payload = res.to_dict()
     vec = " ".join(f"{v:g}" for v in res.vector)
     evals = ", ".join(f"{n} {lv}" for lv, n in res.evaluations.items() if n)
-    lines = [f"{res.approach} ({res.preset}, seed {res.seed}): [{vec}]",
-             f"cost {res.cost:.4f} (mean submicroscopic cost as the optimiser saw it)",
+    if res.cost_interval is not None:
+        lo, hi = res.cost_interval
+        cost_line = (f"cost {res.cost:.4f} [{lo:.4f}, {hi:.4f}] (pymunk, {res.final_episodes} "
+                     f"fresh episodes, 95 % interval); the search's own estimate "
+                     f"{res.search_cost:.4f}")
+    else:
+        cost_line = f"cost {res.cost:.4f} (mean submicroscopic cost as the optimiser saw it)"
+    lines = [f"{res.approach} ({res.preset}, seed {res.seed}): [{vec}]", cost_line,
              f"evaluations: {evals}; {res.wall_seconds:.1f} s"]
     for s in res.stages:
         lines.append(f"  stage {s['name']} ({s['level']}): {s['evaluations']} evaluations, "
@@ -152,7 +184,8 @@ def add_campaign_options(p: argparse.ArgumentParser, *, default_out: str | None 
                    help="pymunk episodes per final candidate and variant (paper: 20)")
     p.add_argument("--fixed-episodes", type=int, default=20, metavar="N",
                    help="episodes of each best candidate on the fixed layout (Fig. 5)")
-    p.add_argument("--params", metavar="P.json", help="microscopic parameter file (calibration)")
+    p.add_argument("--params", metavar="P.json",
+                   help="microscopic parameter file (default: the embedded calibration)")
     p.add_argument("--horizon", type=float, metavar="SECONDS",
                    help="episode length (default: the scenario's 120 s)")
     p.add_argument("--workers", type=int, metavar="W", help="local processes (default: one per core)")
@@ -164,6 +197,7 @@ def add_campaign_options(p: argparse.ArgumentParser, *, default_out: str | None 
 def register_campaign(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("campaign", help="all approaches, repeated and re-evaluated (Figs. 4-7)")
     add_campaign_options(p)
+    add_paper_model_option(p)
     add_json_option(p)
     p.set_defaults(func=run_campaign_command)
 
@@ -176,6 +210,7 @@ def settings_from_args(args: argparse.Namespace):
         seed=args.seed, reeval_episodes=args.reeval_episodes,
         fixed_layout_episodes=args.fixed_episodes, params_file=args.params,
         horizon_s=args.horizon, requirements=tuple(args.requirements),
+        model=getattr(args, "design_model", None),
     )
 
 

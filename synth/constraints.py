@@ -2,8 +2,9 @@
 
 A run with requirements (``pfsm synth --require PCTL``) designs among the FSMs whose
 **microscopic** model meets every requirement (:mod:`pfsm.requirements`, exact linear algebra on
-the product chain of the candidate's discrete part; the continuous part does not enter the
-chain). How each stage uses them (``docs/synthesis.md``):
+the product chain of the whole candidate: its continuous part enters through the parameter
+file's response surfaces and its conditions' thresholds). How each stage uses them
+(``docs/synthesis.md``):
 
 - A3x's exhaustive ranking keeps the feasible distinct chains only (:mod:`pfsm.constrained`);
   when none is feasible the run stops with :class:`~pfsm.errors.Unsatisfiable`;
@@ -43,7 +44,7 @@ def deb_key(violation: float, cost: float) -> tuple[int, float, float]:
 
 
 class Requirements:
-    """Parsed requirements and their exact evaluation on candidates, cached per discrete part.
+    """Parsed requirements and their exact evaluation on whole candidates, cached per vector.
 
     Parameters
     ----------
@@ -52,13 +53,26 @@ class Requirements:
     params : MicroParams
         The run's microscopic parameters.
     shape : FsmShape
+    surfaces : pfsm.surfaces.ResponseSurfaces, optional
+        The parameter file's surfaces (None: the behaviours read at their defaults).
     """
 
-    def __init__(self, texts: Sequence[str], params: MicroParams, shape: FsmShape) -> None:
+    def __init__(self, texts: Sequence[str], params: MicroParams, shape: FsmShape,
+                 surfaces=None) -> None:
         self.requirements: tuple[Requirement, ...] = tuple(parse_requirement(t) for t in texts)
         self.params = params
         self.shape = shape
+        self.surfaces = surfaces
         self._cache: dict[tuple, tuple] = {}
+
+    def chain(self, vector):
+        """The product chain of the whole ``vector``: its continuous part read through the
+        surfaces and its conditions at their thresholds (:func:`pfsm.surfaces.specialise`),
+        so a requirement holds for the vector a run returns, not for its discrete part."""
+        from pfsm.surfaces import specialise
+
+        fsm = decode(np.asarray(vector, dtype=float), self.shape)
+        return build_chain(fsm, specialise(self.params, self.surfaces, fsm).params)
 
     @property
     def texts(self) -> list[str]:
@@ -71,11 +85,10 @@ class Requirements:
         """The :class:`~pfsm.requirements.RequirementResult` of each requirement on the chain of
         the full ``vector``."""
         v = np.asarray(vector, dtype=float)
-        key = tuple(v[: self.shape.n_discrete].tolist())
+        key = tuple(v.tolist())
         hit = self._cache.get(key)
         if hit is None:
-            chain = build_chain(decode(v, self.shape), self.params)
-            hit = self._cache[key] = evaluate_requirements(self.requirements, chain)
+            hit = self._cache[key] = evaluate_requirements(self.requirements, self.chain(v))
         return hit
 
     def violation(self, vector) -> float:
@@ -106,7 +119,7 @@ def constraint_report(vector, reqs: Requirements, *, episodes: Sequence = (), dt
     from pfsm.statcheck import check_bounded, estimate_property
     from verify.properties import check_properties
 
-    chain = build_chain(decode(np.asarray(vector, dtype=float), reqs.shape), reqs.params)
+    chain = reqs.chain(vector)
     exact = evaluate_requirements(reqs.requirements, chain)
     storm = check_properties(chain, reqs.texts, builtin=False)
     out = []

@@ -119,7 +119,8 @@ class ApproachResult:
     vector : numpy.ndarray, shape (n_vars,)
         The final FSM vector.
     cost : float
-        Mean submicroscopic cost of the final candidate as the optimiser saw it.
+        Mean pymunk cost of the final candidate over its re-evaluation on fresh episodes
+        (``final_episodes``); without one, the search's estimate.
     evaluations : dict
         ``{level: N}`` for ``micro-exact``, ``micro-mc``, ``submicro``.
     wall_seconds : float
@@ -140,6 +141,12 @@ class ApproachResult:
         ``storm`` (Storm's value), ``storm_difference``, ``submicro`` (95 % interval over the
         final episodes), ``submicro_estimate``, ``submicro_verdict``, ``episodes``
         (:func:`synth.constraints.constraint_report`); empty without.
+    search_cost : float
+        The cost of the final candidate as the search saw it (the winner's curse biases it low).
+    cost_interval : (float, float) or None
+        95 % Student-t interval of ``cost`` (None without a re-evaluation).
+    final_episodes : int
+        Episodes of the re-evaluation (0: none).
     """
 
     approach: str
@@ -155,6 +162,9 @@ class ApproachResult:
     preset: str
     shape: FsmShape
     constraints: tuple = ()
+    search_cost: float = math.nan
+    cost_interval: tuple | None = None
+    final_episodes: int = 0
 
     def to_dict(self) -> dict:
         """The result file of ``docs/results-format.md`` (:data:`synth.layout.RESULT`), also the
@@ -164,6 +174,10 @@ class ApproachResult:
             "preset": self.preset,
             "vector": [float(v) for v in self.vector],
             "cost": float(self.cost),
+            "cost_interval": None if self.cost_interval is None else
+            [float(x) for x in self.cost_interval],
+            "search_cost": float(self.cost if math.isnan(self.search_cost) else self.search_cost),
+            "final_episodes": int(self.final_episodes),
             "evaluations": dict(self.evaluations),
             "wall_seconds": float(self.wall_seconds),
             "seed": int(self.seed),

@@ -61,7 +61,7 @@ def test_stages_hand_on_whole_designs(pfile, tmp_path):
     prior = screen["model_prior"]
     assert prior["model_costs"] == full["top_costs"][:k]
     assert len(prior["common_means"]) == k  # the pymunk means read over common episodes
-    assert screen["cost"] == min(prior["estimates"]) == res.cost
+    assert screen["cost"] == min(prior["estimates"]) == res.search_cost
     assert screen["vector"] == screen["candidates"][int(np.argmin(prior["estimates"]))]
     # the swarm's designs read one parameter set per behaviour, within the design box
     v = np.asarray(full["vector"])

@@ -166,7 +166,7 @@ def test_a_micro_row_depends_on_its_fsm_and_seed_only(rows, seed0):
 
 
 def test_a3x_stages_hand_on_their_results():
-    r = run_approach("A3x", seed=4, **tiny("A3x"))
+    r = run_approach("A3x", seed=4, params=PRIOR, **tiny("A3x"))
     assert [s["name"] for s in r.stages] == ["discrete", "screen", "continuous"]
     assert [s["level"] for s in r.stages] == ["micro-exact", "submicro", "submicro"]
     rank = rank_all(PRIOR, horizon_steps=200)
@@ -202,7 +202,7 @@ def test_a3x_on_a_shape_too_large_to_rank():
     r = run_approach("A3x", seed=1, shape=big, budget={"discrete": 40, "screen": 12,
                                                            "continuous": 8},
                      particles={"discrete": 8, "continuous": 2}, horizon_s=HORIZON_S,
-                     workers=1, progress=False)
+                     workers=1, progress=False, params=PRIOR)
     assert r.vector.size == big.n_vars
     assert r.evaluations["micro-exact"] <= 40 and r.evaluations["submicro"] == 20
     exact = MicroExactObjective(VectorMap("discrete", big), PRIOR, horizon_steps=200)
@@ -282,3 +282,23 @@ def test_batched_micro_runs_step_a_braitenberg_light_following_pair_by_its_own_r
     assert abs(batch.mean() - exact) < 4 * batch.std() / np.sqrt(n)
     assert abs(batch.mean() - ref.mean()) < 4 * se
     assert abs(without.expected_cost - exact) > 8 * batch.std() / np.sqrt(n)
+
+
+def test_the_returned_design_is_re_evaluated_on_seeds_the_search_never_drew():
+    from pfsm.seeding import child_seed
+    from pfsm.statcheck import mean_interval
+    from synth.approaches import _FINAL_STREAM
+
+    res = run_approach("A1", seed=4, **tiny("A1", final_episodes=5))
+    again = simulate(decode(res.vector), 5, child_seed(4, _FINAL_STREAM, APPROACHES.index("A1")),
+                     scenario=DEFAULT_SCENARIO, horizon_s=HORIZON_S)
+    assert res.cost == pytest.approx(float(np.mean(again.costs)), abs=1e-12)
+    assert res.cost_interval == pytest.approx(mean_interval(again.costs))
+    assert res.cost_interval[0] <= res.cost <= res.cost_interval[1]
+    d = res.to_dict()
+    assert d["final_episodes"] == 5 and d["search_cost"] == res.search_cost != res.cost
+    # the search's estimate is the last stage's, as before
+    none = run_approach("A1", seed=4, **tiny("A1", final_episodes=0))
+    assert none.cost == none.search_cost == res.search_cost and none.cost_interval is None
+    with pytest.raises(SynthesisError, match="final_episodes"):
+        run_approach("A1", seed=4, **tiny("A1", final_episodes=1))

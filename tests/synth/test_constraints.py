@@ -13,6 +13,7 @@ from pfsm.grammar import DEFAULT_SHAPE, complete, decode
 from pfsm.params import params_from_scenario
 from pfsm.requirements import evaluate_requirement
 from pfsm.scenario import DEFAULT_SCENARIO
+from pfsm.surfaces import specialise
 from synth.approaches import run_approach
 from synth.campaign import CampaignSettings, run_campaign
 from synth.constraints import Requirements, deb_key
@@ -60,14 +61,18 @@ def test_the_screen_picks_the_best_feasible_candidate():
     assert scr.best == 3  # nothing feasible: least violation
 
 
-def test_requirements_are_exact_and_cached_per_discrete_part():
+def test_requirements_are_exact_on_the_whole_vector_and_cached_per_vector():
     reqs = Requirements([DONE_885], PRIOR, DEFAULT_SHAPE)
     v = complete([2, 1, 1, 0, 0, 2, 0, 1])
     want = evaluate_requirement(DONE_885, build_chain(decode(v), PRIOR)).value
     assert reqs.results(v)[0].value == want and reqs.violation(v) == 0.0
+    assert reqs.results(v.copy()) is reqs.results(v)
     w = v.copy()
-    w[8:] = 0.9  # another continuous part: the same chain
-    assert reqs.results(w) is reqs.results(v)
+    w[8:] = 0.9  # another continuous part: its conditions read at other thresholds
+    fsm = decode(w)
+    own = evaluate_requirement(DONE_885, build_chain(fsm, specialise(PRIOR, None, fsm).params))
+    assert reqs.results(w)[0].value == pytest.approx(own.value, abs=1e-15)
+    assert abs(reqs.results(w)[0].value - want) > 1e-3
     assert reqs.violation(complete([2, 1, 1, 0, 2, 4, 0, 6])) > 0
     with pytest.raises(InvalidProperty):
         Requirements(['P>=0.9 [ F "dne" ]'], PRIOR, DEFAULT_SHAPE)
@@ -75,7 +80,7 @@ def test_requirements_are_exact_and_cached_per_discrete_part():
 
 def test_a3x_with_requirements_ranks_only_feasible_structures(tmp_path):
     res = run_approach("A3x", seed=1, out=tmp_path / "run", requirements=[DONE_885, BLACK],
-                       require_episodes=4, **tiny("A3x"))
+                       require_episodes=4, params=PRIOR, **tiny("A3x"))
     reqs = Requirements([DONE_885], PRIOR, DEFAULT_SHAPE)
     assert reqs.violation(res.vector) == 0.0
     out = res.to_dict()
@@ -91,13 +96,14 @@ def test_a3x_with_requirements_ranks_only_feasible_structures(tmp_path):
     assert stage == json.loads(json.dumps(out["constraints"]))
     # resuming the finished run gives the same result
     again = run_approach("A3x", seed=1, out=tmp_path / "run", requirements=[DONE_885, BLACK],
-                         require_episodes=4, resume=True, **tiny("A3x"))
+                         require_episodes=4, resume=True, params=PRIOR, **tiny("A3x"))
     assert again.to_dict()["constraints"] == out["constraints"]
 
 
 def test_a3x_stops_when_no_fsm_of_the_shape_can_meet_a_requirement():
     with pytest.raises(Unsatisfiable, match=r"the best reaches 0\.88896"):
-        run_approach("A3x", seed=1, requirements=['P>=0.9 [ F<=1201 "done" ]'], **tiny("A3x"))
+        run_approach("A3x", seed=1, requirements=['P>=0.9 [ F<=1201 "done" ]'], params=PRIOR,
+                     **tiny("A3x"))
 
 
 def test_runs_without_requirements_are_unchanged(tmp_path):

@@ -70,11 +70,11 @@ def test_tables(a2_run):
     assert hist["evaluations"].iloc[-1] == 32
     assert (hist["evaluations_submicro_equiv"] == hist["evaluations"]).all()
     # the final best of the run is the result
-    assert hist["best_cost"].iloc[-1] == pytest.approx(res.cost)
+    assert hist["best_cost"].iloc[-1] == pytest.approx(res.search_cost)
     # the final cost is the mean of the final candidate's own samples in the table
     final = ev[ev["candidate"].map(lambda t: np.array_equal(parse_vector(t), res.vector))]
     final = final[final["stage"] == "continuous"]
-    assert final["cost"].mean() == pytest.approx(res.cost)
+    assert final["cost"].mean() == pytest.approx(res.search_cost)
 
 
 def test_the_report_reads_it(a2_run):

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 HORIZON_S = 20.0  # pymunk episode and microscopic horizon (200 steps)
+FINAL = 3  # episodes of the final re-evaluation
 
 BUDGET = {
     "A1": {"full": 32},
@@ -23,7 +24,7 @@ PARTICLES = {
 def tiny(approach: str, **kw) -> dict:
     """Keyword arguments of ``run_approach`` for a run of a few seconds."""
     out = {"budget": BUDGET[approach], "particles": PARTICLES[approach],
-           "horizon_s": HORIZON_S, "workers": 1, "progress": False}
+           "horizon_s": HORIZON_S, "workers": 1, "progress": False, "final_episodes": FINAL}
     out.update(kw)
     return out
 
