@@ -118,6 +118,15 @@ def _paper_params(args: argparse.Namespace):
     return params_from_scenario(DEFAULT_SCENARIO)
 
 
+def _model_choice(args: argparse.Namespace):
+    """The microscopic model a run designed on, as :mod:`pfsm.defaults` chose it."""
+    from pfsm.defaults import choose_model
+    from pfsm.scenario import DEFAULT_SCENARIO
+
+    return choose_model(args.params, scenario=DEFAULT_SCENARIO,
+                        model=getattr(args, "design_model", None))
+
+
 def run_synth(args: argparse.Namespace) -> int:
     from synth import run_approach
 
@@ -132,6 +141,9 @@ def run_synth(args: argparse.Namespace) -> int:
         final_episodes=args.final_episodes,
     )
     payload = res.to_dict()
+    choice = _model_choice(args)
+    perception = "paper" if choice.file is None else "rates"
+    payload["model_source"] = choice.to_dict(perception)
     vec = " ".join(f"{v:g}" for v in res.vector)
     evals = ", ".join(f"{n} {lv}" for lv, n in res.evaluations.items() if n)
     if res.cost_interval is not None:
@@ -146,6 +158,8 @@ def run_synth(args: argparse.Namespace) -> int:
     for s in res.stages:
         lines.append(f"  stage {s['name']} ({s['level']}): {s['evaluations']} evaluations, "
                      f"{s['wall_seconds']:.1f} s")
+    if res.approach != "A1" and res.approach != "A2":
+        lines.append(choice.text(perception))
     lines += constraint_lines(res.constraints)
     if res.run_dir is not None:
         lines.append(f"run directory: {res.run_dir}")
