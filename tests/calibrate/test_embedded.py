@@ -13,7 +13,8 @@ from pfsm.errors import InvalidLog
 
 KEPT_SMALL = Path(__file__).with_name("data") / "embedded-small.json"
 # what changes from one making to the next: times, and where and with what code it ran
-_VOLATILE = {"wall_seconds", "code_version", "versions", "message", "command"}
+_VOLATILE = {"wall_seconds", "simulation_seconds", "code_version", "versions", "message",
+             "command"}
 
 
 def _stable(obj):
