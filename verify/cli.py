@@ -23,7 +23,6 @@ from pfsm.cli.common import (
     model_payload,
     nonnegative_int_arg,
     params_from_args,
-    require_paper_model,
 )
 
 __all__ = ["register", "run"]
@@ -96,18 +95,29 @@ def run(args: argparse.Namespace) -> int:
         raise InvalidOutput("-o needs --sweep (a .csv table or a .png, .svg, .pdf plot) or "
                             "--per-state (a .csv table)")
     spec = swept = None
-    if args.sweep:
-        require_paper_model(args, params_from_args(args), "sweeps")
     if args.sweep:  # first: a bad name or value stops before the verification
         from pfsm.paramfile import read_param_file
         from pfsm.scenario import load_scenario
-        from verify.sweep import parse_sweep, sweep
+        from verify.sweep import is_input, parse_sweep, sweep, sweep_input
 
         spec = parse_sweep(args.sweep)
         path = model_choice_from_args(args).file
-        data = read_param_file(path) if path else None
-        swept = sweep(fsm, spec, scenario=load_scenario(args.scenario), data=data,
-                      properties=args.properties, horizon_steps=T)
+        if is_input(spec.name):
+            from pfsm.surfaces import load_surfaces
+
+            swept = sweep_input(fsm, spec, params=params_from_args(args),
+                                surfaces=load_surfaces(path, scenario=load_scenario(args.scenario)),
+                                properties=args.properties, horizon_steps=T,
+                                extrapolate=bool(args.extrapolate))
+        else:
+            if params.model != "paper":
+                raise InvalidProperty(
+                    f"--sweep {spec.name}: a file number of Table IV's model, and the model "
+                    "here is the calibrated rate model; sweep an input of the vector (a_BB, "
+                    "d_BB, a_LF, p_range), or add --model paper")
+            data = read_param_file(path) if path else None
+            swept = sweep(fsm, spec, scenario=load_scenario(args.scenario), data=data,
+                          properties=args.properties, horizon_steps=T)
     result = verify_fsm(fsm, params, properties=args.properties, sensitivity=args.sensitivity,
                         horizon_steps=T)
     payload = result.to_dict()

@@ -14,6 +14,11 @@ behaviour ``B``, optionally ``@GF``/``@BF``/``@WF``), ``sigma_oa_sensing``.  Wit
 and delays (Table V; the crossing times ``2 R / v^BB``) and no probabilities, so a swept speed
 changes every Table IV formula it enters and keeps the delays as they are (a calibration file
 behaves the same way).
+
+A name that is one of the vector's continuous inputs (``a_BB``, ``d_BB``, ``a_LF``, ``p_range``)
+sweeps the FSM itself instead (:func:`sweep_input`): that value in every slot of the behaviour,
+or every in-range condition's threshold, the model read through the file's response surfaces.
+It is the sweep the calibrated rate model answers, whose rates are no file numbers to set.
 """
 
 from __future__ import annotations
@@ -41,7 +46,8 @@ from pfsm.requirements import evaluate_requirements, parse_requirement
 from pfsm.scenario import Scenario
 
 __all__ = ["SweepSpec", "SweepResult", "parse_sweep", "prior_file", "parameter_names",
-           "set_parameter", "get_parameter", "sweep"]
+           "set_parameter", "get_parameter", "sweep", "INPUT_NAMES", "is_input", "with_input",
+           "sweep_input"]
 
 
 def prior_file(scenario: Scenario) -> dict[str, Any]:
@@ -64,7 +70,8 @@ def parameter_names() -> list[str]:
     """The forms a sweep's ``NAME`` may take."""
     return (["speeds.BB", "speeds.LF"] + [f"delays.{k}" for k in pf.REQUIRED_DELAYS]
             + ["probabilities.<B>.<X-Y>[@GF|@BF|@WF] (B: " + ", ".join(BEHAVIOR_SHORTS)
-               + "; X-Y: " + ", ".join(TRANSITIONS) + ")", "sigma_oa_sensing"])
+               + "; X-Y: " + ", ".join(TRANSITIONS) + ")", "sigma_oa_sensing",
+               "or an input of the vector (a_BB, d_BB, a_LF, p_range)"])
 
 
 def _path_of(name: str) -> tuple[str, ...]:
@@ -136,7 +143,8 @@ def parse_sweep(text: str) -> SweepSpec:
     if not m:
         raise InvalidParams(f"--sweep {text!r}; allowed: NAME=START:STOP:N, e.g. speeds.LF=0.1:0.3:9")
     name, a, b, n = m.groups()
-    _path_of(name)
+    if name not in ("a_BB", "d_BB", "a_LF", "p_range"):
+        _path_of(name)
     try:
         start, stop = float(a), float(b)
     except ValueError:
@@ -260,6 +268,75 @@ def sweep(fsm: Fsm, spec: SweepSpec, *, scenario: Scenario, data: Mapping[str, A
                                   scenario=scenario,
                                   source=f"{source} {spec.name}={float(value):g}")
         chain = build_chain(fsm, params)
+        row = {"value": float(value), "cost": expected_cost(chain, T).expected_cost}
+        for r in evaluate_requirements(reqs, chain):
+            row[r.property] = r.value
+        rows.append(row)
+    return SweepResult(spec, nominal, names, tuple(rows), time.perf_counter() - t0)
+
+
+#: The vector's continuous inputs a sweep may move on a model with response surfaces.
+INPUT_NAMES = ("a_BB", "d_BB", "a_LF", "p_range")
+_IN_RANGE = (3, 4)  # conditions whose threshold is the FSM's sensing distance
+
+
+def is_input(name: str) -> bool:
+    """``name`` is one of the vector's continuous inputs (:data:`INPUT_NAMES`)."""
+    return name in INPUT_NAMES
+
+
+def with_input(vector: np.ndarray, shape: Any, name: str, value: float) -> np.ndarray:
+    """``vector`` with input ``name`` set to ``value`` wherever the vector holds it: the
+    parameter of every slot of that behaviour, or the threshold of every in-range condition."""
+    from pfsm.surfaces import INPUTS
+
+    v = np.asarray(vector, dtype=float).copy()
+    sl = shape.slices
+    B = v[sl["B"]].astype(int)
+    if name == "p_range":
+        C = v[sl["C"]].astype(int)
+        A = sl["A_C"].start
+        for j, c in enumerate(C):
+            if c in _IN_RANGE:
+                v[A + j * shape.n_condition_params] = value
+        return v
+    inp = next(i for i in INPUTS if i.name == name)
+    bid = 1 + ("BB", "LF", "SP").index(inp.behavior)
+    for q, b in enumerate(B):
+        if b == bid and inp.index < shape.n_behavior_params:
+            v[sl["A_B"].start + q * shape.n_behavior_params + inp.index] = value
+    return v
+
+
+def sweep_input(fsm: Fsm, spec: SweepSpec, *, params: Any, surfaces: Any,
+                properties: Sequence[str] = (), horizon_steps: int | None = None,
+                extrapolate: bool = False) -> SweepResult:
+    """Evaluate ``fsm`` with one of its continuous inputs at every value of ``spec``: the
+    model (the rate model or Table IV's) read through the file's response surfaces at each, as
+    ``pfsm cost`` reads the vector holding that value."""
+    from pfsm.grammar import decode
+    from pfsm.surfaces import fsm_inputs, specialise
+
+    if not is_input(spec.name):
+        raise InvalidParams(f"--sweep: {spec.name!r} is not an input of the vector; allowed: "
+                            + ", ".join(INPUT_NAMES))
+    if surfaces is None:
+        raise InvalidParams(f"--sweep {spec.name}: the parameter file has no response surfaces "
+                            "to read the vector's inputs through")
+    bad = [x for x in spec.values if not 0.0 <= float(x) <= 1.0]
+    if bad:
+        raise InvalidParams(f"--sweep {spec.name}: {float(bad[0]):g}; allowed: values in [0, 1] "
+                            "(the grammar's range)")
+    t0 = time.perf_counter()
+    T = params.horizon_steps if horizon_steps is None else int(horizon_steps)
+    reqs = [parse_requirement(f'P=? [ F<={T + 1} "done" ]')]
+    reqs += [parse_requirement(p) for p in properties]
+    names = tuple(dict.fromkeys(r.text for r in reqs))
+    nominal = float(fsm_inputs(fsm)[0][spec.name])
+    rows = []
+    for value in spec.values:
+        f = decode(with_input(fsm.vector, fsm.shape, spec.name, float(value)), fsm.shape)
+        chain = build_chain(f, specialise(params, surfaces, f, extrapolate=extrapolate).params)
         row = {"value": float(value), "cost": expected_cost(chain, T).expected_cost}
         for r in evaluate_requirements(reqs, chain):
             row[r.property] = r.value

@@ -182,3 +182,19 @@ def test_bad_analysis_input_is_one_line_and_status_2(capsys, argv, says):
     assert main(["verify", "--manual", *argv, "--model", "paper"]) == 2
     out, err = capsys.readouterr()
     assert out == "" and err.count("\n") == 1 and says in err
+
+
+def test_a_sweep_of_a_vector_input_on_the_rate_model_is_cost_at_each_value(capsys):
+    assert main(["verify", "--manual", "--sweep", "a_LF=0.3:0.9:3", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert [r["value"] for r in out["sweep"]] == pytest.approx([0.3, 0.6, 0.9])
+    assert out["sweep_parameter"]["nominal"] == 0.5 and out["model"] == "rates"
+    for row in out["sweep"]:
+        v = "[1 2 1 0 4 6 3 3 0.5 0.25 {:g} 0 0.25 0.35 0.25 0.25]".format(row["value"])
+        assert main(["cost", v, "--json"]) == 0
+        assert row["cost"] == pytest.approx(json.loads(capsys.readouterr().out)["expected_cost"],
+                                            abs=1e-12)
+    assert main(["verify", "--manual", "--sweep", "speeds.LF=0.1:0.3:3"]) == 2
+    assert "sweep an input of the vector" in capsys.readouterr().err
+    assert main(["verify", "--manual", "--sweep", "a_BB=0.5:1.5:3"]) == 2
+    assert "allowed: values in [0, 1]" in capsys.readouterr().err
