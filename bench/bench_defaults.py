@@ -77,7 +77,9 @@ def measure_defaults(panel: int, episodes: int, seed: int, workers: int) -> dict
             "mae_noise_floor": r.mae_noise_floor,
             "max_error_noise_floor": r.max_error_noise_floor,
             "spearman_noise_ceiling": r.spearman_noise_ceiling,
-            "prior": {"mae": r.mae_prior, "spearman": r.spearman_prior}}
+            "prior": {"mae": r.mae_prior, "spearman": r.spearman_prior},
+            "rows": [{"name": e.name, "vector": [float(x) for x in e.vector],
+                      "micro": e.micro_cost, "pymunk": e.sim_mean} for e in r.entries]}
 
 
 def whole_panel(n: int, seed: int, params) -> list[np.ndarray]:

@@ -19,7 +19,8 @@ import pytest
 
 from pfsm.grammar import MANUAL_FSM
 from pfsm.scenario import DEFAULT_SCENARIO
-from pfsm.sim.episode import build_space, horizon_steps, run_episode
+from pfsm.sim.episode import build_space, run_episode
+from pfsm.sim.episode import control_steps as horizon_steps
 from pfsm.sim.robot import KHEPERA4
 from pfsm.sim.simulate import episode_seed, simulate
 from pfsm.sim.world import random_world
