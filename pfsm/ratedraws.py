@@ -9,11 +9,13 @@ its counts support.  Every draw is a whole parameter file; the FSM's cost and pr
 computed exactly on each (its continuous part read through the same response surfaces), and the
 answer is their range and quantiles.  The range is **sampled**, not sound: it covers the rates'
 uncertainty, not the surfaces' fit nor the model's form, and more draws widen it slowly.
+:func:`robust_rank_draws` ranks every discrete FSM by the highest cost over such draws
+(``rank --robust`` on the rate model).
 """
 
 from __future__ import annotations
 
-__all__ = ["RATE_DRAWS_METHOD", "RateDrawResult", "rate_draw_analysis"]
+__all__ = ["RATE_DRAWS_METHOD", "RateDrawResult", "rate_draw_analysis", "robust_rank_draws"]
 
 import copy
 import time
@@ -146,3 +148,38 @@ def rate_draw_analysis(data: Mapping[str, Any], fsm: Fsm, properties: Sequence[s
     names = ("cost", *[r.text for r in reqs[1:]])
     return RateDrawResult(names, nominal, arr, (None, *reqs[1:]), int(seed),
                           time.perf_counter() - t0)
+
+
+def robust_rank_draws(rank: Any, data: Mapping[str, Any], *, scenario: Scenario, k: int = 10,
+                      samples: int = 20, seed: int = 0, source: str = "parameter file") -> Any:
+    """The ``k`` distinct chains of ``rank`` (:func:`pfsm.rank.rank_all` on the file's rate
+    model) with the smallest **sampled** worst-case cost: the highest of the nominal cost and
+    the costs under ``samples`` posterior draws of the rates, each draw a whole ranking.  A
+    :class:`pfsm.uncertainty.RobustRanking` whose ``worst`` is that sampled maximum, not a
+    sound bound.
+
+    Raises
+    ------
+    InvalidParams
+        The file has no rate model.
+    """
+    from pfsm.constrained import representatives
+    from pfsm.rank import rank_all
+    from pfsm.seeding import make_generator
+    from pfsm.uncertainty import RobustRanking
+
+    if not isinstance(data, Mapping) or data.get(pf.RATE_MODEL) is None:
+        raise InvalidParams(f"{source}: has no calibrated rate model to draw from")
+    t0 = time.perf_counter()
+    rng, _ = make_generator(int(seed))
+    worst = np.array(rank.chain_costs, dtype=float)
+    for _ in range(int(samples)):
+        params = params_from_dict(_drawn(data, rng), scenario=scenario, source=source,
+                                  model="rates")
+        drawn = rank_all(params, shape=rank.shape, horizon_steps=rank.horizon_steps)
+        # per vector (the enumeration order is the same): rounding in a drawn kernel may merge
+        # or split a few chains, so a nominal chain takes the highest of its vectors' costs
+        np.maximum.at(worst, rank.chain_of, drawn.costs)
+    return RobustRanking(rank, worst, np.ones(rank.n_distinct, dtype=bool),
+                         representatives(rank), rank.n_distinct, max(1, int(k)),
+                         time.perf_counter() - t0)

@@ -140,3 +140,33 @@ def test_two_slots_of_one_behaviour_are_each_read_at_their_own_parameters():
                       decode(np.array(handed + [0.5, 0.25, 0.9, 0.3, 0.25, 0.25, 0.25, 0.25])))
     assert spec.params.slots is not None and spec.params.slots[0] is None
     assert not any("one parameter set" in a for a in spec.approximations)
+
+
+def test_a_robust_ranking_on_the_rate_model_takes_the_highest_drawn_cost(capsys):
+    from pfsm.paramfile import read_param_file
+    from pfsm.ratedraws import robust_rank_draws
+    from pfsm.rank import rank_all
+    from pfsm.seeding import make_generator
+
+    params = load_params(None, scenario=DEFAULT_SCENARIO)
+    rank = rank_all(params, horizon_steps=200)
+    data = read_param_file(EMBEDDED_PARAMS)
+    robust = robust_rank_draws(rank, data, scenario=DEFAULT_SCENARIO, k=3, samples=2, seed=7)
+    # by hand: the same two draws, each a whole ranking
+    rng, _ = make_generator(7)
+    worst = np.array(rank.chain_costs)
+    for _ in range(2):
+        drawn = rank_all(load_params_from(data, rng), horizon_steps=200)
+        np.maximum.at(worst, rank.chain_of, drawn.costs)
+    assert np.array_equal(robust.worst, worst) and (robust.worst >= rank.chain_costs).all()
+    top = robust.top(3)
+    assert [t["worst_cost"] for t in top] == sorted(t["worst_cost"] for t in top)
+    assert main(["rank", "--robust", "--require", 'P>=0.8 [ F<=1201 "done" ]']) == 2
+    assert "not drawn" in capsys.readouterr().err
+
+
+def load_params_from(data, rng):
+    from pfsm.params import params_from_dict
+    from pfsm.ratedraws import _drawn
+
+    return params_from_dict(_drawn(data, rng), scenario=DEFAULT_SCENARIO, model="rates")

@@ -202,8 +202,11 @@ def test_cost_verify_and_rank_with_intervals_cli(tmp_path, capsys):
     assert "--interval needs a calibrated parameter file" in capsys.readouterr().err
     assert main(["rank", "--robust", "--model", "paper"]) == 2
     assert "--robust needs a calibrated parameter file" in capsys.readouterr().err
-    assert main(["rank", "--robust"]) == 2  # the embedded rate model: Table IV's box does not apply
-    assert "add --model paper" in capsys.readouterr().err
+    # the embedded rate model: the highest cost over drawn rankings, sampled
+    assert main(["rank", "--robust", "--draws", "1", "--top", "2", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["robust_method"].startswith("sampled") and out["top"][0]["worst_cost"] >= \
+        out["top"][0]["cost"]
 
 
 @pytest.mark.slow

@@ -12,7 +12,6 @@ from pfsm.cli.common import (
     model_choice_from_args,
     model_payload,
     params_from_args,
-    require_paper_model,
 )
 
 
@@ -34,8 +33,13 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="list only FSMs whose chain satisfies this requirement, e.g. "
                         "'P>=0.885 [ F<=1201 \"done\" ]' (repeatable)")
     p.add_argument("--robust", action="store_true",
-                   help="rank by the worst-case cost over the 95 %% intervals of the --params "
-                        "file (sound bounds); with --require, each must hold over the intervals")
+                   help="rank by the worst-case cost over the calibration's uncertainty: on the "
+                        "rate model the highest cost over --draws posterior draws of its rates "
+                        "(sampled); on Table IV's model (--model paper) over the file's 95 %% "
+                        "intervals (sound bounds; with --require, each must hold over them)")
+    p.add_argument("--draws", type=_count, default=20, metavar="N",
+                   help="with --robust on the rate model: rankings under drawn rates "
+                        "(default 20, about 2 s each)")
     add_model_options(p, extrapolate=False)
     add_json_option(p)
     p.set_defaults(func=run)
@@ -60,7 +64,6 @@ def run(args: argparse.Namespace) -> int:
         top = res.top(args.top)
     robust = None
     if args.robust:
-        require_paper_model(args, params, "robust rankings")
         robust = _robust(args, res, reqs, feasible)
         top = robust.top(args.top)
     manual_rank = res.manual_rank()
@@ -98,9 +101,15 @@ def run(args: argparse.Namespace) -> int:
     if robust is not None:
         payload.update(robust_examined=robust.examined, robust_seconds=robust.wall_seconds)
         payload["wall_seconds"] += robust.wall_seconds
-        lines.append(f"by worst-case cost over the intervals of "
-                     f"{model_choice_from_args(args).file} (sound bounds; "
-                     f"{robust.examined} distinct chains examined, {robust.wall_seconds:.2f} s)")
+        path = model_choice_from_args(args).file
+        how = (f"the highest cost over {args.draws} posterior draws of the rates of {path} "
+               "(sampled, not sound; " if params.model == "rates" else
+               f"worst-case cost over the intervals of {path} (sound bounds; ")
+        lines.append(f"by {how}{robust.examined} distinct chains examined, "
+                     f"{robust.wall_seconds:.2f} s)")
+        payload["robust_method"] = ("sampled: posterior draws of the rate model's rates"
+                                    if params.model == "rates" else
+                                    "sound: interval-DTMC bounds over the file's intervals")
     for i, t in enumerate(top, 1):
         disc = " ".join(str(int(x)) for x in t["vector"][: res.shape.n_discrete])
         extra = ""
@@ -135,6 +144,15 @@ def _robust(args: argparse.Namespace, res, reqs, feasible):
     if not path:
         raise InvalidParams("--robust needs a calibrated parameter file with an intervals "
                             "block (--params P.json)")
+    if res.params_name.startswith("rates:"):
+        from pfsm.ratedraws import robust_rank_draws
+
+        if reqs:
+            raise InvalidParams("--robust with --require on the rate model: the requirements "
+                                "are not drawn; allowed: --robust alone, or add --model paper")
+        return robust_rank_draws(res, read_param_file(path), scenario=load_scenario(args.scenario),
+                                 k=max(1, args.top), samples=args.draws,
+                                 source=f"parameter file {path!r}")
     box = parameter_box(read_param_file(path), scenario=load_scenario(args.scenario),
                         source=f"parameter file {path!r}")
     robust = robust_rank(res, box, reqs, feasible=None if feasible is None else feasible.feasible,
