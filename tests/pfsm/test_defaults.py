@@ -144,8 +144,8 @@ def test_two_slots_of_one_behaviour_are_each_read_at_their_own_parameters():
 
 def test_a_robust_ranking_on_the_rate_model_takes_the_highest_drawn_cost(capsys):
     from pfsm.paramfile import read_param_file
-    from pfsm.ratedraws import robust_rank_draws
     from pfsm.rank import rank_all
+    from pfsm.ratedraws import robust_rank_draws
     from pfsm.seeding import make_generator
 
     params = load_params(None, scenario=DEFAULT_SCENARIO)
