@@ -14,7 +14,6 @@ from __future__ import annotations
 __all__ = ["Recipe", "EMBEDDED_RECIPE", "SMALL_RECIPE", "RECIPE_KEY", "code_version",
            "make_embedded"]
 
-import platform
 import subprocess
 from collections.abc import Callable
 from dataclasses import asdict, dataclass
@@ -23,6 +22,7 @@ from pathlib import Path
 from typing import Any
 
 from pfsm.errors import InvalidLog
+from pfsm.versions import package_versions
 
 #: The key of the parameter file's block that records its recipe.
 RECIPE_KEY = "recipe"
@@ -80,17 +80,6 @@ def code_version() -> str:
         return "unknown"
 
 
-def _versions() -> dict[str, str]:
-    out = {}
-    for name in ("numpy", "scipy", "pymunk"):
-        try:
-            out[name] = metadata.version(name)
-        except metadata.PackageNotFoundError:
-            out[name] = "absent"
-    out["python"] = platform.python_version()
-    return out
-
-
 def make_embedded(output: str | Path, recipe: Recipe = EMBEDDED_RECIPE, *, workers: int = 1,
                   progress: Callable[[int, int], None] | None = None,
                   design_progress: Callable[[int, int], None] | None = None,
@@ -115,6 +104,7 @@ def make_embedded(output: str | Path, recipe: Recipe = EMBEDDED_RECIPE, *, worke
     data = read_param_file(out)
     data[RECIPE_KEY] = {**asdict(recipe), "scenario": "built-in",
                         "command": recipe.command(str(out.name)),
-                        "code_version": code_version(), "versions": _versions()}
+                        "code_version": code_version(),
+                        "versions": package_versions(("numpy", "scipy", "pymunk"))}
     write_param_file(out, data)
     return data

@@ -15,11 +15,12 @@ uncertainty, not the surfaces' fit nor the model's form, and more draws widen it
 
 from __future__ import annotations
 
-__all__ = ["RATE_DRAWS_METHOD", "RateDrawResult", "rate_draw_analysis", "robust_rank_draws"]
+__all__ = ["RATE_DRAWS_METHOD", "RateDrawResult", "drawn_params", "rate_draw_analysis",
+           "robust_rank_draws"]
 
 import copy
 import time
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -111,6 +112,20 @@ def _drawn(data: Mapping[str, Any], rng: np.random.Generator) -> dict[str, Any]:
     return out
 
 
+def drawn_params(data: Mapping[str, Any], samples: int, *, scenario: Scenario, seed: int = 0,
+                 source: str = "parameter file") -> Iterator[Any]:
+    """``samples`` parameter sets of the file, each with its rate model's rates drawn (module
+    docstring), in the order the seeded generator gives them."""
+    from pfsm.seeding import make_generator
+
+    if not isinstance(data, Mapping) or data.get(pf.RATE_MODEL) is None:
+        raise InvalidParams(f"{source}: has no calibrated rate model to draw from")
+    rng, _ = make_generator(int(seed))
+    for _ in range(int(samples)):
+        yield params_from_dict(_drawn(data, rng), scenario=scenario, source=source,
+                               model="rates")
+
+
 def rate_draw_analysis(data: Mapping[str, Any], fsm: Fsm, properties: Sequence[str] = (), *,
                        scenario: Scenario, surfaces: Any = None, horizon_steps: int | None = None,
                        samples: int = 200, seed: int = 0, source: str = "parameter file",
@@ -123,11 +138,9 @@ def rate_draw_analysis(data: Mapping[str, Any], fsm: Fsm, properties: Sequence[s
     InvalidParams
         The file has no rate model.
     """
-    from pfsm.seeding import make_generator
     from pfsm.surfaces import specialise
 
-    if not isinstance(data, Mapping) or data.get(pf.RATE_MODEL) is None:
-        raise InvalidParams(f"{source}: has no calibrated rate model to draw from")
+    draws_of = drawn_params(data, samples, scenario=scenario, seed=seed, source=source)
     t0 = time.perf_counter()
     base = params_from_dict(data, scenario=scenario, source=source, model="rates")
     T = base.horizon_steps if horizon_steps is None else int(horizon_steps)
@@ -141,9 +154,7 @@ def rate_draw_analysis(data: Mapping[str, Any], fsm: Fsm, properties: Sequence[s
         return np.array([r.value for r in res]) * scale
 
     nominal = values(base)
-    rng, _ = make_generator(int(seed))
-    draws = [values(params_from_dict(_drawn(data, rng), scenario=scenario, source=source,
-                                     model="rates")) for _ in range(int(samples))]
+    draws = [values(p) for p in draws_of]
     arr = np.array(draws) if draws else np.zeros((0, len(reqs)))
     names = ("cost", *[r.text for r in reqs[1:]])
     return RateDrawResult(names, nominal, arr, (None, *reqs[1:]), int(seed),
@@ -165,17 +176,12 @@ def robust_rank_draws(rank: Any, data: Mapping[str, Any], *, scenario: Scenario,
     """
     from pfsm.constrained import representatives
     from pfsm.rank import rank_all
-    from pfsm.seeding import make_generator
     from pfsm.uncertainty import RobustRanking
 
-    if not isinstance(data, Mapping) or data.get(pf.RATE_MODEL) is None:
-        raise InvalidParams(f"{source}: has no calibrated rate model to draw from")
+    draws_of = drawn_params(data, samples, scenario=scenario, seed=seed, source=source)
     t0 = time.perf_counter()
-    rng, _ = make_generator(int(seed))
     worst = np.array(rank.chain_costs, dtype=float)
-    for _ in range(int(samples)):
-        params = params_from_dict(_drawn(data, rng), scenario=scenario, source=source,
-                                  model="rates")
+    for params in draws_of:
         drawn = rank_all(params, shape=rank.shape, horizon_steps=rank.horizon_steps)
         # per vector (the enumeration order is the same): rounding in a drawn kernel may merge
         # or split a few chains, so a nominal chain takes the highest of its vectors' costs

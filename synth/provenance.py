@@ -5,8 +5,8 @@ from __future__ import annotations
 __all__ = ["package_versions", "utc_now"]
 
 import datetime as _dt
-import platform
-from importlib import metadata
+
+from pfsm import versions
 
 _PACKAGES = ("pfsm", "numpy", "scipy", "pymunk", "networkx", "pandas", "tqdm", "dask",
              "distributed")
@@ -14,14 +14,7 @@ _PACKAGES = ("pfsm", "numpy", "scipy", "pymunk", "networkx", "pandas", "tqdm", "
 
 def package_versions() -> dict[str, str]:
     """Installed versions of the packages a run depends on (``"absent"`` when missing)."""
-    out = {}
-    for name in _PACKAGES:
-        try:
-            out[name] = metadata.version(name)
-        except metadata.PackageNotFoundError:
-            out[name] = "absent"
-    out["python"] = platform.python_version()
-    return out
+    return versions.package_versions(_PACKAGES)
 
 
 def utc_now() -> str:
