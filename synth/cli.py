@@ -173,7 +173,8 @@ def constraint_lines(constraints) -> list[str]:
     for c in constraints:
         sub = c.get("submicro")
         where = (f"pymunk {c['submicro_estimate']:.4g} [{sub[0]:.4g}, {sub[1]:.4g}] over "
-                 f"{c['episodes']} episodes" if sub else "pymunk: " + c.get("submicro_note", "-"))
+                 f"{c['episodes']} episodes, {c.get('submicro_verdict') or 'no verdict'}"
+                 if sub else "pymunk: " + c.get("submicro_note", "-"))
         mark = "met" if c["satisfied"] else "NOT met"
         out.append(f"  {c['property']}: {mark} on the microscopic model ({c['micro']:.6g}; "
                    f"Storm {c['storm']:.6g}); {where}")
