@@ -268,7 +268,11 @@ def _rate_entries(params: MicroParams, H: np.ndarray, Hd: np.ndarray, T: int
 
     A step is ``K = expm(Q dt)``; the rate ``lambda`` of one move enters ``Q`` at its row (``+1``
     at the move's target, ``-1`` on the diagonal), so ``dK = L(Q dt, dQ dt)``, the Fréchet
-    derivative of the exponential, expanded over ``m`` as the kernel is.
+    derivative of the exponential, expanded over ``m`` as the kernel is.  Every rate's
+    derivative is ``<expand(L(A, dA)), H> = <dA, L(A^T, W)>`` with ``W`` the adjoint ``H``
+    folded back over ``m`` (the Fréchet derivative of ``expm`` at ``A`` has the one at ``A^T``
+    as adjoint): one Fréchet derivative per kernel and functional, not one per rate (1168
+    rates of the embedded file took 38 s, now well under a second).
     """
     from scipy.linalg import expm_frechet
 
@@ -284,13 +288,13 @@ def _rate_entries(params: MicroParams, H: np.ndarray, Hd: np.ndarray, T: int
                    for m in ((None,) if rm.lag_entry is None else (0, 1))]
     for label, b, h, m, R in groups:
         Q = rm.generator(b, m or 0) * params.dt_s
+        _, Lc = expm_frechet(Q.T, fold_seen(H[h], sp, only_m=m))
+        _, Ld = expm_frechet(Q.T, fold_seen(Hd[h], sp, only_m=m))
         for e, s, s2 in zip(*np.nonzero(R)):
             # the model's own construction (contexts, the split of a move onto black)
             unit = np.zeros(R.shape)
             unit[e, s, s2] = 1.0
             dQ = rm.generator_of(unit, b, m or 0) * params.dt_s
-            _, dKz = expm_frechet(Q, dQ)
-            dK = expand_seen(dKz, sp, only_m=m)
             name = f"{label} {sp.state_names[s]} -> {sp.state_names[s2]}"
             if sp.contexts[e]:
                 name += f" [{sp.contexts[e]}]"
@@ -298,9 +302,24 @@ def _rate_entries(params: MicroParams, H: np.ndarray, Hd: np.ndarray, T: int
                 name += " (after black)" if m else " (before black)"
             out.append(ParameterSensitivity(
                 name, "rate", float(R[e, s, s2]), "per s", rm.name,
-                float(np.sum(dK * H[h])) / T, float(np.sum(dK * Hd[h])),
+                float(np.sum(dQ * Lc)) / T, float(np.sum(dQ * Ld)),
             ))
     return out
+
+
+def fold_seen(H: np.ndarray, space: Any, only_m: int | None = None) -> np.ndarray:
+    """``(Z, Z)``: the adjoint of :func:`expand_seen`, so ``<expand_seen(X), H> = <X, W>``."""
+    Z = space.n_states * space.n_contexts
+    black = space.sets_seen[np.arange(Z) % space.n_states]
+    W = np.zeros((Z, Z))
+    for m in (0, 1):
+        if only_m is not None and m != only_m:
+            continue
+        rows = np.arange(Z) * 2 + m
+        for m2 in (0, 1):
+            allowed = np.full(Z, m2 == 1) if m == 1 else np.where(black, m2 == 1, m2 == 0)
+            W += H[rows[:, None], (np.arange(Z) * 2 + m2)[None, :]] * allowed[None, :]
+    return W
 
 
 def expand_seen(Kz: np.ndarray, space: Any, only_m: int | None = None) -> np.ndarray:
