@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 
 from pfsm.errors import InvalidArena
+from pfsm.files import read_text
 from pfsm.percepts import BF, GF, NO, OC, OS, WC, WF, WS
 from pfsm.scenario import Scenario
 
@@ -266,7 +267,7 @@ def load_arena(path: str | Path) -> Arena:
     if not p.is_file():
         raise InvalidArena(f"arena file {str(p)!r} does not exist")
     try:
-        data = json.loads(p.read_text())
+        data = json.loads(read_text(p, what="arena file", error=InvalidArena))
     except json.JSONDecodeError as exc:
         raise InvalidArena(f"arena file {str(p)!r} does not parse: {exc}") from None
     if not isinstance(data, dict):

@@ -1,4 +1,8 @@
-"""Writing result files: whole or not at all, and a clear error when the place is wrong.
+"""Reading input files and writing result files, with one clear error when either fails.
+
+:func:`read_text` reads a user's text file (a scenario, an arena, an FSM, a parameter file):
+a file that cannot be read, or is not UTF-8 text (a binary file), is the caller's error class
+with one line naming the file, never a traceback.
 
 Every file the toolkit writes for a user (parameter files, logs, exported chains, run and
 campaign records) goes through :func:`atomic_write_text` or :func:`output_path`: missing folders
@@ -15,7 +19,22 @@ from pathlib import Path
 
 from pfsm.errors import InvalidOutput
 
-__all__ = ["output_path", "atomic_write_text"]
+__all__ = ["read_text", "output_path", "atomic_write_text"]
+
+
+def read_text(path: str | os.PathLike, *, what: str, error: type[Exception]) -> str:
+    """The UTF-8 text of ``path``; ``error`` with one line naming ``what`` and the file when it
+    is missing, unreadable or not text."""
+    p = Path(path)
+    try:
+        return p.read_text(encoding="utf-8")
+    except UnicodeDecodeError as exc:
+        raise error(f"{what} {str(p)!r} is not UTF-8 text (byte {exc.start}: "
+                    f"{exc.reason}); allowed: a text file") from None
+    except FileNotFoundError:
+        raise error(f"{what} {str(p)!r} does not exist") from None
+    except OSError as exc:
+        raise error(f"{what} {str(p)!r} cannot be read: {exc.strerror or exc}") from None
 
 
 def output_path(path: str | os.PathLike, *, what: str = "output file") -> Path:

@@ -15,7 +15,7 @@ from pathlib import Path
 from typing import Any
 
 from pfsm.errors import InvalidParams
-from pfsm.files import atomic_write_text
+from pfsm.files import atomic_write_text, read_text
 
 __all__ = [
     "SPEEDS",
@@ -69,8 +69,8 @@ def read_param_file(path: str | Path) -> dict[str, Any]:
     if not p.is_file():
         raise InvalidParams(f"parameter file {str(p)!r} does not exist")
     try:
-        data = json.loads(p.read_text())
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        data = json.loads(read_text(p, what="parameter file", error=InvalidParams))
+    except json.JSONDecodeError as exc:
         raise InvalidParams(f"parameter file {str(p)!r} is not valid JSON: {exc}") from None
     if not isinstance(data, dict):
         raise InvalidParams(f"parameter file {str(p)!r} must hold one JSON object with keys "

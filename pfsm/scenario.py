@@ -20,6 +20,7 @@ from typing import Any
 import numpy as np
 
 from pfsm.errors import InvalidScenario
+from pfsm.files import read_text
 
 __all__ = [
     "Scenario",
@@ -283,10 +284,10 @@ def load_scenario(path: str | Path | None = None) -> Scenario:
         raise InvalidScenario(f"scenario file {str(p)!r} does not exist")
     try:
         if p.suffix.lower() == ".toml":
-            data = tomllib.loads(p.read_text())
+            data = tomllib.loads(read_text(p, what="scenario file", error=InvalidScenario))
             data = data.get("scenario", data)
         elif p.suffix.lower() == ".json":
-            data = json.loads(p.read_text())
+            data = json.loads(read_text(p, what="scenario file", error=InvalidScenario))
         else:
             raise InvalidScenario(f"scenario file {str(p)!r}: suffix must be .toml or .json")
     except (tomllib.TOMLDecodeError, json.JSONDecodeError) as exc:

@@ -61,7 +61,7 @@ def test_encode_inverts_decode(capsys, tmp_path):
     (["decode"], "no FSM given"),
     (["decode", "--manual", "--states", "3"], "--manual"),
     (["decode", "--states", "0", "1"], "n_states"),
-    (["encode", "/nonexistent.json"], "cannot read"),
+    (["encode", "/nonexistent.json"], "does not exist"),
 ])
 def test_bad_input_exits_2_with_one_line(capsys, argv, needle):
     code, out, err = run(capsys, *argv)

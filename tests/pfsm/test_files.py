@@ -3,6 +3,7 @@
 import json
 import os
 
+import numpy as np
 import pytest
 
 from pfsm.errors import InvalidOutput, InvalidParams
@@ -40,3 +41,22 @@ def test_parameter_file_round_trip_and_refusals(tmp_path):
     (tmp_path / "list.json").write_text(json.dumps([1, 2]))
     with pytest.raises(InvalidParams, match="one JSON object"):
         read_param_file(tmp_path / "list.json")
+
+
+@pytest.mark.parametrize("argv", [
+    ["encode", "{f}.json"],
+    ["cost", "--manual", "--scenario", "{f}.json"],
+    ["cost", "--manual", "--scenario", "{f}.toml"],
+    ["cost", "--manual", "--params", "{f}.json"],
+])
+def test_a_binary_file_is_one_line_and_exit_2(tmp_path, capsys, argv):
+    from pfsm.cli.main import main
+
+    base = tmp_path / "b"
+    blob = bytes(np.random.default_rng(3).integers(0, 256, 2048, dtype=np.uint8))
+    for suffix in (".json", ".toml"):
+        base.with_suffix(suffix).write_bytes(b"\xff" + blob)
+    code = main([a.format(f=base) for a in argv])
+    err = capsys.readouterr().err
+    assert code == 2 and err.count("\n") == 1 and "not UTF-8 text" in err
+    assert "Traceback" not in err

@@ -5,10 +5,10 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-from pathlib import Path
 
 from pfsm.cli.common import add_json_option, emit
 from pfsm.errors import InvalidVector
+from pfsm.files import read_text
 from pfsm.grammar import fsm_from_dict
 
 
@@ -20,10 +20,14 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    try:
-        text = sys.stdin.read() if args.fsm_json == "-" else Path(args.fsm_json).read_text()
-    except OSError as exc:
-        raise InvalidVector(f"cannot read {args.fsm_json!r}: {exc.strerror}") from None
+    if args.fsm_json == "-":
+        try:
+            text = sys.stdin.read()
+        except UnicodeDecodeError:
+            raise InvalidVector("standard input is not UTF-8 text; allowed: the JSON of "
+                                "`pfsm decode --json`") from None
+    else:
+        text = read_text(args.fsm_json, what="FSM file", error=InvalidVector)
     try:
         data = json.loads(text)
     except json.JSONDecodeError as exc:
