@@ -204,12 +204,33 @@ def validate_property(prop: str, labels: Iterable[str], rewards: Iterable[str]) 
                 f"property {text!r} names the unknown reward model {name!r}; reward models: "
                 + ", ".join(f'"{x}"' for x in rewards)
             )
+    _check_bounds(text)
     storm.set_quiet()
     try:
         storm.parse_property(text)
     except InvalidProperty as exc:
         raise InvalidProperty(_one_line(str(exc))) from None
     return text
+
+
+_BOUND = re.compile(r"\b([PR])(\{[^}]*\})?\s*(>=|<=|>|<)\s*([-+]?[0-9.eE+-]+)")
+
+
+def _check_bounds(text: str) -> None:
+    """Every probability bound in [0, 1] and every reward bound finite and >= 0, as the
+    requirement language checks them (Storm accepts ``P>=1.5`` and answers ``false``)."""
+    for m in _BOUND.finditer(text):
+        kind, op, number = m.group(1), m.group(3), m.group(4)
+        try:
+            value = float(number)
+        except ValueError:
+            continue  # Storm's parser names it
+        if kind == "P" and not 0.0 <= value <= 1.0:
+            raise InvalidProperty(f"property {text!r}: probability bound {number} is not in "
+                                  f"[0, 1]; allowed: P{op}p with p in [0, 1]")
+        if kind == "R" and not (math.isfinite(value) and value >= 0.0):
+            raise InvalidProperty(f"property {text!r}: reward bound {number} is not a finite "
+                                  f"number >= 0; allowed: R{op}c with c >= 0")
 
 
 # --------------------------------------------------------------------------- exact counterparts

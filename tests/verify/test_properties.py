@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import re
 
 import numpy as np
 import pytest
@@ -123,3 +124,16 @@ def test_storm_log_does_not_reach_stdout(capfd):
         check_properties(chain, ['P=? [ F<=3 "done"'], builtin=False, model=model)
     out, _err = capfd.readouterr()
     assert out == ""
+
+
+@pytest.mark.parametrize("prop, says", [
+    ('P>=1.5 [ F<=1201 "done" ]', "probability bound 1.5 is not in [0, 1]"),
+    ('P<-0.1 [ F "done" ]', "probability bound -0.1 is not in [0, 1]"),
+    ('R{"cost"}<=-3 [ C<=1201 ]', "reward bound -3 is not a finite number >= 0"),
+])
+def test_bounds_outside_their_range_are_refused_as_the_requirements_refuse_them(prop, says):
+    from pfsm.errors import InvalidProperty
+    from verify.properties import validate_property
+
+    with pytest.raises(InvalidProperty, match=re.escape(says)):
+        validate_property(prop, ["done"], ["cost"])
