@@ -175,6 +175,9 @@ def run(args: argparse.Namespace) -> int:
     if args.bootstrap < 10:
         raise InvalidLog(f"--bootstrap {args.bootstrap}; allowed: an integer >= 10")
     if args.from_sim:
+        if args.arena:
+            raise InvalidLog(f"--arena {args.arena!r} goes with --log (one arena for every "
+                             "logged run); --from-sim simulates the scenario's own arenas")
         if args.episodes < 1:
             raise InvalidLog(f"--episodes {args.episodes}; allowed: an integer >= 1")
         if args.design_points < 3 or args.design_episodes < 1:

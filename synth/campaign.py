@@ -375,6 +375,11 @@ def run_campaign(out: str | Path, settings: CampaignSettings = CampaignSettings(
 
     say = log or (lambda msg: print(msg, file=sys.stderr, flush=True))
     t0 = time.perf_counter()
+    if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int)
+                                or workers < 1):
+        # before anything is written: a refused campaign leaves no directory behind
+        raise SynthesisError(f"workers = {workers!r}; allowed: an integer >= 1 (local "
+                             "processes), or None for one per core")
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     # The entry point's defaults, resolved once: everything below gets them explicitly.

@@ -203,7 +203,8 @@ def add_campaign_options(p: argparse.ArgumentParser, *, default_out: str | None 
                    help="microscopic parameter file (default: the embedded calibration)")
     p.add_argument("--horizon", type=float, metavar="SECONDS",
                    help="episode length (default: the scenario's 120 s)")
-    p.add_argument("--workers", type=int, metavar="W", help="local processes (default: one per core)")
+    p.add_argument("--workers", type=positive_int_arg, metavar="W",
+                   help="local processes (default: one per core)")
     p.add_argument("--scheduler", metavar="ADDR", help="Dask scheduler, tcp://HOST:PORT")
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
     add_require_option(p)

@@ -243,3 +243,12 @@ def test_cli_held_out_needs_controllers(tmp_path, capsys):
     assert "generated.controllers" in capsys.readouterr().err
     assert main(["calibrate", "validate", "--params", str(P), "--fsm", "[1 2 9]"]) == 2
     assert "--fsm" in capsys.readouterr().err
+
+
+def test_an_arena_with_from_sim_is_refused_before_anything_runs(capsys, tmp_path):
+    from pfsm.cli.main import main
+
+    assert main(["calibrate", "--from-sim", "--arena", str(tmp_path / "a.json"),
+                 "-o", str(tmp_path / "p.json")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "--arena" in err and not (tmp_path / "p.json").exists()

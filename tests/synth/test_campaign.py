@@ -159,3 +159,12 @@ def test_a_campaign_verifies_and_reevaluates_on_its_own_scenario(tmp_path):
         run_campaign(tmp_path, settings, workers=1, scenario=DEFAULT_SCENARIO, progress=False,
                      log=lambda _msg: None)
     assert json.loads((tmp_path / "campaign.json").read_text())["scenario"] == here.base()
+
+
+def test_a_refused_worker_count_leaves_no_campaign_behind(tmp_path):
+    from synth import CampaignSettings, run_campaign
+
+    with pytest.raises(SynthesisError, match="workers = 0"):
+        run_campaign(tmp_path / "c0", CampaignSettings(approaches=("A3x",), repetitions=1),
+                     workers=0, progress=False)
+    assert not (tmp_path / "c0").exists()
