@@ -57,6 +57,8 @@ __all__ = [
     "RequirementResult",
     "parse_requirement",
     "parse_requirements",
+    "MAX_DEPTH",
+    "check_depth",
     "evaluate_requirement",
     "evaluate_requirements",
     "state_values",
@@ -484,8 +486,33 @@ def parse_requirement(text: str, *, labels: Iterable[str] | None = None,
     """
     if not isinstance(text, str) or not text.strip():
         raise InvalidProperty('empty property; give PCTL such as \'P>=0.9 [ F<=1201 "done" ]\'')
+    check_depth(text)
     allowed = (*LABELS, START_LABEL) if labels is None else tuple(labels)
     return _Parser(text.strip(), allowed, tuple(rewards)).requirement()
+
+
+#: How deep a property may nest (brackets, parentheses and negations): far beyond any property
+#: a person writes, well within what a recursive parser (ours, Storm's) can read.
+MAX_DEPTH = 64
+
+
+def check_depth(text: str) -> None:
+    """:class:`InvalidProperty` when ``text`` nests deeper than :data:`MAX_DEPTH`."""
+    depth = deepest = run = 0
+    for ch in text:
+        if ch in "([":
+            depth += 1
+        elif ch in ")]":
+            depth = max(0, depth - 1)
+        if ch == "!":
+            run += 1
+        elif not ch.isspace():
+            run = 0
+        deepest = max(deepest, depth + run)
+        if deepest > MAX_DEPTH:
+            raise InvalidProperty(f"property {text[:40]!r}... nests deeper than {MAX_DEPTH} "
+                                  "levels of brackets, parentheses and negations; allowed: at "
+                                  f"most {MAX_DEPTH}")
 
 
 def parse_requirements(texts: Iterable[str], **kwargs) -> tuple[Requirement, ...]:

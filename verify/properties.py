@@ -46,7 +46,13 @@ from pfsm.chain import Chain
 from pfsm.errors import InvalidProperty
 from pfsm.evaluate import completion
 from pfsm.horizon import check_horizon, resolve_horizon
-from pfsm.requirements import START_LABEL, Requirement, evaluate_requirement, parse_requirement
+from pfsm.requirements import (
+    START_LABEL,
+    Requirement,
+    check_depth,
+    evaluate_requirement,
+    parse_requirement,
+)
 
 __all__ = [
     "PropertyResult",
@@ -190,6 +196,7 @@ def validate_property(prop: str, labels: Iterable[str], rewards: Iterable[str]) 
     text = str(prop).strip()
     if not text:
         raise InvalidProperty('empty property; give PCTL such as \'P>=0.9 [ F<=1201 "done" ]\'')
+    check_depth(text)
     labels, rewards = sorted(set(labels)), sorted(set(rewards))
     used_labels, used_rewards = property_names(text)
     for name in used_labels:

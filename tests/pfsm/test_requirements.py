@@ -176,3 +176,19 @@ def test_exact_equals_storm_on_many_random_fsms():
     rng = np.random.default_rng(4)
     shapes = [FsmShape(int(rng.integers(1, 5)), int(rng.integers(1, 4)), 2, 1) for _ in range(150)]
     _storm_agrees([random_fsm(rng, s) for s in shapes], PROPS, 1e-9)
+
+
+def test_nesting_past_the_depth_limit_is_one_line_not_a_recursion_error(capsys):
+    from pfsm.cli.main import main
+    from pfsm.requirements import MAX_DEPTH, parse_requirement
+
+    def nested(k: int) -> str:
+        return 'P>=0.5 [ F<=10 ' + "(" * k + '"done"' + ")" * k + " ]"
+
+    assert parse_requirement(nested(MAX_DEPTH - 1)).threshold == 0.5  # deep, but allowed
+    deep = nested(600)
+    for argv in (["verify", "--manual", "--property", deep], ["rank", "--require", deep],
+                 ["verify", "--manual", "--property", "P>=0.5 [ F " + "!" * 600 + '"done" ]']):
+        assert main(argv) == 2
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and f"deeper than {MAX_DEPTH}" in err
