@@ -22,10 +22,13 @@ from pfsm.grammar import Fsm
 from pfsm.horizon import resolve_horizon
 from pfsm.kernels import paired, require_params, step_cost_table, switches
 from pfsm.params import MicroParams
+
+#: The most Monte-Carlo runs one call simulates (their per-run arrays held at once).
+MAX_RUNS = 10_000_000
 from pfsm.percepts import BF, CONDITION_TABLE, NO, OC, OS, WC, WF, WS
 from pfsm.seeding import make_generator
 
-__all__ = ["MonteCarloRuns", "simulate", "mc_expected_cost"]
+__all__ = ["MAX_RUNS", "MonteCarloRuns", "simulate", "mc_expected_cost"]
 
 _BLOCK_STEPS = 64  # uniforms drawn per block: 64 x 2 x runs float32
 
@@ -73,8 +76,10 @@ def simulate(fsm: Fsm, params: MicroParams, *, runs: int = 10_000,
     t0 = time.perf_counter()
     params = require_params(params, "simulate")
     T = resolve_horizon(params.horizon_steps, horizon_steps)
-    if isinstance(runs, bool) or not isinstance(runs, (int, np.integer)) or runs < 1:
-        raise InvalidParams(f"runs = {runs!r}; allowed: an integer >= 1")
+    if isinstance(runs, bool) or not isinstance(runs, (int, np.integer)) or \
+            not 1 <= runs <= MAX_RUNS:
+        raise InvalidParams(f"runs = {runs!r}; allowed: an integer in 1..{MAX_RUNS} (the "
+                            "runs' arrays must fit the machine)")
     gen, seed = make_generator(rng)
     if params.rates is not None:
         costs, done_at = _simulate_rates(fsm, params, int(runs), T, gen, track_done)

@@ -39,6 +39,9 @@ __all__ = [
 ]
 
 MAX_EPISODES = 100_000
+#: The longest episode simulated (s): an hour is 112,500 control steps, far past any task of
+#: the scenario, and its per-step arrays still fit the machine.
+MAX_HORIZON_S = 3600.0
 
 
 @dataclass(frozen=True)
@@ -149,6 +152,9 @@ def simulate(fsm: Fsm, episodes: int = 10, rng: np.random.Generator | int | None
     w = _check_workers(workers)
     seed = resolve_seed(rng)
     h = scenario.horizon_s if horizon_s is None else horizon_s
+    if isinstance(h, bool) or not isinstance(h, (int, float)) or not 0 < h <= MAX_HORIZON_S:
+        raise SimulationError(f"horizon = {h!r} s; allowed: a number of seconds in "
+                              f"(0, {MAX_HORIZON_S:g}]")
     tasks = [(fsm, seed, i, scenario, robot, fixed_layout, h, record, labels) for i in range(n)]
     t0 = time.perf_counter()
     if executor is not None:

@@ -49,6 +49,8 @@ def test_bad_inputs_exit_2_with_one_line(tmp_path, capsys):
         ("simulate", "--manual", "--episodes", "0"),
         ("simulate", "--manual", "--workers", "-2"),
         ("simulate", "--manual", "--horizon", "-5"),
+        ("simulate", "--manual", "--episodes", "1", "--horizon", "1e9"),
+        ("simulate", "--manual", "--episodes", "1", "--horizon", "1e300"),
         ("simulate", "--manual", "--scenario", str(tmp_path / "missing.toml")),
         ("simulate", "--manual", "--scenario", str(bad_scenario)),
         ("simulate", "--manual", "--episodes", "1", "--horizon", "1", "--log", str(tmp_path / "x.txt")),
