@@ -22,13 +22,13 @@ from pfsm.grammar import Fsm
 from pfsm.horizon import resolve_horizon
 from pfsm.kernels import paired, require_params, step_cost_table, switches
 from pfsm.params import MicroParams
-
-#: The most Monte-Carlo runs one call simulates (their per-run arrays held at once).
-MAX_RUNS = 10_000_000
 from pfsm.percepts import BF, CONDITION_TABLE, NO, OC, OS, WC, WF, WS
 from pfsm.seeding import make_generator
 
 __all__ = ["MAX_RUNS", "MonteCarloRuns", "simulate", "mc_expected_cost"]
+
+#: The most Monte-Carlo runs one call simulates (their per-run arrays held at once).
+MAX_RUNS = 10_000_000
 
 _BLOCK_STEPS = 64  # uniforms drawn per block: 64 x 2 x runs float32
 
