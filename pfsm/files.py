@@ -56,7 +56,10 @@ def output_path(path: str | os.PathLike, *, what: str = "output file") -> Path:
 def atomic_write_text(path: str | os.PathLike, text: str, *, what: str = "output file") -> Path:
     """Write ``text`` to ``path`` through a temporary file and a rename (never half a file)."""
     path = output_path(path, what=what)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    except OSError as exc:
+        raise InvalidOutput(f"{what} {str(path)!r} cannot be written: {exc.strerror}") from None
     try:
         with os.fdopen(fd, "w", encoding="utf-8", newline="") as fh:
             fh.write(text)

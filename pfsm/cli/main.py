@@ -62,6 +62,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print(f"pfsm {args.command}: interrupted", file=sys.stderr)
         return 130
+    except OSError as exc:  # a file the command read or wrote outside the project's own checks
+        where = f" {exc.filename!r}" if getattr(exc, "filename", None) else ""
+        print(f"pfsm {args.command}: error: cannot use{where}: {exc.strerror or exc}",
+              file=sys.stderr)
+        return 2
     return int(code or 0)
 
 

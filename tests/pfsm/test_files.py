@@ -60,3 +60,23 @@ def test_a_binary_file_is_one_line_and_exit_2(tmp_path, capsys, argv):
     err = capsys.readouterr().err
     assert code == 2 and err.count("\n") == 1 and "not UTF-8 text" in err
     assert "Traceback" not in err
+
+
+@pytest.mark.parametrize("argv", [
+    ["export", "--manual", "-o", "{bad}/x.drn"],
+    ["render", "--manual", "-o", "{bad}/x.svg"],
+    ["verify", "--manual", "--sweep", "a_LF=0.1:0.3:2", "-o", "{bad}/x.png"],
+    ["decode", "--manual"],
+])
+def test_an_output_under_a_file_is_one_line_and_exit_2(tmp_path, capsys, argv):
+    from pfsm.cli.main import main
+
+    bad = tmp_path / "afile"
+    bad.write_text("not a folder")
+    code = main([a.format(bad=bad) for a in argv])
+    err = capsys.readouterr().err
+    if "-o" not in argv:
+        assert code == 0  # nothing to write: the control case
+        return
+    assert code == 2 and err.count("\n") == 1 and "Traceback" not in err
+    assert bad.read_text() == "not a folder"
