@@ -307,34 +307,34 @@ def _rate_entries(params: MicroParams, H: np.ndarray, Hd: np.ndarray, T: int
     return out
 
 
-def fold_seen(H: np.ndarray, space: Any, only_m: int | None = None) -> np.ndarray:
-    """``(Z, Z)``: the adjoint of :func:`expand_seen`, so ``<expand_seen(X), H> = <X, W>``."""
+def _seen_blocks(space: Any, only_m: int | None = None):
+    """``(rows, cols, allowed)`` per ``(m, m')``: where a ``(Z, Z)`` step lands among the
+    ``(n, n)`` percepts with ``m``'s update, and which of its columns that update allows."""
     Z = space.n_states * space.n_contexts
     black = space.sets_seen[np.arange(Z) % space.n_states]
-    W = np.zeros((Z, Z))
     for m in (0, 1):
         if only_m is not None and m != only_m:
             continue
-        rows = np.arange(Z) * 2 + m
         for m2 in (0, 1):
             allowed = np.full(Z, m2 == 1) if m == 1 else np.where(black, m2 == 1, m2 == 0)
-            W += H[rows[:, None], (np.arange(Z) * 2 + m2)[None, :]] * allowed[None, :]
+            yield (np.arange(Z) * 2 + m)[:, None], (np.arange(Z) * 2 + m2)[None, :], allowed
+
+
+def fold_seen(H: np.ndarray, space: Any, only_m: int | None = None) -> np.ndarray:
+    """``(Z, Z)``: the adjoint of :func:`expand_seen`, so ``<expand_seen(X), H> = <X, W>``."""
+    Z = space.n_states * space.n_contexts
+    W = np.zeros((Z, Z))
+    for rows, cols, allowed in _seen_blocks(space, only_m):
+        W += H[rows, cols] * allowed[None, :]
     return W
 
 
 def expand_seen(Kz: np.ndarray, space: Any, only_m: int | None = None) -> np.ndarray:
     """``(n, n)``: a ``(Z, Z)`` step over perceptual states and contexts with ``m``'s update
     (on the rows of one ``m`` only, when the step is that ``m``'s)."""
-    Z = space.n_states * space.n_contexts
-    black = space.sets_seen[np.arange(Z) % space.n_states]
     K = np.zeros((space.n, space.n))
-    for m in (0, 1):
-        if only_m is not None and m != only_m:
-            continue
-        rows = np.arange(Z) * 2 + m
-        for m2 in (0, 1):
-            allowed = np.full(Z, m2 == 1) if m == 1 else np.where(black, m2 == 1, m2 == 0)
-            K[rows[:, None], (np.arange(Z) * 2 + m2)[None, :]] = Kz * allowed[None, :]
+    for rows, cols, allowed in _seen_blocks(space, only_m):
+        K[rows, cols] = Kz * allowed[None, :]
     return K
 
 

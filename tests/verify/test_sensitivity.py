@@ -274,3 +274,20 @@ def test_a_pairs_rates_and_its_halves_behaviours_rates_match_central_differences
         got = rates[f"{('BB', 'LF')[b]} {sp.state_names[s]} -> {sp.state_names[s2]}"].d_cost
         assert got == pytest.approx(fd, rel=1e-5, abs=1e-9)
     assert moved >= 1
+
+
+@pytest.mark.parametrize("only_m", [None, 0, 1])
+def test_fold_seen_is_the_adjoint_of_expand_seen(only_m):
+    """<expand_seen(X), H> = <X, fold_seen(H)>: what lets one Frechet derivative give every
+    rate's derivative."""
+    from pfsm.defaults import EMBEDDED_PARAMS
+    from pfsm.params import load_params
+    from pfsm.scenario import DEFAULT_SCENARIO
+    from verify.sensitivity import expand_seen, fold_seen
+
+    space = load_params(EMBEDDED_PARAMS, scenario=DEFAULT_SCENARIO).rates.space
+    rng = np.random.default_rng(5)
+    Z = space.n_states * space.n_contexts
+    X, H = rng.normal(size=(Z, Z)), rng.normal(size=(space.n, space.n))
+    lhs = float(np.sum(expand_seen(X, space, only_m) * H))
+    assert lhs == pytest.approx(float(np.sum(X * fold_seen(H, space, only_m))), rel=1e-12)
