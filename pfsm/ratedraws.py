@@ -115,15 +115,15 @@ def _drawn(data: Mapping[str, Any], rng: np.random.Generator) -> dict[str, Any]:
 def drawn_params(data: Mapping[str, Any], samples: int, *, scenario: Scenario, seed: int = 0,
                  source: str = "parameter file") -> Iterator[Any]:
     """``samples`` parameter sets of the file, each with its rate model's rates drawn (module
-    docstring), in the order the seeded generator gives them."""
+    docstring), in the order the seeded generator gives them; a file without a rate model is
+    refused at once, not at the first draw."""
     from pfsm.seeding import make_generator
 
     if not isinstance(data, Mapping) or data.get(pf.RATE_MODEL) is None:
         raise InvalidParams(f"{source}: has no calibrated rate model to draw from")
     rng, _ = make_generator(int(seed))
-    for _ in range(int(samples)):
-        yield params_from_dict(_drawn(data, rng), scenario=scenario, source=source,
-                               model="rates")
+    return (params_from_dict(_drawn(data, rng), scenario=scenario, source=source, model="rates")
+            for _ in range(int(samples)))
 
 
 def rate_draw_analysis(data: Mapping[str, Any], fsm: Fsm, properties: Sequence[str] = (), *,

@@ -170,3 +170,10 @@ def load_params_from(data, rng):
     from pfsm.ratedraws import _drawn
 
     return params_from_dict(_drawn(data, rng), scenario=DEFAULT_SCENARIO, model="rates")
+
+
+def test_draws_refuse_a_file_without_a_rate_model_at_once():
+    from pfsm.ratedraws import drawn_params
+
+    with pytest.raises(InvalidParams, match="no calibrated rate model"):
+        drawn_params({"speeds": {}}, 0, scenario=DEFAULT_SCENARIO)
